@@ -13,7 +13,7 @@ fn one_mib_grids_cross_processes_without_serialisation() {
     // a prefix of this test's own, so parallel tests never share a service
     let prefix = format!("test-local-bus-{}", std::process::id());
     let mut echo = Command::new(&topic)
-        .args(["--prefix", &prefix, "--robot", "r1", "echo-grid", "--count", "3", "--timeout", "60"])
+        .args(["--prefix", &prefix, "--robot-id", "r1", "echo-grid", "--count", "3", "--timeout", "60"])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -22,7 +22,7 @@ fn one_mib_grids_cross_processes_without_serialisation() {
     let ready: serde_json::Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
     assert_eq!(ready["ready"], true);
     let publisher = Command::new(&topic)
-        .args(["--prefix", &prefix, "--robot", "r1", "pub-grid", "--cells", "1048576", "--count", "3"])
+        .args(["--prefix", &prefix, "--robot-id", "r1", "pub-grid", "--cells", "1048576", "--count", "3"])
         .stderr(Stdio::null())
         .output()
         .unwrap();

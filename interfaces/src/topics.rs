@@ -73,6 +73,9 @@ pub const MAP_UPDATE: Topic =
 /// The vehicle state (odometry).
 pub const STATE: Topic =
     Topic { name: "state", payload: "VehicleState", initial_slice_len: 0, qos: qos(1, 16, Reliability::BestEffort, Priority::Data) };
+/// The simulation's true vehicle state (sim bridge only; for evaluation, never for control).
+pub const TRUTH: Topic =
+    Topic { name: "truth", payload: "VehicleState", initial_slice_len: 0, qos: qos(1, 16, Reliability::BestEffort, Priority::Data) };
 /// Range scans (`ScanHeader` + `[f32]`).
 pub const SCAN: Topic =
     Topic { name: "scan", payload: "Scan", initial_slice_len: 1024, qos: qos(1, 4, Reliability::BestEffort, Priority::Bulk) };
@@ -96,7 +99,7 @@ pub const HEARTBEAT: Topic =
     Topic { name: "heartbeat", payload: "Heartbeat", initial_slice_len: 0, qos: qos(0, 64, Reliability::BestEffort, Priority::Data) };
 
 /// Every topic.
-pub const ALL: &[Topic] = &[MAP, MAP_UPDATE, STATE, SCAN, GOAL, TRAJECTORY, DRIVE, REPLAN, STATUS, HEARTBEAT];
+pub const ALL: &[Topic] = &[MAP, MAP_UPDATE, STATE, TRUTH, SCAN, GOAL, TRAJECTORY, DRIVE, REPLAN, STATUS, HEARTBEAT];
 
 /// The topic of a name.
 pub fn by_name(name: &str) -> Option<&'static Topic> {

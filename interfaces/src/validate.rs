@@ -15,6 +15,13 @@ pub struct Invalid {
     pub reason: String,
 }
 
+impl Invalid {
+    /// A rejection of `message.field`, saying why.
+    pub fn new(message: &'static str, field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self { message, field: field.into(), reason: reason.into() }
+    }
+}
+
 fn finite(message: &'static str, field: &str, v: f64) -> Result<(), Invalid> {
     if v.is_finite() { Ok(()) } else { Err(Invalid { message, field: field.into(), reason: format!("must be finite, got {v}") }) }
 }

@@ -152,9 +152,54 @@ impl FromController {
     }
 }
 
+/// Wheel odometry from the controller's reports: the signed distance driven and the servo
+/// angle, integrated along the single-track model's arcs.
+#[derive(Debug, Clone)]
+pub struct DeadReckoning {
+    state: merlin_planner::State,
+    last_distance: Option<f64>,
+    wheelbase: f64,
+    max_steer: f64,
+}
+
+impl DeadReckoning {
+    /// Starts at `start` for a robot of `wheelbase` and `max_steer`.
+    pub fn new(start: merlin_planner::State, wheelbase: f64, max_steer: f64) -> Self {
+        Self { state: start, last_distance: None, wheelbase, max_steer }
+    }
+
+    /// Takes one odometry report (distance since the controller's start [m], servo angle [rad]).
+    pub fn report(&mut self, distance: f64, servo: f64) -> merlin_planner::State {
+        let ds = self.last_distance.map_or(0.0, |d| distance - d);
+        self.last_distance = Some(distance);
+        let mut s = self.state;
+        s.phi = servo.clamp(-self.max_steer, self.max_steer);
+        // one unit of time at speed ds: the same arc
+        self.state = merlin_planner::model::advance(s, ds, 0.0, 1.0, self.wheelbase, self.max_steer);
+        self.state
+    }
+
+    /// The current estimate.
+    pub fn state(&self) -> merlin_planner::State {
+        self.state
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dead_reckoning_follows_the_arc() {
+        let mut d = DeadReckoning::new(merlin_planner::State::new(0.0, 0.0, 0.0, 0.0), 0.3, 0.5);
+        d.report(0.0, 0.0);
+        let s = d.report(1.0, 0.0);
+        assert!((s.x - 1.0).abs() < 1e-9 && s.y.abs() < 1e-12);
+        // a quarter circle of radius 0.3 / tan(0.3) to the left
+        let r = 0.3 / 0.3f64.tan();
+        let s = d.report(1.0 + r * std::f64::consts::FRAC_PI_2, 0.3);
+        assert!((s.theta - std::f64::consts::FRAC_PI_2).abs() < 1e-6 && (s.y - r).abs() < 1e-6, "{s:?}");
+    }
 
     #[test]
     fn lines_round_trip() {

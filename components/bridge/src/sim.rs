@@ -30,6 +30,10 @@ pub struct SimConfig {
     pub slip: f64,
     /// Standard deviation of odometry noise per metre driven [m/√m].
     pub odom_noise: f64,
+    /// Standard deviation of the localised position the bridge reports as the state [m].
+    pub pose_noise: f64,
+    /// Standard deviation of the localised heading [rad].
+    pub heading_noise: f64,
     /// Number of range-sensor beams.
     pub beams: usize,
     /// Field of view of the range sensor [rad], centred ahead.
@@ -54,6 +58,8 @@ impl Default for SimConfig {
             steer_bias: 2f64.to_radians(),
             slip: 0.05,
             odom_noise: 0.01,
+            pose_noise: 0.005,
+            heading_noise: 0.002,
             beams: 181,
             fov: std::f64::consts::PI,
             range_max: 8.0,
@@ -97,6 +103,27 @@ impl SimVehicle {
     /// The odometry estimate, as the wheel encoders and the servo report it.
     pub fn odometry(&self) -> (State, f64) {
         (self.odom, self.speed)
+    }
+
+    /// The localised state: the true pose with the localisation's noise (the simulation stands
+    /// in for a localisation system; wheel odometry alone cannot see the steering bias or slip).
+    pub fn localised(&mut self) -> State {
+        let mut s = self.truth;
+        if self.cfg.pose_noise > 0.0 {
+            let n = Normal::new(0.0, self.cfg.pose_noise).expect("finite sigma");
+            s.x += n.sample(&mut self.rng);
+            s.y += n.sample(&mut self.rng);
+        }
+        if self.cfg.heading_noise > 0.0 {
+            s.theta += Normal::new(0.0, self.cfg.heading_noise).expect("finite sigma").sample(&mut self.rng);
+        }
+        s.phi = self.odom.phi;
+        s
+    }
+
+    /// The wheel speed of the last step [m/s].
+    pub fn wheel_speed(&self) -> f64 {
+        self.speed
     }
 
     /// Advances one step under `cmd` (already limited by the bridge).
@@ -180,6 +207,8 @@ mod tests {
             steer_bias: 0.0,
             slip: 0.0,
             odom_noise: 0.0,
+            pose_noise: 0.0,
+            heading_noise: 0.0,
             ..SimConfig::default()
         }
     }

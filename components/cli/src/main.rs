@@ -2,14 +2,19 @@
 //!
 //! - `merlin plan`: plan one trajectory on a scene or map and print it (or JSON with `--json`).
 //! - `merlin bench`: the paper's Table 1 columns over many seeded trials per scene.
+//! - `merlin run`: the whole process graph with the simulated rover; exits 0 at the goal.
+//! - `merlin launch GRAPH`: start and supervise a graph from a file.
+//! - `merlin goal X,Y,THETA`: send a goal to a running graph, locally or over Zenoh.
 //!
 //! Exit status: 0 success, 2 no solution, 1 bad input (message on stderr).
 
 mod bench;
 mod clock;
-mod presets;
+mod graph;
 mod problem;
 mod report;
+mod run;
+mod supervisor;
 mod svg;
 
 use std::process::ExitCode;
@@ -31,6 +36,12 @@ enum Command {
     Plan(problem::PlanArgs),
     /// Run seeded trials on scenes and report the paper's criteria.
     Bench(bench::BenchArgs),
+    /// Run the whole graph with the simulated rover and drive to the goal.
+    Run(run::RunArgs),
+    /// Start and supervise a process graph from a file.
+    Launch(run::LaunchArgs),
+    /// Send a goal to a running graph.
+    Goal(run::GoalArgs),
 }
 
 fn main() -> ExitCode {
@@ -46,6 +57,9 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Plan(a) => problem::run_plan(&a),
         Command::Bench(a) => bench::run_bench(&a),
+        Command::Run(a) => run::run_run(&a),
+        Command::Launch(a) => run::run_launch(&a),
+        Command::Goal(a) => run::run_goal(&a),
     };
     match result {
         Ok(code) => code,

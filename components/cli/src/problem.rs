@@ -10,7 +10,8 @@ use merlin_maps::{LoadOptions, LoadedMap};
 use merlin_planner::{Goal, Planner, PlannerConfig, Problem, Robot, State};
 use merlin_world::CollisionChecker;
 
-use crate::{clock, presets, report, svg};
+use crate::{clock, report, svg};
+use merlin_presets as presets;
 
 /// Options of `merlin plan`.
 #[derive(Args, Debug, Clone)]

@@ -170,6 +170,39 @@ impl World {
         Ok(Self { bounds, geometry: Geometry::Grid { grid, blocked, cell_shape }, field, sampling_bounds })
     }
 
+    /// The world as an occupancy grid: a grid world's own grid; a scene rasterised at
+    /// `resolution` over its bounds, a cell occupied when any obstacle point lies in it (the
+    /// cell's centre within half a cell diagonal of the obstacle: conservative, never misses one).
+    pub fn to_grid(&self, resolution: f64) -> Result<OccupancyGrid, WorldError> {
+        match &self.geometry {
+            Geometry::Grid { grid, .. } => Ok(grid.clone()),
+            Geometry::Scene { obstacles, .. } => {
+                crate::require_positive("resolution", resolution)?;
+                let b = self.bounds;
+                let width = (b.width() / resolution).ceil() as usize;
+                let height = (b.height() / resolution).ceil() as usize;
+                let reach = resolution * std::f64::consts::FRAC_1_SQRT_2;
+                let mut cells = vec![Cell::Free; width * height];
+                for o in obstacles {
+                    let [x0, y0, x1, y1] = o.aabb();
+                    let c0 = ((x0 - reach - b.xmin) / resolution).floor().max(0.0) as usize;
+                    let r0 = ((y0 - reach - b.ymin) / resolution).floor().max(0.0) as usize;
+                    let c1 = (((x1 + reach - b.xmin) / resolution).ceil().max(0.0) as usize).min(width);
+                    let r1 = (((y1 + reach - b.ymin) / resolution).ceil().max(0.0) as usize).min(height);
+                    for r in r0..r1 {
+                        for c in c0..c1 {
+                            let (x, y) = (b.xmin + (c as f64 + 0.5) * resolution, b.ymin + (r as f64 + 0.5) * resolution);
+                            if o.distance_to_point(x, y) <= reach {
+                                cells[r * width + c] = Cell::Occupied;
+                            }
+                        }
+                    }
+                }
+                OccupancyGrid::new(width, height, resolution, [b.xmin, b.ymin], cells)
+            }
+        }
+    }
+
     /// Whether a point lies in an obstacle (for a grid: in a blocked cell; outside the bounds counts).
     pub fn point_blocked(&self, x: f64, y: f64) -> bool {
         if !self.bounds.contains(x, y) {

@@ -1,30 +1,56 @@
-//! `merlin-topic`: publish or echo merlin topics on the local bus, from the command line, like
-//! `ros2 topic pub/echo`. The grid commands move occupancy grids of any size through shared memory
-//! and print a checksum per message, computed on the sample in place.
+//! `merlin-topic`: publish or echo merlin topics from the command line, like `ros2 topic
+//! pub/echo`, on the local bus or (with `--transport zenoh`) over the network. `echo TOPIC` prints
+//! every message as one JSON line; the grid commands move occupancy grids of any size through
+//! shared memory and print a checksum per message, computed on the sample in place.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
-use merlin_bus::{LocalBus, serialized_bytes};
-use merlin_interfaces::{Frame, GridHeader, Header, Pose2, topics};
+use merlin_bus::node::Stamper;
+use merlin_bus::{LocalBus, Message, Node, NodeArgs, serialized_bytes};
+use merlin_interfaces::{
+    DriveCommand, Frame, Goal, Grid, GridHeader, Header, Heartbeat, Pose2, Scan, Status, Trajectory, VehicleState, topics,
+};
 
 /// Publish or echo merlin topics on the local (iceoryx2) bus.
 #[derive(Parser, Debug)]
 #[command(name = "merlin-topic", version, about)]
 struct Cli {
-    /// Service prefix of the graph (keeps graphs and tests apart).
-    #[arg(long, default_value = "merlin")]
-    prefix: String,
-    /// Robot id.
-    #[arg(long, default_value = "merlin")]
-    robot: String,
+    #[command(flatten)]
+    node: NodeArgs,
     #[command(subcommand)]
     command: Command,
 }
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Print every message on TOPIC as one JSON line.
+    Echo {
+        /// The topic (map, map_update, state, truth, scan, goal, trajectory, drive, replan, status, heartbeat).
+        topic: String,
+        /// Exit after this many messages (default: run until stopped).
+        #[arg(long)]
+        count: Option<u64>,
+        /// Give up after this long [s] (exit status 1 if fewer than --count arrived).
+        #[arg(long)]
+        timeout: Option<f64>,
+    },
+    /// Publish drive commands at a fixed rate.
+    PubDrive {
+        /// Speed [m/s].
+        #[arg(long, allow_hyphen_values = true)]
+        speed: f64,
+        /// Steering angle [rad].
+        #[arg(long, allow_hyphen_values = true, default_value_t = 0.0)]
+        steer: f64,
+        /// Rate [Hz].
+        #[arg(long, default_value_t = 50.0)]
+        rate: f64,
+        /// How many commands.
+        #[arg(long)]
+        count: u64,
+    },
     /// Publish `count` occupancy grids of `cells` cells on the map topic.
     PubGrid {
         /// Cells per grid (1 MiB = 1048576).
@@ -60,9 +86,49 @@ fn checksum(cells: &[i8]) -> u64 {
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let (prefix, robot) = (cli.node.prefix.clone(), cli.node.robot_id.clone());
     match cli.command {
+        Command::Echo { topic, count, timeout } => {
+            let t = topics::by_name(&topic).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "unknown topic {topic:?}; the topics are: {}",
+                    topics::ALL.iter().map(|t| t.name).collect::<Vec<_>>().join(", ")
+                )
+            })?;
+            let node = Node::start("merlin-topic-echo", &cli.node)?;
+            match t.payload {
+                "Grid" => echo::<Grid>(&node, t, count, timeout),
+                "VehicleState" => echo::<VehicleState>(&node, t, count, timeout),
+                "Scan" => echo::<Scan>(&node, t, count, timeout),
+                "Goal" => echo::<Goal>(&node, t, count, timeout),
+                "Trajectory" => echo::<Trajectory>(&node, t, count, timeout),
+                "DriveCommand" => echo::<DriveCommand>(&node, t, count, timeout),
+                "Status" => echo::<Status>(&node, t, count, timeout),
+                "Heartbeat" => echo::<Heartbeat>(&node, t, count, timeout),
+                other => Err(anyhow::anyhow!("topic {} carries {other}, which echo cannot print", t.name)),
+            }
+        }
+        Command::PubDrive { speed, steer, rate, count } => {
+            if !(rate.is_finite() && rate > 0.0) {
+                anyhow::bail!("--rate: must be > 0, got {rate}");
+            }
+            let node = Node::start("merlin-topic-drive", &cli.node)?;
+            let p = node.bus.publisher::<DriveCommand>(&topics::DRIVE)?;
+            let mut stamp = Stamper::default();
+            let period = Duration::from_secs_f64(1.0 / rate);
+            let mut next = Instant::now();
+            for _ in 0..count {
+                if !node.running() {
+                    break;
+                }
+                p.publish(&DriveCommand { header: stamp.next(Frame::BaseLink), speed, steer })?;
+                next += period;
+                node.sleep_until(next);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::PubGrid { cells, count, interval_ms } => {
-            let bus = LocalBus::new(&cli.prefix, &cli.robot, "merlin-topic-pub")?;
+            let bus = LocalBus::new(&prefix, &robot, "merlin-topic-pub")?;
             let publisher = bus.slice_publisher::<GridHeader, i8>(&topics::MAP)?;
             let width = (cells as f64).sqrt().floor().max(1.0) as u32;
             let height = cells.div_ceil(width as usize) as u32;
@@ -83,7 +149,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::EchoGrid { count, timeout } => {
-            let bus = LocalBus::new(&cli.prefix, &cli.robot, "merlin-topic-echo")?;
+            let bus = LocalBus::new(&prefix, &robot, "merlin-topic-echo")?;
             let subscriber = bus.slice_subscriber::<GridHeader, i8>(&topics::MAP)?;
             println!("{}", serde_json::json!({"ready": true}));
             let t0 = Instant::now();
@@ -108,6 +174,31 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Prints messages `M` of topic `t` as JSON lines until `count` or `timeout`.
+fn echo<M: Message>(node: &Node, t: &merlin_interfaces::Topic, count: Option<u64>, timeout: Option<f64>) -> anyhow::Result<ExitCode> {
+    let mut sub = node.bus.subscriber::<M>(t)?;
+    let t0 = Instant::now();
+    let mut got = 0u64;
+    while node.running() {
+        while let Some(m) = sub.receive().unwrap_or_else(|e| {
+            eprintln!("merlin-topic: {e}");
+            None
+        }) {
+            println!("{}", serde_json::to_string(&m)?);
+            got += 1;
+            if count.is_some_and(|c| got >= c) {
+                return Ok(ExitCode::SUCCESS);
+            }
+        }
+        if timeout.is_some_and(|t| t0.elapsed().as_secs_f64() > t) {
+            eprintln!("merlin-topic: timeout after {got} messages on {}", t.name);
+            return Ok(if count.is_some() { ExitCode::from(1) } else { ExitCode::SUCCESS });
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn main() -> ExitCode {

@@ -1,5 +1,8 @@
-//! Robot and planner settings: the files shipped in `config/` are compiled in, so `merlin` runs
-//! from anywhere; `--robot FILE` and `--config FILE` read others. Errors name the file and field.
+//! merlin's settings: the files shipped in `config/` (robot, planner presets, tracker gains,
+//! simulator) are compiled in, so every program runs from anywhere; `--robot FILE`,
+//! `--config FILE` and the like read others. Errors name the file and the field.
+
+#![warn(missing_docs)]
 
 use std::path::Path;
 
@@ -48,6 +51,21 @@ pub fn planner(name: &str, file: Option<&Path>) -> Result<PlannerConfig> {
         anyhow!("unknown preset {name:?}; the presets are: {}", PRESETS.iter().map(|p| p.0).collect::<Vec<_>>().join(", "))
     })?;
     parse_planner(&format!("config/planner/{name}.toml"), text)
+}
+
+/// Reads table `[table]` of TOML file `path` as a `T` (unknown fields refused), or the shipped
+/// `default_text` (named `default_name` in errors) when no file is given.
+pub fn table<T: serde::de::DeserializeOwned>(path: Option<&Path>, table: &str, default_name: &str, default_text: &str) -> Result<T> {
+    let (name, text) = match path {
+        Some(p) => (p.display().to_string(), std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?),
+        None => (default_name.to_string(), default_text.to_string()),
+    };
+    let mut doc: toml::Table = toml::from_str(&text).map_err(|e| anyhow!("{name}: {e}"))?;
+    if let Some(other) = doc.keys().find(|k| k.as_str() != table) {
+        return Err(anyhow!("{name}: unknown table [{other}] (expected [{table}])"));
+    }
+    let value = doc.remove(table).ok_or_else(|| anyhow!("{name}: missing table [{table}]"))?;
+    T::deserialize(value).map_err(|e| anyhow!("{name}: [{table}] {e}"))
 }
 
 /// The robot: `--robot FILE` if given, else MERLIN.

@@ -1,0 +1,247 @@
+//! `merlin-bridge`: the only process that moves the robot. It takes drive commands from the bus,
+//! enforces the robot's limits and the command watchdog (no fresh command within `cmd_timeout`
+//! means speed zero, latched until a fresh command arrives), and drives either the simulated
+//! rover (`--backend sim`: the model at ≥ 100 Hz with servo lag, quantisation, bias, slip,
+//! noise and a range sensor against a ground-truth world) or MERLIN's motor controller over a
+//! serial line (`--backend serial`, protocol in `merlin_bridge::serial`).
+//!
+//! Publishes `state` (sim: the localised pose in `map`; serial: wheel odometry in `odom`),
+//! `scan` (sim), `truth` (sim: the true state, for evaluation only) and its status.
+//!
+//! Status codes: 0 driving, 1 stopped by the watchdog, 2 command clamped to the limits,
+//! 3 controller error, 900 bad message.
+
+mod serial_port;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Parser;
+use merlin_bridge::serial::{DeadReckoning, FromController, ToController};
+use merlin_bridge::{Actuation, Limits, SimConfig, SimVehicle, Watchdog};
+use merlin_bus::node::{Stamper, now_ns};
+use merlin_bus::{Node, NodeArgs, Pub};
+use merlin_interfaces::{DriveCommand, Frame, Header, Level, Pose2, Scan, ScanHeader, VehicleState, topics};
+use merlin_maps::LoadOptions;
+use merlin_planner::State;
+
+/// Drive the robot: simulated, or MERLIN's motor controller.
+#[derive(Parser, Debug)]
+#[command(name = "merlin-bridge", version, about)]
+struct Args {
+    #[command(flatten)]
+    node: NodeArgs,
+    /// `sim` (the simulated rover) or `serial` (MERLIN's motor controller).
+    #[arg(long, default_value = "sim")]
+    backend: String,
+    /// Ground-truth world of the simulation: scene `.json`, map_server `.yaml` or MovingAI `.map`.
+    #[arg(long)]
+    world: Option<PathBuf>,
+    /// Cell size [m] of a MovingAI world.
+    #[arg(long)]
+    cell_size: Option<f64>,
+    /// Start pose X,Y,THETA (default: the scene's start; odometry starts here for serial).
+    #[arg(long, allow_hyphen_values = true)]
+    start: Option<String>,
+    /// Simulator settings (TOML with a [sim] table); default config/nodes/sim.toml.
+    #[arg(long)]
+    sim_config: Option<PathBuf>,
+    /// Robot file (TOML with a [robot] table); default MERLIN.
+    #[arg(long)]
+    robot: Option<PathBuf>,
+    /// Command watchdog timeout [s].
+    #[arg(long, default_value_t = 0.2)]
+    cmd_timeout: f64,
+    /// Serial device of the motor controller (serial backend).
+    #[arg(long)]
+    device: Option<PathBuf>,
+    /// Baud rate of the serial device.
+    #[arg(long, default_value_t = 115200)]
+    baud: u32,
+    /// Control rate of the serial backend [Hz].
+    #[arg(long, default_value_t = 100.0)]
+    serial_rate: f64,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let r = match args.backend.as_str() {
+        "sim" => run_sim(&args),
+        "serial" => run_serial(&args),
+        other => Err(anyhow!("--backend: {other:?} is not sim or serial")),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("merlin-bridge: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn parse_pose(s: &str) -> Result<(f64, f64, f64)> {
+    let v: Vec<f64> =
+        s.split(',').map(|t| t.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| anyhow!("--start: {s:?} is not X,Y,THETA"))?;
+    match v[..] {
+        [x, y, t] if v.iter().all(|n| n.is_finite()) => Ok((x, y, t)),
+        _ => bail!("--start: {s:?} is not X,Y,THETA of finite numbers"),
+    }
+}
+
+/// The commands side, shared by both backends: limits, watchdog, status.
+struct Commands {
+    sub: merlin_bus::Sub<DriveCommand>,
+    limits: Limits,
+    watchdog: Watchdog,
+    stopped: bool,
+}
+
+impl Commands {
+    fn new(node: &Node, limits: Limits, cmd_timeout: f64) -> Result<Self> {
+        if !(cmd_timeout.is_finite() && cmd_timeout > 0.0) {
+            bail!("--cmd-timeout: must be a number > 0 [s], got {cmd_timeout}");
+        }
+        Ok(Self { sub: node.bus.subscriber(&topics::DRIVE)?, limits, watchdog: Watchdog::new((cmd_timeout * 1e9) as u64), stopped: true })
+    }
+
+    /// What the actuators get now.
+    fn output(&mut self, node: &mut Node) -> Actuation {
+        let now = now_ns();
+        let (cmds, errors) = self.sub.drain();
+        errors.iter().for_each(|e| node.report(e));
+        for c in cmds {
+            let a = self.limits.clamp(c.speed, c.steer);
+            if !(c.speed.is_finite() && c.steer.is_finite()) {
+                node.status_always(Level::Warn, 900, &format!("drive command {} rejected: not finite; stopping", c.header.seq));
+            } else if (a.speed - c.speed).abs() > 1e-9 || (a.steer - c.steer).abs() > 1e-9 {
+                node.status(Level::Warn, 2, &format!("command ({:.3} m/s, {:.3} rad) clamped to the limits", c.speed, c.steer));
+            }
+            self.watchdog.command(now, a);
+        }
+        let out = self.watchdog.output(now);
+        let tripped = self.watchdog.tripped();
+        if tripped && !self.stopped {
+            node.status_always(Level::Warn, 1, "no fresh drive command within cmd_timeout: stopped (latched)");
+        } else if !tripped && self.stopped {
+            node.status_always(Level::Ok, 0, "driving");
+        }
+        self.stopped = tripped;
+        out
+    }
+}
+
+fn state_msg(stamp: &mut Stamper, frame: Frame, s: State, v: f64) -> VehicleState {
+    VehicleState { header: stamp.next(frame), pose: Pose2 { x: s.x, y: s.y, theta: s.theta }, v, phi: s.phi }
+}
+
+fn run_sim(a: &Args) -> Result<()> {
+    let robot = merlin_presets::robot(a.robot.as_deref())?;
+    let cfg: SimConfig = merlin_presets::table(
+        a.sim_config.as_deref(),
+        "sim",
+        "config/nodes/sim.toml",
+        include_str!("../../../../../config/nodes/sim.toml"),
+    )?;
+    if !(cfg.rate_hz.is_finite() && cfg.rate_hz >= 100.0) {
+        bail!("sim.rate_hz: must be at least 100, got {}", cfg.rate_hz);
+    }
+    let path = a.world.as_ref().ok_or_else(|| anyhow!("--world FILE is required for the sim backend (the ground truth)"))?;
+    let world = merlin_maps::load(path, LoadOptions { unknown_is_obstacle: true, cell_size: a.cell_size })?;
+    let start = match (&a.start, &world.scene) {
+        (Some(s), _) => parse_pose(s)?,
+        (None, Some(sc)) => (sc.start.x, sc.start.y, sc.start.theta),
+        (None, None) => bail!("--start X,Y,THETA is required for a world without its own start"),
+    };
+    let mut sim = SimVehicle::new(robot.clone(), cfg, State::new(start.0, start.1, start.2, 0.0));
+    let mut node = Node::start("bridge", &a.node)?;
+    let mut commands = Commands::new(&node, Limits::of(&robot), a.cmd_timeout)?;
+    let state_pub: Pub<VehicleState> = node.bus.publisher(&topics::STATE)?;
+    let truth_pub: Pub<VehicleState> = node.bus.publisher(&topics::TRUTH)?;
+    let scan_pub: Pub<Scan> = node.bus.publisher(&topics::SCAN)?;
+    let (mut state_stamp, mut truth_stamp, mut scan_stamp) = (Stamper::default(), Stamper::default(), Stamper::default());
+    let period = Duration::from_secs_f64(sim.dt());
+    let scan_every = (cfg.rate_hz / 10.0).round().max(1.0) as u64;
+    let n = cfg.beams.max(1);
+    let scan_info = |h| ScanHeader {
+        header: h,
+        angle_min: (-cfg.fov / 2.0) as f32,
+        angle_increment: if n > 1 { (cfg.fov / (n - 1) as f64) as f32 } else { 0.0 },
+        range_min: 0.02,
+        range_max: cfg.range_max as f32,
+    };
+    node.status(Level::Warn, 1, &format!("sim rover at ({:.2}, {:.2}, {:.2}), waiting for drive commands", start.0, start.1, start.2));
+    let mut next = Instant::now();
+    let mut step = 0u64;
+    while node.running() {
+        node.tick();
+        next += period;
+        let out = commands.output(&mut node);
+        sim.step(out);
+        step += 1;
+        let truth = sim.truth();
+        let state = state_msg(&mut state_stamp, Frame::Map, sim.localised(), sim.wheel_speed());
+        state_pub.publish(&state)?;
+        truth_pub.publish(&state_msg(&mut truth_stamp, Frame::Map, truth, sim.wheel_speed() * (1.0 - cfg.slip)))?;
+        if step.is_multiple_of(scan_every) {
+            let ranges = sim.scan(&world.world);
+            // stamped as the state of this step: the pose the scan was taken from
+            let header = Header { stamp_ns: state.header.stamp_ns, ..scan_stamp.next(Frame::BaseLink) };
+            scan_pub.publish(&Scan { info: scan_info(header), ranges })?;
+        }
+        if Instant::now() > next + period * 10 {
+            next = Instant::now();
+        }
+        node.sleep_until(next);
+    }
+    Ok(())
+}
+
+fn run_serial(a: &Args) -> Result<()> {
+    let robot = merlin_presets::robot(a.robot.as_deref())?;
+    let device = a.device.as_ref().ok_or_else(|| anyhow!("--device PATH is required for the serial backend"))?;
+    let mut port =
+        serial_port::SerialPort::open(device, a.baud).with_context(|| format!("{}: cannot open the serial device", device.display()))?;
+    let start = match &a.start {
+        Some(s) => parse_pose(s)?,
+        None => (0.0, 0.0, 0.0),
+    };
+    let mut odom = DeadReckoning::new(State::new(start.0, start.1, start.2, 0.0), robot.wheelbase, robot.max_steer);
+    let mut node = Node::start("bridge", &a.node)?;
+    let mut commands = Commands::new(&node, Limits::of(&robot), a.cmd_timeout)?;
+    let state_pub: Pub<VehicleState> = node.bus.publisher(&topics::STATE)?;
+    let mut stamp = Stamper::default();
+    if !(a.serial_rate.is_finite() && a.serial_rate > 0.0) {
+        bail!("--serial-rate: must be > 0, got {}", a.serial_rate);
+    }
+    let period = Duration::from_secs_f64(1.0 / a.serial_rate);
+    let mut seq = 0u64;
+    let mut next = Instant::now();
+    node.status(Level::Warn, 1, &format!("serial bridge on {}, waiting for drive commands", device.display()));
+    while node.running() {
+        node.tick();
+        next += period;
+        let out = commands.output(&mut node);
+        seq += 1;
+        let line = if commands.stopped { ToController::Stop(seq) } else { ToController::Drive { seq, cmd: out } };
+        port.write_line(&line.encode()).with_context(|| format!("{}: write", device.display()))?;
+        for l in port.read_lines().with_context(|| format!("{}: read", device.display()))? {
+            match FromController::decode(&l) {
+                Ok(FromController::Odometry { speed, servo, distance, .. }) => {
+                    let s = odom.report(distance, servo);
+                    state_pub.publish(&state_msg(&mut stamp, Frame::Odom, s, speed))?;
+                }
+                Ok(FromController::Accepted(_)) => {}
+                Ok(FromController::Error { code, text }) => {
+                    node.status_always(Level::Error, 3, &format!("controller error {code}: {text}"))
+                }
+                Err(e) => node.status_always(Level::Warn, 900, &e.to_string()),
+            }
+        }
+        node.sleep_until(next);
+    }
+    // leave the robot standing
+    let _ = port.write_line(&ToController::Stop(seq + 1).encode());
+    Ok(())
+}

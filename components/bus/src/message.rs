@@ -1,0 +1,118 @@
+//! [`Message`]: what a type needs to travel on both transports. Fixed-size messages go through
+//! iceoryx2 as they are; the variable-size ones ([`Grid`], [`Trajectory`], [`Scan`]) as their
+//! header plus a slice written straight into the loaned shared memory.
+
+use std::fmt::Debug;
+
+use merlin_interfaces::{
+    DriveCommand, Goal, Grid, GridHeader, Header, Heartbeat, Scan, ScanHeader, Status, Topic, Trajectory, TrajectoryHeader,
+    TrajectoryPoint, VehicleState,
+};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::BusError;
+use crate::local::{LocalBus, Publisher, SlicePublisher, SliceSubscriber, Subscriber};
+
+/// Sends one kind of message on the local bus.
+pub trait LocalSend<M> {
+    /// Publishes `m`.
+    fn send(&self, m: &M) -> Result<(), BusError>;
+}
+
+/// Receives one kind of message on the local bus.
+pub trait LocalReceive<M> {
+    /// The next message, if one waits.
+    fn receive(&self) -> Result<Option<M>, BusError>;
+}
+
+/// A message of merlin's graph: serde for the network and recordings, and a way onto iceoryx2.
+pub trait Message: Serialize + DeserializeOwned + Clone + Debug + 'static {
+    /// A local publisher of this message on `topic`.
+    fn local_publisher(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalSend<Self>>, BusError>;
+    /// A local subscriber of this message on `topic`.
+    fn local_subscriber(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalReceive<Self>>, BusError>;
+    /// The message's header (stamp, sequence number, frame).
+    fn header(&self) -> Header;
+}
+
+macro_rules! fixed_message {
+    ($($t:ty),*) => {$(
+        impl LocalSend<$t> for Publisher<$t> {
+            fn send(&self, m: &$t) -> Result<(), BusError> {
+                self.publish(*m)
+            }
+        }
+        impl LocalReceive<$t> for Subscriber<$t> {
+            fn receive(&self) -> Result<Option<$t>, BusError> {
+                Subscriber::receive(self)
+            }
+        }
+        impl Message for $t {
+            fn local_publisher(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalSend<Self>>, BusError> {
+                Ok(Box::new(bus.publisher::<$t>(topic)?))
+            }
+            fn local_subscriber(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalReceive<Self>>, BusError> {
+                Ok(Box::new(bus.subscriber::<$t>(topic)?))
+            }
+            fn header(&self) -> Header {
+                self.header
+            }
+        }
+    )*};
+}
+
+fixed_message!(VehicleState, Goal, DriveCommand, Status, Heartbeat);
+
+macro_rules! slice_message {
+    ($t:ty, $h:ty, $e:ty, $info:ident, $items:ident) => {
+        impl LocalSend<$t> for SlicePublisher<$h, $e> {
+            fn send(&self, m: &$t) -> Result<(), BusError> {
+                self.publish_with(m.$info, m.$items.len(), |i| m.$items[i])
+            }
+        }
+        impl LocalReceive<$t> for SliceSubscriber<$h, $e> {
+            fn receive(&self) -> Result<Option<$t>, BusError> {
+                self.receive_with(|h, items| <$t>::from_parts(*h, items.to_vec()))
+            }
+        }
+        impl Message for $t {
+            fn local_publisher(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalSend<Self>>, BusError> {
+                Ok(Box::new(bus.slice_publisher::<$h, $e>(topic)?))
+            }
+            fn local_subscriber(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalReceive<Self>>, BusError> {
+                Ok(Box::new(bus.slice_subscriber::<$h, $e>(topic)?))
+            }
+            fn header(&self) -> Header {
+                self.$info.header
+            }
+        }
+    };
+}
+
+/// Builds an owned message from its header and elements.
+trait FromParts<H, E> {
+    fn from_parts(h: H, items: Vec<E>) -> Self;
+}
+
+impl FromParts<GridHeader, i8> for Grid {
+    fn from_parts(info: GridHeader, cells: Vec<i8>) -> Self {
+        Grid { info, cells }
+    }
+}
+
+impl FromParts<TrajectoryHeader, TrajectoryPoint> for Trajectory {
+    fn from_parts(info: TrajectoryHeader, points: Vec<TrajectoryPoint>) -> Self {
+        Trajectory { info, points }
+    }
+}
+
+impl FromParts<ScanHeader, f32> for Scan {
+    fn from_parts(info: ScanHeader, ranges: Vec<f32>) -> Self {
+        Scan { info, ranges }
+    }
+}
+
+slice_message!(Grid, GridHeader, i8, info, cells);
+slice_message!(Trajectory, TrajectoryHeader, TrajectoryPoint, info, points);
+slice_message!(Scan, ScanHeader, f32, info, ranges);

@@ -1,0 +1,183 @@
+//! What every merlin process shares: its command-line options (graph prefix, robot id,
+//! transport), the clock its stamps come from, the stop signal (SIGINT/SIGTERM), its heartbeat
+//! and its status.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use merlin_interfaces::{Frame, Header, Heartbeat, Level, Status, text, topics};
+
+use crate::{Bus, BusError, LocalBus, Pub, ZenohBus, ZenohOptions};
+
+/// Options every node takes.
+#[derive(clap::Args, Debug, Clone)]
+pub struct NodeArgs {
+    /// Service prefix of the graph's iceoryx2 services (keeps graphs, and tests, apart).
+    #[arg(long, default_value = "merlin")]
+    pub prefix: String,
+    /// Robot id: the middle of every service name and Zenoh key.
+    #[arg(long, default_value = "merlin")]
+    pub robot_id: String,
+    /// Transport: `local` (iceoryx2, same machine) or `zenoh` (another machine).
+    #[arg(long, default_value = "local")]
+    pub transport: String,
+    /// Zenoh configuration file (`config/zenoh/*.json5`), for `--transport zenoh`.
+    #[arg(long)]
+    pub zenoh_config: Option<PathBuf>,
+    /// Zenoh mode: peer, client or router (overrides the file).
+    #[arg(long)]
+    pub zenoh_mode: Option<String>,
+    /// Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable; overrides the file).
+    #[arg(long)]
+    pub zenoh_listen: Vec<String>,
+    /// Zenoh endpoint to connect to (repeatable; overrides the file).
+    #[arg(long)]
+    pub zenoh_connect: Vec<String>,
+}
+
+impl NodeArgs {
+    /// The Zenoh options these arguments give.
+    pub fn zenoh_options(&self) -> ZenohOptions {
+        ZenohOptions {
+            config: self.zenoh_config.clone(),
+            mode: self.zenoh_mode.clone(),
+            listen: self.zenoh_listen.clone(),
+            connect: self.zenoh_connect.clone(),
+        }
+    }
+
+    /// Opens the transport these arguments pick, as node `name`.
+    pub fn open_bus(&self, name: &str) -> Result<Bus, BusError> {
+        match self.transport.as_str() {
+            "local" => Ok(Bus::Local(LocalBus::new(&self.prefix, &self.robot_id, name)?)),
+            "zenoh" => Ok(Bus::Zenoh(ZenohBus::open(&self.robot_id, &self.zenoh_options())?)),
+            other => Err(BusError { topic: "--transport".into(), what: "option", detail: format!("{other:?} is not local or zenoh") }),
+        }
+    }
+}
+
+/// Now on the robot's clock [ns since the Unix epoch]: every stamp of the graph comes from here.
+pub fn now_ns() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+}
+
+/// Numbers the messages of one publisher, so that a gap is visible.
+#[derive(Debug, Default, Clone)]
+pub struct Stamper {
+    seq: u64,
+}
+
+impl Stamper {
+    /// The header of the next message in `frame`, stamped now.
+    pub fn next(&mut self, frame: Frame) -> Header {
+        self.seq += 1;
+        Header { stamp_ns: now_ns(), seq: self.seq, frame }
+    }
+}
+
+fn stop_flag() -> Arc<AtomicBool> {
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let f = flag.clone();
+        // a second handler in one process is refused: then the first one's flag stays in charge
+        let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
+        flag
+    })
+    .clone()
+}
+
+/// How often a node says it lives.
+pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
+
+/// A running merlin process: its name, its bus, its heartbeat and status publishers.
+pub struct Node {
+    /// The node's name (in status, heartbeat and logs).
+    pub name: String,
+    /// The transport.
+    pub bus: Bus,
+    heartbeat: Pub<Heartbeat>,
+    status: Pub<Status>,
+    heartbeat_stamp: Stamper,
+    status_stamp: Stamper,
+    next_heartbeat: Instant,
+    stop: Arc<AtomicBool>,
+    last_status: Option<(Level, u32, String)>,
+}
+
+impl Node {
+    /// Starts node `name` on the transport of `args`; SIGINT and SIGTERM ask it to stop.
+    pub fn start(name: &str, args: &NodeArgs) -> Result<Self, BusError> {
+        let stop = stop_flag();
+        let bus = args.open_bus(name)?;
+        let heartbeat = bus.publisher(&topics::HEARTBEAT)?;
+        let status = bus.publisher(&topics::STATUS)?;
+        Ok(Self {
+            name: name.to_string(),
+            bus,
+            heartbeat,
+            status,
+            heartbeat_stamp: Stamper::default(),
+            status_stamp: Stamper::default(),
+            next_heartbeat: Instant::now(),
+            stop,
+            last_status: None,
+        })
+    }
+
+    /// Whether the node should go on (no stop signal yet).
+    pub fn running(&self) -> bool {
+        !self.stop.load(Ordering::SeqCst)
+    }
+
+    /// Publishes the heartbeat when it is due; call once per loop.
+    pub fn tick(&mut self) {
+        let now = Instant::now();
+        if now >= self.next_heartbeat {
+            self.next_heartbeat = now + HEARTBEAT_PERIOD;
+            let hb = Heartbeat { header: self.heartbeat_stamp.next(Frame::Map), node: text(&self.name), pid: std::process::id() };
+            if let Err(e) = self.heartbeat.publish(&hb) {
+                eprintln!("{}: heartbeat: {e}", self.name);
+            }
+        }
+    }
+
+    /// Publishes a status (and logs it to stderr); a status equal to the last one is sent
+    /// again only by [`Node::status_always`].
+    pub fn status(&mut self, level: Level, code: u32, reason: &str) {
+        let same = self.last_status.as_ref().is_some_and(|(l, c, r)| *l == level && *c == code && r == reason);
+        if !same {
+            self.status_always(level, code, reason);
+        }
+    }
+
+    /// Publishes a status even if it repeats the last one.
+    pub fn status_always(&mut self, level: Level, code: u32, reason: &str) {
+        eprintln!("{}: {:?}: {reason}", self.name, level);
+        let s = Status { header: self.status_stamp.next(Frame::Map), node: text(&self.name), level, code, reason: text(reason) };
+        if let Err(e) = self.status.publish(&s) {
+            eprintln!("{}: status: {e}", self.name);
+        }
+        self.last_status = Some((level, code, reason.to_string()));
+    }
+
+    /// Reports a bus error (a message that could not be read or sent) as a warning status; the
+    /// node goes on.
+    pub fn report(&mut self, e: &BusError) {
+        self.status_always(Level::Warn, 900, &e.to_string());
+    }
+
+    /// Sleeps until `deadline` (or not at all if it passed), returning early on a stop signal.
+    pub fn sleep_until(&self, deadline: Instant) {
+        while self.running() {
+            let now = Instant::now();
+            if now >= deadline {
+                return;
+            }
+            std::thread::sleep((deadline - now).min(Duration::from_millis(20)));
+        }
+    }
+}

@@ -1,0 +1,225 @@
+//! The network transport: Zenoh. Messages are CBOR (RFC 8949) under readable keys
+//! (`merlin/<robot_id>/<topic>`), so a laptop subscribes by name and any language decodes them.
+//!
+//! Sessions never scout by multicast: peers and routers are named by explicit endpoints, from a
+//! `config/zenoh/*.json5` file and the options. Topics whose QoS keeps history (the map, the
+//! trajectory, the status) also answer queries with their last value, so a subscriber that joins
+//! late asks for it and gets it, as on the local bus.
+
+use std::marker::PhantomData;
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use merlin_interfaces::{Priority, Reliability, Topic};
+use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::qos::CongestionControl;
+use zenoh::query::Reply;
+use zenoh::sample::Sample;
+
+use crate::{BusError, Message, SERIALIZED_BYTES, err_key};
+
+/// How to open a Zenoh session.
+#[derive(Debug, Clone, Default)]
+pub struct ZenohOptions {
+    /// A Zenoh configuration file (`config/zenoh/*.json5`); default: Zenoh's defaults.
+    pub config: Option<PathBuf>,
+    /// `peer`, `client` or `router` (overrides the file).
+    pub mode: Option<String>,
+    /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447` (override the file).
+    pub listen: Vec<String>,
+    /// Endpoints to connect to (override the file).
+    pub connect: Vec<String>,
+}
+
+impl ZenohOptions {
+    /// The Zenoh configuration these options describe, multicast scouting off.
+    pub fn to_config(&self) -> Result<zenoh::Config, BusError> {
+        let what = self.config.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "zenoh config".into());
+        let mut c = match &self.config {
+            Some(p) => zenoh::Config::from_file(p).map_err(|e| err_key(&what, "read config", e))?,
+            None => zenoh::Config::default(),
+        };
+        let set = |c: &mut zenoh::Config, key: &str, value: String| {
+            c.insert_json5(key, &value).map_err(|e| BusError { topic: what.clone(), what: "config field", detail: format!("{key}: {e}") })
+        };
+        set(&mut c, "scouting/multicast/enabled", "false".into())?;
+        if let Some(m) = &self.mode {
+            if !matches!(m.as_str(), "peer" | "client" | "router") {
+                return Err(BusError { topic: what, what: "config field", detail: format!("mode: {m:?} is not peer, client or router") });
+            }
+            set(&mut c, "mode", format!("{m:?}"))?;
+        }
+        let list = |v: &[String]| format!("[{}]", v.iter().map(|e| format!("{e:?}")).collect::<Vec<_>>().join(","));
+        if !self.listen.is_empty() {
+            set(&mut c, "listen/endpoints", list(&self.listen))?;
+        }
+        if !self.connect.is_empty() {
+            set(&mut c, "connect/endpoints", list(&self.connect))?;
+        }
+        Ok(c)
+    }
+}
+
+/// One process's Zenoh session.
+pub struct ZenohBus {
+    session: zenoh::Session,
+    robot_id: String,
+}
+
+/// Encodes a message as CBOR, counting the bytes in [`SERIALIZED_BYTES`].
+pub fn encode<M: Message>(m: &M) -> Vec<u8> {
+    let mut out = Vec::with_capacity(256);
+    ciborium::into_writer(m, &mut out).expect("CBOR encoding of a merlin message writes to memory and cannot fail");
+    SERIALIZED_BYTES.fetch_add(out.len() as u64, Ordering::Relaxed);
+    out
+}
+
+/// Decodes a CBOR message received on `key`; the error names the key and the field.
+pub fn decode<M: Message>(key: &str, bytes: &[u8]) -> Result<M, BusError> {
+    ciborium::from_reader(bytes).map_err(|e| err_key(key, "decode", e))
+}
+
+impl ZenohBus {
+    /// Opens a session for robot `robot_id`.
+    pub fn open(robot_id: &str, opts: &ZenohOptions) -> Result<Self, BusError> {
+        let config = opts.to_config()?;
+        let session = zenoh::open(config).wait().map_err(|e| err_key("zenoh", "open session", e))?;
+        Ok(Self { session, robot_id: robot_id.to_string() })
+    }
+
+    /// The robot id of this session's keys.
+    pub fn robot_id(&self) -> &str {
+        &self.robot_id
+    }
+
+    /// The underlying session (for tools that need raw Zenoh).
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    /// A publisher of `M` on `topic`'s key for this robot.
+    pub fn publisher<M: Message>(&self, topic: &Topic) -> Result<ZenohPublisher<M>, BusError> {
+        self.publisher_on(&topic.zenoh_key(&self.robot_id), topic)
+    }
+
+    /// A publisher of `M` on `key`, with `topic`'s QoS.
+    pub fn publisher_on<M: Message>(&self, key: &str, topic: &Topic) -> Result<ZenohPublisher<M>, BusError> {
+        let (priority, congestion, express) = match (topic.qos.priority, topic.qos.reliability) {
+            (Priority::Control, _) => (zenoh::qos::Priority::RealTime, CongestionControl::Drop, true),
+            (Priority::Data, Reliability::Reliable) => (zenoh::qos::Priority::Data, CongestionControl::Block, false),
+            (Priority::Data, Reliability::BestEffort) => (zenoh::qos::Priority::Data, CongestionControl::Drop, false),
+            (Priority::Bulk, Reliability::Reliable) => (zenoh::qos::Priority::DataLow, CongestionControl::Block, false),
+            (Priority::Bulk, Reliability::BestEffort) => (zenoh::qos::Priority::DataLow, CongestionControl::Drop, false),
+        };
+        let inner = self
+            .session
+            .declare_publisher(key.to_string())
+            .priority(priority)
+            .congestion_control(congestion)
+            .express(express)
+            .wait()
+            .map_err(|e| err_key(key, "declare publisher", e))?;
+        let last: Arc<Mutex<Option<Vec<u8>>>> = Arc::new(Mutex::new(None));
+        let queryable = if topic.qos.history > 0 {
+            let (last, reply_key) = (last.clone(), key.to_string());
+            let q = self
+                .session
+                .declare_queryable(key.to_string())
+                .callback(move |query| {
+                    let value = last.lock().ok().and_then(|l| l.clone());
+                    if let Some(bytes) = value {
+                        let _ = query.reply(reply_key.clone(), bytes).wait();
+                    }
+                })
+                .wait()
+                .map_err(|e| err_key(key, "declare queryable", e))?;
+            Some(q)
+        } else {
+            None
+        };
+        Ok(ZenohPublisher { inner, last, _queryable: queryable, key: key.to_string(), _m: PhantomData })
+    }
+
+    /// A subscriber of `M` on `topic`'s key for this robot.
+    pub fn subscriber<M: Message>(&self, topic: &Topic) -> Result<ZenohSubscriber<M>, BusError> {
+        self.subscriber_on(&topic.zenoh_key(&self.robot_id), topic.qos.history > 0)
+    }
+
+    /// A subscriber of `M` on key expression `key` (wildcards allowed: `merlin/*/state`); with
+    /// `history` it first asks publishers for their last value.
+    pub fn subscriber_on<M: Message>(&self, key: &str, history: bool) -> Result<ZenohSubscriber<M>, BusError> {
+        let inner = self.session.declare_subscriber(key.to_string()).wait().map_err(|e| err_key(key, "declare subscriber", e))?;
+        let replies = if history {
+            Some(self.session.get(key.to_string()).timeout(Duration::from_secs(5)).wait().map_err(|e| err_key(key, "query history", e))?)
+        } else {
+            None
+        };
+        Ok(ZenohSubscriber { inner, replies, key: key.to_string(), _m: PhantomData })
+    }
+}
+
+/// Publishes `M` on one key.
+pub struct ZenohPublisher<M> {
+    inner: zenoh::pubsub::Publisher<'static>,
+    last: Arc<Mutex<Option<Vec<u8>>>>,
+    _queryable: Option<zenoh::query::Queryable<()>>,
+    key: String,
+    _m: PhantomData<M>,
+}
+
+impl<M: Message> ZenohPublisher<M> {
+    /// Publishes `m`.
+    pub fn publish(&self, m: &M) -> Result<(), BusError> {
+        let bytes = encode(m);
+        if self._queryable.is_some()
+            && let Ok(mut l) = self.last.lock()
+        {
+            *l = Some(bytes.clone());
+        }
+        self.inner.put(bytes).encoding(zenoh::bytes::Encoding::APPLICATION_CBOR).wait().map_err(|e| err_key(&self.key, "put", e))
+    }
+}
+
+/// Receives `M` on one key expression.
+pub struct ZenohSubscriber<M> {
+    inner: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+    replies: Option<FifoChannelHandler<Reply>>,
+    key: String,
+    _m: PhantomData<M>,
+}
+
+impl<M: Message> ZenohSubscriber<M> {
+    /// The next message with the key it came on, if one waits; a message that does not decode
+    /// is an error naming the key (the subscriber goes on).
+    pub fn receive_keyed(&mut self) -> Result<Option<(String, M)>, BusError> {
+        if let Some(replies) = &self.replies {
+            match replies.try_recv() {
+                Ok(Some(reply)) => {
+                    if let Ok(sample) = reply.result() {
+                        let key = sample.key_expr().as_str().to_string();
+                        return decode(&key, &sample.payload().to_bytes()).map(|m| Some((key, m)));
+                    }
+                }
+                Ok(None) => {}
+                // the query is over: all replies are in
+                Err(_) => self.replies = None,
+            }
+        }
+        match self.inner.try_recv() {
+            Ok(Some(sample)) => {
+                let key = sample.key_expr().as_str().to_string();
+                decode(&key, &sample.payload().to_bytes()).map(|m| Some((key, m)))
+            }
+            Ok(None) => Ok(None),
+            Err(e) => Err(err_key(&self.key, "receive", e)),
+        }
+    }
+
+    /// The next message, if one waits.
+    pub fn receive(&mut self) -> Result<Option<M>, BusError> {
+        Ok(self.receive_keyed()?.map(|(_, m)| m))
+    }
+}

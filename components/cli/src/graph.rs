@@ -1,0 +1,130 @@
+//! The process graph file (`config/graph.toml`): per node its binary, arguments, host role and
+//! restart policy. Errors name the file and the field.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
+use serde::Deserialize;
+
+/// When a node that exited is started again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Restart {
+    /// Never.
+    Never,
+    /// When it exited with a failure or was killed by a signal.
+    OnFailure,
+    /// Whenever it exited.
+    Always,
+}
+
+/// One node of the graph.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeSpec {
+    /// Its name (unique in the graph).
+    pub name: String,
+    /// The program: a merlin binary (found beside `merlin`) or a path.
+    pub binary: String,
+    /// Its arguments; `--prefix` and `--robot-id` are added from the graph.
+    #[serde(default)]
+    pub args: Vec<String>,
+    /// The host role it runs on (`robot`, `remote`, ...).
+    #[serde(default = "robot_role")]
+    pub host: String,
+    /// The restart policy.
+    #[serde(default = "on_failure")]
+    pub restart: Restart,
+    /// Restarts before the node is given up.
+    #[serde(default = "five")]
+    pub max_restarts: u32,
+    /// First restart delay [s], doubled per restart up to 8 s.
+    #[serde(default = "half")]
+    pub backoff: f64,
+}
+
+fn robot_role() -> String {
+    "robot".into()
+}
+fn on_failure() -> Restart {
+    Restart::OnFailure
+}
+fn five() -> u32 {
+    5
+}
+fn half() -> f64 {
+    0.5
+}
+
+/// The graph's own settings.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraphSettings {
+    /// iceoryx2 service prefix.
+    pub prefix: String,
+    /// Robot id.
+    pub robot: String,
+    /// Seconds between SIGTERM and SIGKILL when stopping.
+    #[serde(default = "two")]
+    pub stop_timeout: f64,
+}
+
+fn two() -> f64 {
+    2.0
+}
+
+/// A process graph.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Graph {
+    /// The settings.
+    pub graph: GraphSettings,
+    /// The nodes.
+    #[serde(rename = "node")]
+    pub nodes: Vec<NodeSpec>,
+}
+
+impl Graph {
+    /// Reads and checks a graph file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let g: Graph = toml::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        g.validate().map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        Ok(g)
+    }
+
+    /// Unique names, usable numbers.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.graph.stop_timeout.is_finite() && self.graph.stop_timeout > 0.0) {
+            bail!("graph.stop_timeout: must be > 0, got {}", self.graph.stop_timeout);
+        }
+        if self.nodes.is_empty() {
+            bail!("node: the graph has no node");
+        }
+        for (i, n) in self.nodes.iter().enumerate() {
+            if n.name.is_empty() || self.nodes[..i].iter().any(|m| m.name == n.name) {
+                bail!("node[{i}].name: {:?} is empty or used twice", n.name);
+            }
+            if !(n.backoff.is_finite() && n.backoff >= 0.0) {
+                bail!("node[{i}].backoff: must be >= 0, got {}", n.backoff);
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_graph_loads_and_errors_name_the_field() {
+        let g = Graph::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/graph.toml")).unwrap();
+        assert!(g.nodes.iter().any(|n| n.name == "tracking" && n.restart == Restart::Always));
+        let bad: Result<Graph, _> = toml::from_str("[graph]\nprefix='a'\nrobot='b'\n[[node]]\nname='x'\nbinary='y'\nrestart='sometimes'\n");
+        assert!(bad.unwrap_err().to_string().contains("restart"));
+        let g: Graph =
+            toml::from_str("[graph]\nprefix='a'\nrobot='b'\n[[node]]\nname='x'\nbinary='y'\n[[node]]\nname='x'\nbinary='z'\n").unwrap();
+        assert!(g.validate().unwrap_err().to_string().contains("node[1].name"));
+    }
+}

@@ -1,0 +1,439 @@
+//! `merlin run`, `merlin launch` and `merlin goal`: the process graph from the command line.
+//!
+//! `merlin run` is the embedded default: it starts the whole graph with the sim bridge (on the
+//! office scene unless told otherwise), sends the goal, prints progress, and exits 0 when the
+//! robot reached the goal within tolerance without touching anything. It judges by the
+//! simulation's ground truth (`truth` topic), not by the robot's own estimate.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args;
+use merlin_bus::node::Stamper;
+use merlin_bus::{Node, NodeArgs};
+use merlin_interfaces::{Frame, Goal, Heartbeat, Level, Pose2, Status, Trajectory, VehicleState, topics};
+use merlin_maps::LoadOptions;
+use merlin_world::CollisionChecker;
+
+use crate::graph::{Graph, GraphSettings, NodeSpec, Restart};
+use crate::problem::parse_pose;
+use crate::supervisor::{Event, Supervisor};
+
+/// The office scene, compiled in, so `merlin run` works from any directory.
+const OFFICE: &str = include_str!("../../../config/scenes/office.json");
+
+/// Options of `merlin run`.
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    /// The planner's map: scene `.json`, map_server `.yaml` or MovingAI `.map` (default: the office scene).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// The simulation's ground truth, when it differs from the map (obstacles the planner does not know).
+    #[arg(long)]
+    pub world: Option<PathBuf>,
+    /// Start pose X,Y,THETA (default: the scene's).
+    #[arg(long, allow_hyphen_values = true)]
+    pub start: Option<String>,
+    /// Goal pose X,Y,THETA (default: the scene's).
+    #[arg(long, allow_hyphen_values = true)]
+    pub goal: Option<String>,
+    /// Goal position tolerance [m] (default: the scene's, else 0.5).
+    #[arg(long)]
+    pub pos_tol: Option<f64>,
+    /// Goal heading tolerance [rad] (default: the scene's, else 0.785; negative: any heading).
+    #[arg(long, allow_hyphen_values = true)]
+    pub yaw_tol: Option<f64>,
+    /// Cell size [m] of a MovingAI map.
+    #[arg(long)]
+    pub cell_size: Option<f64>,
+    /// Planner preset.
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Planner seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Give up after this long [s].
+    #[arg(long, default_value_t = 180.0)]
+    pub time_limit: f64,
+    /// Where the nodes' logs go.
+    #[arg(long, default_value = "logs/latest")]
+    pub log_dir: PathBuf,
+    /// iceoryx2 service prefix (default: merlin-run-<pid>, so runs never meet).
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Robot id.
+    #[arg(long, default_value = "merlin")]
+    pub robot_id: String,
+    /// Also start the Zenoh gateway, listening here (e.g. tcp/127.0.0.1:7447), for remote monitoring and goals.
+    #[arg(long)]
+    pub zenoh_listen: Vec<String>,
+    /// Print the outcome as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Options of `merlin launch`.
+#[derive(Args, Debug, Clone)]
+pub struct LaunchArgs {
+    /// The graph file.
+    pub graph: PathBuf,
+    /// Start the nodes of this host role.
+    #[arg(long, default_value = "robot")]
+    pub host: String,
+    /// Where the nodes' logs go.
+    #[arg(long, default_value = "logs/latest")]
+    pub log_dir: PathBuf,
+}
+
+/// Options of `merlin goal`.
+#[derive(Args, Debug, Clone)]
+pub struct GoalArgs {
+    /// Goal pose X,Y,THETA [m, m, rad].
+    #[arg(allow_hyphen_values = true)]
+    pub pose: String,
+    /// Position tolerance [m].
+    #[arg(long, default_value_t = 0.5)]
+    pub pos_tol: f64,
+    /// Heading tolerance [rad] (negative: any heading).
+    #[arg(long, default_value_t = std::f64::consts::FRAC_PI_4, allow_hyphen_values = true)]
+    pub yaw_tol: f64,
+    /// Wait this long [s] for the planner (or the gateway) to acknowledge.
+    #[arg(long, default_value_t = 10.0)]
+    pub wait: f64,
+    /// The graph to talk to, locally or over Zenoh.
+    #[command(flatten)]
+    pub node: NodeArgs,
+}
+
+fn stop_flag() -> Arc<std::sync::atomic::AtomicBool> {
+    use std::sync::OnceLock;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    FLAG.get_or_init(|| {
+        let f = Arc::new(AtomicBool::new(false));
+        let g = f.clone();
+        let _ = ctrlc::set_handler(move || g.store(true, Ordering::SeqCst));
+        f
+    })
+    .clone()
+}
+
+fn stopped() -> bool {
+    stop_flag().load(std::sync::atomic::Ordering::SeqCst)
+}
+
+fn print_events(events: &[Event], t0: Instant) {
+    for e in events {
+        let t = t0.elapsed().as_secs_f64();
+        match e {
+            Event::Started { node, pid, restarts: 0 } => eprintln!("[{t:7.2} s] {node}: started (pid {pid})"),
+            Event::Started { node, pid, restarts } => eprintln!("[{t:7.2} s] {node}: restarted (pid {pid}, restart {restarts})"),
+            Event::Exited { node, status, restarting } => {
+                eprintln!("[{t:7.2} s] {node}: {status}{}", if *restarting { "; restarting" } else { "" })
+            }
+        }
+    }
+}
+
+/// Runs `merlin launch`.
+pub fn run_launch(a: &LaunchArgs) -> Result<ExitCode> {
+    let graph = Graph::load(&a.graph)?;
+    stop_flag();
+    let t0 = Instant::now();
+    let (mut sup, events) = Supervisor::start(graph, &a.host, &a.log_dir)?;
+    print_events(&events, t0);
+    eprintln!("merlin launch: running; logs in {}; Ctrl-C stops the graph", a.log_dir.display());
+    while !stopped() {
+        print_events(&sup.poll(), t0);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    eprintln!("merlin launch: stopping");
+    sup.stop();
+    Ok(ExitCode::SUCCESS)
+}
+
+fn node(name: &str, binary: &str, args: Vec<String>, restart: Restart) -> NodeSpec {
+    NodeSpec { name: name.into(), binary: binary.into(), args, host: "robot".into(), restart, max_restarts: 5, backoff: 0.2 }
+}
+
+fn path_arg(p: &Path) -> String {
+    p.display().to_string()
+}
+
+/// The outcome of a run.
+#[derive(Debug, serde::Serialize)]
+struct Outcome {
+    reached: bool,
+    a_s: Option<f64>,
+    heading_error: Option<f64>,
+    time: f64,
+    plans: u64,
+    replans: u64,
+    collisions: u64,
+    reason: String,
+}
+
+/// Runs `merlin run`.
+pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
+    std::fs::create_dir_all(&a.log_dir).with_context(|| format!("{}: cannot create the log directory", a.log_dir.display()))?;
+    let map_path = match &a.map {
+        Some(p) => p.clone(),
+        None => {
+            let p = a.log_dir.join("office.json");
+            std::fs::write(&p, OFFICE).with_context(|| format!("{}: cannot write", p.display()))?;
+            p
+        }
+    };
+    let world_path = a.world.clone().unwrap_or_else(|| map_path.clone());
+    let opts = LoadOptions { unknown_is_obstacle: true, cell_size: a.cell_size };
+    let map = merlin_maps::load(&map_path, opts)?;
+    let truth_world = merlin_maps::load(&world_path, opts)?;
+    let scene = map.scene.as_ref();
+    let start = match (&a.start, scene) {
+        (Some(s), _) => parse_pose("start", s)?,
+        (None, Some(s)) => (s.start.x, s.start.y, s.start.theta),
+        (None, None) => bail!("--start X,Y,THETA is required for a map without its own start"),
+    };
+    let goal = match (&a.goal, scene) {
+        (Some(g), _) => parse_pose("goal", g)?,
+        (None, Some(s)) => (s.goal.x, s.goal.y, s.goal.theta),
+        (None, None) => bail!("--goal X,Y,THETA is required for a map without its own goal"),
+    };
+    let pos_tol = a.pos_tol.or(scene.map(|s| s.goal.pos_tol)).unwrap_or(0.5);
+    let yaw_tol = match a.yaw_tol {
+        Some(t) if t < 0.0 => None,
+        Some(t) => Some(t),
+        None => scene.map_or(Some(std::f64::consts::FRAC_PI_4), |s| s.goal.yaw_tol),
+    };
+    let robot = merlin_presets::robot(None)?;
+    let truth_checker = CollisionChecker::new(Arc::new(truth_world.world), robot.footprint);
+
+    let prefix = a.prefix.clone().unwrap_or_else(|| format!("merlin-run-{}", std::process::id()));
+    let start_arg = format!("{},{},{}", start.0, start.1, start.2);
+    let mut bridge = vec!["--backend".into(), "sim".into(), "--world".into(), path_arg(&world_path), "--start".into(), start_arg];
+    let mut mapping = vec!["--map".into(), path_arg(&map_path), "--fuse-scans".into()];
+    if let Some(c) = a.cell_size {
+        bridge.extend(["--cell-size".into(), c.to_string()]);
+        mapping.extend(["--cell-size".into(), c.to_string()]);
+    }
+    let mut nodes = vec![
+        node("bridge", "merlin-bridge", bridge, Restart::OnFailure),
+        node("mapping", "merlin-mapping", mapping, Restart::OnFailure),
+        node(
+            "planning",
+            "merlin-planning",
+            vec!["--preset".into(), a.preset.clone(), "--seed".into(), a.seed.to_string()],
+            Restart::OnFailure,
+        ),
+        node("tracking", "merlin-tracking", vec![], Restart::Always),
+    ];
+    if !a.zenoh_listen.is_empty() {
+        let mut g = vec![];
+        for l in &a.zenoh_listen {
+            g.extend(["--zenoh-listen".into(), l.clone()]);
+        }
+        nodes.push(node("gateway", "merlin-gateway", g, Restart::Always));
+    }
+    let graph = Graph { graph: GraphSettings { prefix: prefix.clone(), robot: a.robot_id.clone(), stop_timeout: 2.0 }, nodes };
+    graph.validate()?;
+    let names: Vec<String> = graph.nodes.iter().map(|n| n.name.clone()).collect();
+
+    stop_flag();
+    let t0 = Instant::now();
+    let args = NodeArgs {
+        prefix: prefix.clone(),
+        robot_id: a.robot_id.clone(),
+        transport: "local".into(),
+        zenoh_config: None,
+        zenoh_mode: None,
+        zenoh_listen: vec![],
+        zenoh_connect: vec![],
+    };
+    let watcher = Node::start("run", &args)?;
+    let mut status = watcher.bus.subscriber::<Status>(&topics::STATUS)?;
+    let mut heartbeats = watcher.bus.subscriber::<Heartbeat>(&topics::HEARTBEAT)?;
+    let mut truth = watcher.bus.subscriber::<VehicleState>(&topics::TRUTH)?;
+    let mut trajectories = watcher.bus.subscriber::<Trajectory>(&topics::TRAJECTORY)?;
+    let goal_pub = watcher.bus.publisher::<Goal>(&topics::GOAL)?;
+    let (mut sup, events) = Supervisor::start(graph, "robot", &a.log_dir)?;
+    print_events(&events, t0);
+
+    let goal_msg = Goal {
+        header: Stamper::default().next(Frame::Map),
+        pose: Pose2 { x: goal.0, y: goal.1, theta: goal.2 },
+        pos_tol,
+        yaw_tol: yaw_tol.unwrap_or(std::f64::consts::PI),
+        heading_free: yaw_tol.is_none(),
+    };
+    goal_msg.validate().map_err(|e| anyhow!("--goal: {e}"))?;
+    let mut alive: Vec<String> = Vec::new();
+    let mut goal_sent = false;
+    let mut last_truth: Option<VehicleState> = None;
+    let mut in_collision = false;
+    let mut out =
+        Outcome { reached: false, a_s: None, heading_error: None, time: 0.0, plans: 0, replans: 0, collisions: 0, reason: String::new() };
+    let mut next_progress = Instant::now() + Duration::from_secs(2);
+    let deadline = t0 + Duration::from_secs_f64(a.time_limit);
+    eprintln!(
+        "merlin run: {} from ({:.2}, {:.2}, {:.2}) to ({:.2}, {:.2}, {:.2}), logs in {}",
+        map_path.display(),
+        start.0,
+        start.1,
+        start.2,
+        goal.0,
+        goal.1,
+        goal.2,
+        a.log_dir.display()
+    );
+    let finished = loop {
+        if stopped() {
+            break "interrupted".to_string();
+        }
+        if Instant::now() > deadline {
+            break format!("time limit of {} s passed", a.time_limit);
+        }
+        print_events(&sup.poll(), t0);
+        let gave_up = sup.gave_up();
+        if !gave_up.is_empty() {
+            break format!("node {} failed and is not restarted", gave_up.join(", "));
+        }
+        for hb in heartbeats.drain().0 {
+            let n = hb.node.to_string();
+            if !alive.contains(&n) {
+                alive.push(n);
+            }
+        }
+        if !goal_sent && names.iter().all(|n| alive.contains(n)) {
+            goal_pub.publish(&Goal { header: Stamper::default().next(Frame::Map), ..goal_msg })?;
+            goal_sent = true;
+            eprintln!("[{:7.2} s] run: every node is up; goal sent", t0.elapsed().as_secs_f64());
+        }
+        let mut reached_status = false;
+        let mut failed: Option<String> = None;
+        for s in status.drain().0 {
+            let node = s.node.to_string();
+            if node == "run" {
+                continue;
+            }
+            eprintln!("[{:7.2} s] {node}: {}", t0.elapsed().as_secs_f64(), s.reason);
+            match (node.as_str(), s.level, s.code) {
+                ("tracking", _, 2) => reached_status = true,
+                ("planning", Level::Error, _) => failed = Some(format!("planning: {}", s.reason)),
+                ("planning", _, 3) | ("planning", _, 4) => out.replans += 1,
+                _ => {}
+            }
+        }
+        for t in trajectories.drain().0 {
+            if !t.points.is_empty() {
+                out.plans += 1;
+            }
+        }
+        for s in truth.drain().0 {
+            let hit = !truth_checker.is_valid(s.pose.x, s.pose.y, s.pose.theta);
+            if hit && !in_collision {
+                out.collisions += 1;
+                eprintln!("[{:7.2} s] run: COLLISION at ({:.2}, {:.2})", t0.elapsed().as_secs_f64(), s.pose.x, s.pose.y);
+            }
+            in_collision = hit;
+            last_truth = Some(s);
+        }
+        if let Some(f) = failed {
+            break f;
+        }
+        if Instant::now() >= next_progress
+            && let Some(s) = last_truth
+        {
+            next_progress = Instant::now() + Duration::from_secs(2);
+            let d = (s.pose.x - goal.0).hypot(s.pose.y - goal.1);
+            eprintln!(
+                "[{:7.2} s] run: robot at ({:.2}, {:.2}), {:.2} m to the goal, {:.2} m/s",
+                t0.elapsed().as_secs_f64(),
+                s.pose.x,
+                s.pose.y,
+                d,
+                s.v
+            );
+        }
+        if reached_status {
+            // let the robot settle on its last command, then judge by the ground truth
+            std::thread::sleep(Duration::from_millis(200));
+            if let (Some(s), _) = truth.latest() {
+                last_truth = Some(s);
+            }
+            let s = last_truth.ok_or_else(|| anyhow!("no ground truth received from the bridge"))?;
+            let a_s = (s.pose.x - goal.0).hypot(s.pose.y - goal.1);
+            let dh = merlin_planner::state::wrap_angle(s.pose.theta - goal.2).abs();
+            out.a_s = Some(a_s);
+            out.heading_error = Some(dh);
+            out.reached = a_s <= pos_tol && yaw_tol.is_none_or(|t| dh <= t) && out.collisions == 0;
+            break if out.reached {
+                "goal reached".to_string()
+            } else {
+                format!(
+                    "tracking stopped outside the goal region (A_S {a_s:.3} m, heading error {dh:.3} rad, {} collisions)",
+                    out.collisions
+                )
+            };
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    out.time = t0.elapsed().as_secs_f64();
+    out.reason = finished;
+    sup.stop();
+    drop(watcher);
+    if a.json {
+        println!("{}", serde_json::to_string(&out)?);
+    } else {
+        println!(
+            "merlin run: {}: A_S = {} m, heading error = {} rad, {:.1} s, {} plan(s), {} replan(s), {} collision(s)",
+            out.reason,
+            out.a_s.map_or("-".into(), |v| format!("{v:.3}")),
+            out.heading_error.map_or("-".into(), |v| format!("{v:.3}")),
+            out.time,
+            out.plans,
+            out.replans,
+            out.collisions
+        );
+    }
+    Ok(if out.reached { ExitCode::SUCCESS } else { ExitCode::from(2) })
+}
+
+/// Runs `merlin goal`.
+pub fn run_goal(a: &GoalArgs) -> Result<ExitCode> {
+    let (x, y, theta) = parse_pose("goal", &a.pose)?;
+    let node = Node::start("goal", &a.node)?;
+    let mut status = node.bus.subscriber::<Status>(&topics::STATUS)?;
+    let publ = node.bus.publisher::<Goal>(&topics::GOAL)?;
+    let mut stamp = Stamper::default();
+    let g = Goal {
+        header: stamp.next(Frame::Map),
+        pose: Pose2 { x, y, theta },
+        pos_tol: a.pos_tol,
+        yaw_tol: if a.yaw_tol < 0.0 { std::f64::consts::PI } else { a.yaw_tol },
+        heading_free: a.yaw_tol < 0.0,
+    };
+    g.validate().map_err(|e| anyhow!("goal: {e}"))?;
+    let t0 = Instant::now();
+    let mut next_send = Instant::now();
+    while t0.elapsed().as_secs_f64() < a.wait && node.running() {
+        if Instant::now() >= next_send {
+            publ.publish(&Goal { header: stamp.next(Frame::Map), ..g })?;
+            next_send = Instant::now() + Duration::from_millis(500);
+        }
+        for s in status.drain().0 {
+            let who = s.node.to_string();
+            let reason = s.reason.to_string();
+            let ack = (who == "planning" && (s.code == 1 || s.code == 20)) || (who == "gateway" && (s.code == 10 || s.code == 20));
+            if ack {
+                println!("{who}: {reason}");
+                return Ok(if s.level == Level::Error || s.code == 20 { ExitCode::from(2) } else { ExitCode::SUCCESS });
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    eprintln!("merlin goal: no acknowledgement within {} s (is the graph running with --prefix/--robot as given?)", a.wait);
+    Ok(ExitCode::from(2))
+}

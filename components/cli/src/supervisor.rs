@@ -1,0 +1,182 @@
+//! The supervisor of `merlin launch` and `merlin run`: starts each node as a child process with
+//! its output in a log file, restarts it by its policy (exponential backoff, a restart limit),
+//! and stops the graph cleanly: SIGTERM, then SIGKILL after the stop timeout.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+
+use crate::graph::{Graph, NodeSpec, Restart};
+
+/// What happened to a node.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// Started (again) with this pid.
+    Started {
+        /// Node name.
+        node: String,
+        /// Its pid.
+        pid: u32,
+        /// Restarts so far.
+        restarts: u32,
+    },
+    /// Exited; `status` in words.
+    Exited {
+        /// Node name.
+        node: String,
+        /// How it ended.
+        status: String,
+        /// Whether it will be restarted.
+        restarting: bool,
+    },
+}
+
+struct Managed {
+    spec: NodeSpec,
+    child: Option<Child>,
+    restarts: u32,
+    restart_at: Option<Instant>,
+    given_up: bool,
+}
+
+/// A running graph.
+pub struct Supervisor {
+    graph: Graph,
+    nodes: Vec<Managed>,
+    bin_dir: PathBuf,
+    log_dir: PathBuf,
+}
+
+/// Where merlin's binaries are: beside the running `merlin`.
+pub fn bin_dir() -> PathBuf {
+    std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| PathBuf::from("."))
+}
+
+impl Supervisor {
+    /// Starts the nodes of `graph` whose host role is `host`, writing each one's output to
+    /// `log_dir/<node>.log`.
+    pub fn start(graph: Graph, host: &str, log_dir: &Path) -> Result<(Self, Vec<Event>)> {
+        std::fs::create_dir_all(log_dir).with_context(|| format!("{}: cannot create the log directory", log_dir.display()))?;
+        let nodes = graph
+            .nodes
+            .iter()
+            .filter(|n| n.host == host)
+            .map(|n| Managed { spec: n.clone(), child: None, restarts: 0, restart_at: None, given_up: false })
+            .collect();
+        let mut s = Self { graph, nodes, bin_dir: bin_dir(), log_dir: log_dir.to_path_buf() };
+        let mut events = Vec::new();
+        for i in 0..s.nodes.len() {
+            events.push(s.spawn(i)?);
+        }
+        Ok((s, events))
+    }
+
+    fn spawn(&mut self, i: usize) -> Result<Event> {
+        let m = &mut self.nodes[i];
+        let exe = if m.spec.binary.contains('/') { PathBuf::from(&m.spec.binary) } else { self.bin_dir.join(&m.spec.binary) };
+        let log_path = self.log_dir.join(format!("{}.log", m.spec.name));
+        let log =
+            File::options().create(true).append(true).open(&log_path).with_context(|| format!("{}: cannot open", log_path.display()))?;
+        let child = Command::new(&exe)
+            .args(["--prefix", &self.graph.graph.prefix, "--robot-id", &self.graph.graph.robot])
+            .args(&m.spec.args)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            .spawn()
+            .with_context(|| format!("node {}: cannot start {}", m.spec.name, exe.display()))?;
+        let pid = child.id();
+        m.child = Some(child);
+        m.restart_at = None;
+        Ok(Event::Started { node: m.spec.name.clone(), pid, restarts: m.restarts })
+    }
+
+    /// Checks every node: reaps the ones that exited, restarts those due. Call often.
+    pub fn poll(&mut self) -> Vec<Event> {
+        let mut events = Vec::new();
+        for i in 0..self.nodes.len() {
+            let m = &mut self.nodes[i];
+            if let Some(child) = m.child.as_mut()
+                && let Ok(Some(status)) = child.try_wait()
+            {
+                m.child = None;
+                let failed = !status.success();
+                let wanted = match m.spec.restart {
+                    Restart::Never => false,
+                    Restart::OnFailure => failed,
+                    Restart::Always => true,
+                };
+                let restarting = wanted && m.restarts < m.spec.max_restarts;
+                if restarting {
+                    let delay = (m.spec.backoff * 2f64.powi(m.restarts as i32)).min(8.0);
+                    m.restart_at = Some(Instant::now() + Duration::from_secs_f64(delay));
+                } else if wanted {
+                    m.given_up = true;
+                }
+                events.push(Event::Exited { node: m.spec.name.clone(), status: describe(status), restarting });
+            }
+            if m.restart_at.is_some_and(|t| Instant::now() >= t) {
+                m.restarts += 1;
+                match self.spawn(i) {
+                    Ok(e) => events.push(e),
+                    Err(e) => {
+                        let m = &mut self.nodes[i];
+                        m.restart_at = None;
+                        m.given_up = true;
+                        events.push(Event::Exited { node: m.spec.name.clone(), status: format!("{e:#}"), restarting: false });
+                    }
+                }
+            }
+        }
+        events
+    }
+
+    /// Whether any node ran out of restarts.
+    pub fn gave_up(&self) -> Vec<String> {
+        self.nodes.iter().filter(|m| m.given_up).map(|m| m.spec.name.clone()).collect()
+    }
+
+    /// Stops every node: SIGTERM, then SIGKILL for those still running after the stop timeout.
+    pub fn stop(&mut self) {
+        for m in &mut self.nodes {
+            m.restart_at = None;
+            if let Some(c) = &m.child {
+                // SAFETY: kill(2) on the pid of our own child, which has not been reaped yet.
+                unsafe {
+                    libc::kill(c.id() as libc::pid_t, libc::SIGTERM);
+                }
+            }
+        }
+        let deadline = Instant::now() + Duration::from_secs_f64(self.graph.graph.stop_timeout);
+        while Instant::now() < deadline && self.nodes.iter_mut().any(|m| m.child.as_mut().is_some_and(|c| matches!(c.try_wait(), Ok(None))))
+        {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        for m in &mut self.nodes {
+            if let Some(mut c) = m.child.take() {
+                if matches!(c.try_wait(), Ok(None)) {
+                    let _ = c.kill();
+                }
+                let _ = c.wait();
+            }
+        }
+    }
+}
+
+impl Drop for Supervisor {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+fn describe(s: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (s.code(), s.signal()) {
+        (Some(c), _) => format!("exit status {c}"),
+        (None, Some(sig)) => format!("killed by signal {sig}"),
+        _ => "ended".into(),
+    }
+}

@@ -1,0 +1,147 @@
+//! `merlin-gateway`: the robot's door to the network. It forwards chosen local (iceoryx2) topics
+//! to Zenoh under `merlin/<robot_id>/<topic>`, and takes goals from `merlin/<robot_id>/goal`
+//! (and, with `--allow-teleop`, drive commands from `merlin/<robot_id>/teleop`) into the local
+//! graph after validating them. It is a process of its own, so the local control loop never
+//! waits on the network: a slow or absent remote side only ever slows the gateway.
+//!
+//! Status codes: 0 forwarding, 10 remote goal accepted, 20 remote message rejected, 900 bad
+//! message.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, anyhow};
+use clap::Parser;
+use merlin_bus::remote::{ZenohPublisher, ZenohSubscriber};
+use merlin_bus::{Bus, BusError, LocalBus, Message, Node, NodeArgs, Pub, Sub, ZenohBus};
+use merlin_interfaces::{DriveCommand, Goal, Grid, Heartbeat, Level, Scan, Status, Topic, Trajectory, VehicleState, topics};
+
+/// Forward local topics to Zenoh; take goals from it.
+#[derive(Parser, Debug)]
+#[command(name = "merlin-gateway", version, about)]
+struct Args {
+    /// The local graph (prefix, robot id) and the Zenoh session (config file, mode, endpoints).
+    #[command(flatten)]
+    node: NodeArgs,
+    /// Local topics forwarded to Zenoh, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "state,truth,trajectory,status,heartbeat,map,map_update,scan")]
+    forward: Vec<String>,
+    /// Accept drive commands from `merlin/<robot>/teleop` (off: nobody on the network can steer).
+    #[arg(long)]
+    allow_teleop: bool,
+    /// Robot file (TOML with a [robot] table), for the teleop limits; default MERLIN.
+    #[arg(long)]
+    robot: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("merlin-gateway: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Moves one topic from the local bus to Zenoh.
+trait Forward {
+    /// Forwards what waits; returns how many and the errors met.
+    fn pump(&mut self) -> (usize, Vec<BusError>);
+}
+
+struct Forwarder<M: Message> {
+    from: Sub<M>,
+    to: ZenohPublisher<M>,
+}
+
+impl<M: Message> Forward for Forwarder<M> {
+    fn pump(&mut self) -> (usize, Vec<BusError>) {
+        let (all, mut errors) = self.from.drain();
+        for m in &all {
+            if let Err(e) = self.to.publish(m) {
+                errors.push(e);
+            }
+        }
+        (all.len(), errors)
+    }
+}
+
+fn forwarder<M: Message>(local: &Bus, zenoh: &ZenohBus, t: &Topic) -> Result<Box<dyn Forward>> {
+    Ok(Box::new(Forwarder::<M> { from: local.subscriber(t)?, to: zenoh.publisher(t)? }))
+}
+
+fn run(a: &Args) -> Result<()> {
+    let robot = merlin_presets::robot(a.robot.as_deref())?;
+    let local = Bus::Local(LocalBus::new(&a.node.prefix, &a.node.robot_id, "gateway-forward")?);
+    let zenoh = ZenohBus::open(&a.node.robot_id, &a.node.zenoh_options())?;
+    let local_args = NodeArgs { transport: "local".into(), ..a.node.clone() };
+    let mut node = Node::start("gateway", &local_args)?;
+    let mut forwards: Vec<Box<dyn Forward>> = Vec::new();
+    for name in &a.forward {
+        let t = topics::by_name(name).ok_or_else(|| anyhow!("--forward: unknown topic {name:?}"))?;
+        forwards.push(match t.payload {
+            "Grid" => forwarder::<Grid>(&local, &zenoh, t)?,
+            "VehicleState" => forwarder::<VehicleState>(&local, &zenoh, t)?,
+            "Scan" => forwarder::<Scan>(&local, &zenoh, t)?,
+            "Goal" => forwarder::<Goal>(&local, &zenoh, t)?,
+            "Trajectory" => forwarder::<Trajectory>(&local, &zenoh, t)?,
+            "Status" => forwarder::<Status>(&local, &zenoh, t)?,
+            "Heartbeat" => forwarder::<Heartbeat>(&local, &zenoh, t)?,
+            "DriveCommand" => forwarder::<DriveCommand>(&local, &zenoh, t)?,
+            other => return Err(anyhow!("--forward: topic {name} carries {other}, which the gateway cannot forward")),
+        });
+    }
+    let mut remote_goals: ZenohSubscriber<Goal> = zenoh.subscriber_on(&topics::GOAL.zenoh_key(&a.node.robot_id), false)?;
+    let goal_pub: Pub<Goal> = local.publisher(&topics::GOAL)?;
+    let teleop_key = format!("merlin/{}/teleop", a.node.robot_id);
+    let mut teleop: Option<(ZenohSubscriber<DriveCommand>, Pub<DriveCommand>)> =
+        if a.allow_teleop { Some((zenoh.subscriber_on(&teleop_key, false)?, local.publisher(&topics::DRIVE)?)) } else { None };
+    node.status(
+        Level::Ok,
+        0,
+        &format!("forwarding {} to Zenoh; goals from {}", a.forward.join(","), topics::GOAL.zenoh_key(&a.node.robot_id)),
+    );
+    let max_speed = robot.v_max.max(robot.reverse_speed());
+    while node.running() {
+        node.tick();
+        let cycle = Instant::now() + Duration::from_millis(5);
+        for f in forwards.iter_mut() {
+            let (_, errors) = f.pump();
+            errors.iter().for_each(|e| node.report(e));
+        }
+        loop {
+            match remote_goals.receive() {
+                Ok(Some(g)) => match g.validate() {
+                    Ok(()) => {
+                        goal_pub.publish(&g)?;
+                        node.status_always(
+                            Level::Ok,
+                            10,
+                            &format!("remote goal ({:.2}, {:.2}, {:.2}) accepted", g.pose.x, g.pose.y, g.pose.theta),
+                        );
+                    }
+                    Err(e) => node.status_always(Level::Warn, 20, &format!("remote goal rejected: {e}")),
+                },
+                Ok(None) => break,
+                Err(e) => node.status_always(Level::Warn, 20, &format!("remote goal rejected: {e}")),
+            }
+        }
+        if let Some((sub, publ)) = teleop.as_mut() {
+            loop {
+                match sub.receive() {
+                    Ok(Some(c)) => match c.validate(max_speed, robot.max_steer) {
+                        Ok(()) => publ.publish(&c)?,
+                        Err(e) => node.status_always(Level::Warn, 20, &format!("teleop command rejected: {e}")),
+                    },
+                    Ok(None) => break,
+                    Err(e) => node.status_always(Level::Warn, 20, &format!("teleop command rejected: {e}")),
+                }
+            }
+        }
+        node.sleep_until(cycle);
+    }
+    Ok(())
+}

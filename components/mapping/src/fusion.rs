@@ -1,0 +1,146 @@
+//! Range scans into the occupancy grid: a beam's end point votes for its cell, and a free cell
+//! that gathers `min_hits` votes becomes occupied. Hits close to an obstacle the map already holds
+//! are that obstacle seen again (odometry drift moves them by a few centimetres) and do not vote;
+//! hits outside the grid, or near its edge, are the map's edge. Cells are only ever added: a scan never erases an
+//! obstacle of the loaded map.
+
+use merlin_interfaces::Scan;
+use merlin_world::{Cell, OccupancyGrid};
+
+/// Settings of the fusion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FusionConfig {
+    /// Votes a cell needs to become occupied.
+    pub min_hits: u16,
+    /// Hits within this distance [m] of an obstacle of the loaded map do not vote.
+    pub known_guard: f64,
+}
+
+impl Default for FusionConfig {
+    fn default() -> Self {
+        Self { min_hits: 3, known_guard: 0.15 }
+    }
+}
+
+/// The grid, the votes, and the distance of each cell to the loaded map's obstacles.
+#[derive(Debug, Clone)]
+pub struct ScanFuser {
+    grid: OccupancyGrid,
+    votes: Vec<u16>,
+    near_known: Vec<bool>,
+    cfg: FusionConfig,
+}
+
+impl ScanFuser {
+    /// Starts from the loaded map `grid`.
+    pub fn new(grid: OccupancyGrid, cfg: FusionConfig) -> Self {
+        let (w, h) = (grid.width, grid.height);
+        let reach = (cfg.known_guard / grid.resolution).ceil() as isize;
+        let mut near_known = vec![false; w * h];
+        // the map's edge is an obstacle too (the planner never leaves the map): beams that end
+        // there see the edge, not a new obstacle
+        let border = reach.max(1) as usize;
+        for r in 0..h {
+            for c in 0..w {
+                if r < border || c < border || r + border >= h || c + border >= w {
+                    near_known[r * w + c] = true;
+                }
+            }
+        }
+        for r in 0..h {
+            for c in 0..w {
+                if grid.cells[r * w + c] != Cell::Occupied {
+                    continue;
+                }
+                for dr in -reach..=reach {
+                    for dc in -reach..=reach {
+                        let (rr, cc) = (r as isize + dr, c as isize + dc);
+                        if rr >= 0 && cc >= 0 && (rr as usize) < h && (cc as usize) < w {
+                            near_known[rr as usize * w + cc as usize] = true;
+                        }
+                    }
+                }
+            }
+        }
+        Self { votes: vec![0; w * h], near_known, grid, cfg }
+    }
+
+    /// The grid with every obstacle found so far.
+    pub fn grid(&self) -> &OccupancyGrid {
+        &self.grid
+    }
+
+    /// Fuses `scan`, taken at pose (x, y, theta) of the sensor; returns the cells that became
+    /// occupied.
+    pub fn fuse(&mut self, x: f64, y: f64, theta: f64, scan: &Scan) -> Vec<(usize, usize)> {
+        let mut added = Vec::new();
+        let info = &scan.info;
+        for (i, &r) in scan.ranges.iter().enumerate() {
+            if !r.is_finite() || r < info.range_min || r >= info.range_max {
+                continue;
+            }
+            let a = theta + (info.angle_min + info.angle_increment * i as f32) as f64;
+            // a hit lies on the obstacle's surface: go half a cell further to land inside it
+            let d = r as f64 + self.grid.resolution * 0.5;
+            let (hx, hy) = (x + d * a.cos(), y + d * a.sin());
+            let Some((c, row)) = self.grid.cell_of(hx, hy) else { continue };
+            let k = row * self.grid.width + c;
+            if self.near_known[k] || self.grid.cells[k] == Cell::Occupied {
+                continue;
+            }
+            self.votes[k] = self.votes[k].saturating_add(1);
+            if self.votes[k] >= self.cfg.min_hits {
+                self.grid.cells[k] = Cell::Occupied;
+                added.push((c, row));
+            }
+        }
+        added
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use merlin_interfaces::ScanHeader;
+
+    fn scan(ranges: Vec<f32>) -> Scan {
+        let n = ranges.len() as f32;
+        Scan {
+            info: ScanHeader {
+                angle_min: -0.5,
+                angle_increment: if n > 1.0 { 1.0 / (n - 1.0) } else { 0.0 },
+                range_min: 0.05,
+                range_max: 8.0,
+                ..Default::default()
+            },
+            ranges,
+        }
+    }
+
+    #[test]
+    fn new_obstacles_need_votes_and_known_ones_are_left_alone() {
+        // 4 x 4 m at 0.1 m, a wall along x = 3.5 m
+        let (w, h) = (40, 40);
+        let mut cells = vec![Cell::Free; w * h];
+        for r in 0..h {
+            cells[r * w + 35] = Cell::Occupied;
+        }
+        let grid = OccupancyGrid::new(w, h, 0.1, [0.0, 0.0], cells).unwrap();
+        let mut f = ScanFuser::new(grid, FusionConfig::default());
+        // one beam straight ahead (angle_min -0.5 + 0.5 = 0 for 3 beams at index 1), hitting at 2 m
+        let s = scan(vec![f32::INFINITY, 1.95, f32::INFINITY]);
+        assert!(f.fuse(0.5, 2.05, 0.0, &s).is_empty(), "one vote is not enough");
+        assert!(f.fuse(0.5, 2.05, 0.0, &s).is_empty());
+        let added = f.fuse(0.5, 2.05, 0.0, &s);
+        assert_eq!(added, vec![(25, 20)], "the third vote marks the cell at x = 2.5 m");
+        assert_eq!(f.grid().get(25, 20), Cell::Occupied);
+        // the known wall seen again, a little off: no change
+        let wall = scan(vec![f32::INFINITY, 2.93, f32::INFINITY]);
+        for _ in 0..5 {
+            assert!(f.fuse(0.5, 1.05, 0.0, &wall).is_empty());
+        }
+        // out of range and outside the grid: ignored
+        let far = scan(vec![f32::INFINITY, 9.0, f32::INFINITY]);
+        assert!(f.fuse(0.5, 1.05, 0.0, &far).is_empty());
+    }
+}
