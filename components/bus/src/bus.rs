@@ -65,6 +65,15 @@ impl<M: Message> Pub<M> {
             PubInner::Zenoh(p) => p.publish(m),
         }
     }
+
+    /// Hands subscribers that joined late the topic's history (the local transport delivers it
+    /// only when asked); call once per loop on publishers of topics with history.
+    pub fn serve(&self) -> Result<(), BusError> {
+        match &self.0 {
+            PubInner::Local(p) => p.serve(),
+            PubInner::Zenoh(_) => Ok(()),
+        }
+    }
 }
 
 impl<M: Message> Sub<M> {

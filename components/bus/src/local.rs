@@ -5,6 +5,7 @@
 
 use std::fmt::Debug;
 
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use merlin_interfaces::Topic;
 
@@ -155,6 +156,12 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Publisher<T> {
         sample.write_payload(msg).send().map_err(|e| err(&self.topic, "send", e))?;
         Ok(())
     }
+
+    /// Connects subscribers that joined since the last send and hands them the history (iceoryx2
+    /// does this only when asked, or on the next send): call once per loop on topics with history.
+    pub fn serve(&self) -> Result<(), BusError> {
+        self.inner.update_connections().map_err(|e| err(&self.topic, "update connections", e))
+    }
 }
 
 /// Receives fixed-size messages.
@@ -185,6 +192,12 @@ impl<H: ZeroCopySend + Debug + Copy + Default + 'static, E: ZeroCopySend + Debug
         let sample = sample.write_from_fn(fill);
         sample.send().map_err(|e| err(&self.topic, "send", e))?;
         Ok(())
+    }
+
+    /// Connects subscribers that joined since the last send and hands them the history: call once
+    /// per loop on topics with history (the map, the trajectory), so a late joiner gets them.
+    pub fn serve(&self) -> Result<(), BusError> {
+        self.inner.update_connections().map_err(|e| err(&self.topic, "update connections", e))
     }
 }
 

@@ -18,6 +18,8 @@ use crate::local::{LocalBus, Publisher, SlicePublisher, SliceSubscriber, Subscri
 pub trait LocalSend<M> {
     /// Publishes `m`.
     fn send(&self, m: &M) -> Result<(), BusError>;
+    /// Hands late subscribers the history.
+    fn serve(&self) -> Result<(), BusError>;
 }
 
 /// Receives one kind of message on the local bus.
@@ -41,6 +43,9 @@ macro_rules! fixed_message {
         impl LocalSend<$t> for Publisher<$t> {
             fn send(&self, m: &$t) -> Result<(), BusError> {
                 self.publish(*m)
+            }
+            fn serve(&self) -> Result<(), BusError> {
+                Publisher::serve(self)
             }
         }
         impl LocalReceive<$t> for Subscriber<$t> {
@@ -69,6 +74,9 @@ macro_rules! slice_message {
         impl LocalSend<$t> for SlicePublisher<$h, $e> {
             fn send(&self, m: &$t) -> Result<(), BusError> {
                 self.publish_with(m.$info, m.$items.len(), |i| m.$items[i])
+            }
+            fn serve(&self) -> Result<(), BusError> {
+                SlicePublisher::serve(self)
             }
         }
         impl LocalReceive<$t> for SliceSubscriber<$h, $e> {

@@ -135,6 +135,9 @@ impl Node {
 
     /// Publishes the heartbeat when it is due; call once per loop.
     pub fn tick(&mut self) {
+        if let Err(e) = self.status.serve() {
+            eprintln!("{}: status: {e}", self.name);
+        }
         let now = Instant::now();
         if now >= self.next_heartbeat {
             self.next_heartbeat = now + HEARTBEAT_PERIOD;

@@ -70,6 +70,10 @@ pub struct RunArgs {
     /// Also start the Zenoh gateway, listening here (e.g. tcp/127.0.0.1:7447), for remote monitoring and goals.
     #[arg(long)]
     pub zenoh_listen: Vec<String>,
+    /// Do not send the goal: wait for one from elsewhere (`merlin goal`, locally or over Zenoh)
+    /// and judge the run by it.
+    #[arg(long)]
+    pub remote_goal: bool,
     /// Print the outcome as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -258,10 +262,11 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
     let mut truth = watcher.bus.subscriber::<VehicleState>(&topics::TRUTH)?;
     let mut trajectories = watcher.bus.subscriber::<Trajectory>(&topics::TRAJECTORY)?;
     let goal_pub = watcher.bus.publisher::<Goal>(&topics::GOAL)?;
+    let mut goals = watcher.bus.subscriber::<Goal>(&topics::GOAL)?;
     let (mut sup, events) = Supervisor::start(graph, "robot", &a.log_dir)?;
     print_events(&events, t0);
 
-    let goal_msg = Goal {
+    let mut goal_msg = Goal {
         header: Stamper::default().next(Frame::Map),
         pose: Pose2 { x: goal.0, y: goal.1, theta: goal.2 },
         pos_tol,
@@ -307,9 +312,20 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
             }
         }
         if !goal_sent && names.iter().all(|n| alive.contains(n)) {
-            goal_pub.publish(&Goal { header: Stamper::default().next(Frame::Map), ..goal_msg })?;
             goal_sent = true;
-            eprintln!("[{:7.2} s] run: every node is up; goal sent", t0.elapsed().as_secs_f64());
+            if a.remote_goal {
+                eprintln!("[{:7.2} s] run: every node is up; waiting for a goal", t0.elapsed().as_secs_f64());
+            } else {
+                goal_pub.publish(&Goal { header: Stamper::default().next(Frame::Map), ..goal_msg })?;
+                eprintln!("[{:7.2} s] run: every node is up; goal sent", t0.elapsed().as_secs_f64());
+            }
+        }
+        if a.remote_goal
+            && let (Some(g), _) = goals.latest()
+            && g.validate().is_ok()
+        {
+            goal_msg = g;
+            eprintln!("[{:7.2} s] run: goal ({:.2}, {:.2}, {:.2}) arrived", t0.elapsed().as_secs_f64(), g.pose.x, g.pose.y, g.pose.theta);
         }
         let mut reached_status = false;
         let mut failed: Option<String> = None;
@@ -347,7 +363,7 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
             && let Some(s) = last_truth
         {
             next_progress = Instant::now() + Duration::from_secs(2);
-            let d = (s.pose.x - goal.0).hypot(s.pose.y - goal.1);
+            let d = (s.pose.x - goal_msg.pose.x).hypot(s.pose.y - goal_msg.pose.y);
             eprintln!(
                 "[{:7.2} s] run: robot at ({:.2}, {:.2}), {:.2} m to the goal, {:.2} m/s",
                 t0.elapsed().as_secs_f64(),
@@ -364,11 +380,12 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
                 last_truth = Some(s);
             }
             let s = last_truth.ok_or_else(|| anyhow!("no ground truth received from the bridge"))?;
-            let a_s = (s.pose.x - goal.0).hypot(s.pose.y - goal.1);
-            let dh = merlin_planner::state::wrap_angle(s.pose.theta - goal.2).abs();
+            let g = goal_msg;
+            let a_s = (s.pose.x - g.pose.x).hypot(s.pose.y - g.pose.y);
+            let dh = merlin_planner::state::wrap_angle(s.pose.theta - g.pose.theta).abs();
             out.a_s = Some(a_s);
             out.heading_error = Some(dh);
-            out.reached = a_s <= pos_tol && yaw_tol.is_none_or(|t| dh <= t) && out.collisions == 0;
+            out.reached = a_s <= g.pos_tol && (g.heading_free || dh <= g.yaw_tol) && out.collisions == 0;
             break if out.reached {
                 "goal reached".to_string()
             } else {

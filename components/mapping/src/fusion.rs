@@ -14,11 +14,15 @@ pub struct FusionConfig {
     pub min_hits: u16,
     /// Hits within this distance [m] of an obstacle of the loaded map do not vote.
     pub known_guard: f64,
+    /// A cell found occupied also blocks its free neighbours within this distance [m]: the
+    /// sensor sees only an obstacle's surface, a few cells of it at first, and the gaps between
+    /// them are not passages.
+    pub inflate: f64,
 }
 
 impl Default for FusionConfig {
     fn default() -> Self {
-        Self { min_hits: 3, known_guard: 0.15 }
+        Self { min_hits: 3, known_guard: 0.15, inflate: 0.1 }
     }
 }
 
@@ -92,9 +96,31 @@ impl ScanFuser {
             if self.votes[k] >= self.cfg.min_hits {
                 self.grid.cells[k] = Cell::Occupied;
                 added.push((c, row));
+                self.inflate_around(c, row, &mut added);
             }
         }
         added
+    }
+}
+
+impl ScanFuser {
+    fn inflate_around(&mut self, c: usize, r: usize, added: &mut Vec<(usize, usize)>) {
+        let res = self.grid.resolution;
+        let n = (self.cfg.inflate / res).floor() as isize;
+        let (w, h) = (self.grid.width as isize, self.grid.height as isize);
+        for dr in -n..=n {
+            for dc in -n..=n {
+                let (cc, rr) = (c as isize + dc, r as isize + dr);
+                if cc < 0 || rr < 0 || cc >= w || rr >= h || ((dc * dc + dr * dr) as f64).sqrt() * res > self.cfg.inflate {
+                    continue;
+                }
+                let k = rr as usize * self.grid.width + cc as usize;
+                if self.grid.cells[k] == Cell::Free {
+                    self.grid.cells[k] = Cell::Occupied;
+                    added.push((cc as usize, rr as usize));
+                }
+            }
+        }
     }
 }
 
@@ -126,7 +152,7 @@ mod tests {
             cells[r * w + 35] = Cell::Occupied;
         }
         let grid = OccupancyGrid::new(w, h, 0.1, [0.0, 0.0], cells).unwrap();
-        let mut f = ScanFuser::new(grid, FusionConfig::default());
+        let mut f = ScanFuser::new(grid, FusionConfig { inflate: 0.0, ..FusionConfig::default() });
         // one beam straight ahead (angle_min -0.5 + 0.5 = 0 for 3 beams at index 1), hitting at 2 m
         let s = scan(vec![f32::INFINITY, 1.95, f32::INFINITY]);
         assert!(f.fuse(0.5, 2.05, 0.0, &s).is_empty(), "one vote is not enough");
@@ -142,5 +168,15 @@ mod tests {
         // out of range and outside the grid: ignored
         let far = scan(vec![f32::INFINITY, 9.0, f32::INFINITY]);
         assert!(f.fuse(0.5, 1.05, 0.0, &far).is_empty());
+    }
+
+    #[test]
+    fn a_found_cell_blocks_its_neighbours() {
+        let grid = OccupancyGrid::new(40, 40, 0.1, [0.0, 0.0], vec![Cell::Free; 1600]).unwrap();
+        let mut f = ScanFuser::new(grid, FusionConfig { min_hits: 1, known_guard: 0.15, inflate: 0.1 });
+        let added = f.fuse(0.5, 2.05, 0.0, &scan(vec![f32::INFINITY, 1.95, f32::INFINITY]));
+        assert_eq!(added.len(), 5, "the cell and its four neighbours within 0.1 m: {added:?}");
+        assert_eq!(f.grid().get(26, 20), Cell::Occupied);
+        assert_eq!(f.grid().get(26, 21), Cell::Free, "the diagonal is 0.14 m away");
     }
 }

@@ -141,7 +141,13 @@ pub struct Tracker {
     idx: usize,
     integral: f64,
     phase: Phase,
+    /// Whether the robot has been located on the current segment once (the first search
+    /// covers the whole segment: a tracker restarted mid-run finds the robot wherever it is).
+    located: bool,
 }
+
+/// Standstill steering is done when the wheels are this close to the planned angle [rad].
+const STANDSTILL_STEER_TOL: f64 = 0.05;
 
 fn wrap(a: f64) -> f64 {
     let t = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU);
@@ -151,7 +157,7 @@ fn wrap(a: f64) -> f64 {
 impl Tracker {
     /// A tracker with no trajectory.
     pub fn new(cfg: TrackerConfig, vehicle: Vehicle) -> Self {
-        Self { cfg, vehicle, points: Vec::new(), segments: Vec::new(), seg: 0, idx: 0, integral: 0.0, phase: Phase::Idle }
+        Self { cfg, vehicle, points: Vec::new(), segments: Vec::new(), seg: 0, idx: 0, integral: 0.0, phase: Phase::Idle, located: false }
     }
 
     /// The current phase.
@@ -177,6 +183,7 @@ impl Tracker {
         self.seg = 0;
         self.idx = 0;
         self.integral = 0.0;
+        self.located = false;
     }
 
     fn direction(&self, (a, b): (usize, usize)) -> f64 {
@@ -200,26 +207,46 @@ impl Tracker {
             let d = (p.x - x).hypot(p.y - y);
             if d < best.1 {
                 best = (i, d);
-            } else if d > best.1 + 1.0 {
+            } else if self.located && d > best.1 + 1.0 {
                 break;
             }
         }
         self.idx = best.0;
+        self.located = true;
         let p = self.points[self.idx];
         let (dx, dy) = (x - p.x, y - p.y);
         let (sp, cp) = p.theta.sin_cos();
         let errors = Errors { cross_track: -sp * dx + cp * dy, heading: wrap(theta - p.theta), along: cp * dx + sp * dy };
-        if errors.cross_track.abs() > self.cfg.max_cross_track || errors.heading.abs() > self.cfg.max_heading {
+        // along-track too: a robot far ahead of (or behind) its reference point is lost as well
+        if errors.cross_track.abs() > self.cfg.max_cross_track
+            || errors.along.abs() > self.cfg.max_cross_track
+            || errors.heading.abs() > self.cfg.max_heading
+        {
             self.phase = Phase::Deviated;
             return self.stop(phi, errors, true);
         }
         let dir = self.direction((s0, s1));
-        // the end of the segment: a cusp or the goal
+        // standstill steering: the plan turns the wheels without moving; do the same, then go on
+        if p.v == 0.0 && self.idx < s1 {
+            let mut j = self.idx;
+            while j < s1 && self.points[j + 1].v == 0.0 {
+                j += 1;
+            }
+            let target = self.points[j].phi;
+            if (phi - target).abs() > STANDSTILL_STEER_TOL {
+                return Output { speed: 0.0, steer: target, errors, phase: self.phase, replan: false, index: self.idx };
+            }
+            self.idx = (j + 1).min(s1);
+        }
+        // the end of the segment: a cusp or the goal (counted only in the segment's last metre of
+        // path, so a segment that ends near its own start is still driven)
         let e = self.points[s1];
         let d_end = (e.x - x).hypot(e.y - y);
         let (se, ce) = e.theta.sin_cos();
         let past_end = dir * (ce * (x - e.x) + se * (y - e.y)) >= 0.0;
-        if d_end < self.cfg.segment_tol || (self.idx == s1 && past_end) {
+        let remaining: f64 = self.points[self.idx..=s1].windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum();
+        // (the end may be a run of standstill points at one place: "at the end" is by path length)
+        if (d_end < self.cfg.segment_tol && remaining < 1.0) || (remaining < self.cfg.segment_tol && past_end) {
             if self.seg + 1 < self.segments.len() {
                 self.seg += 1;
                 self.idx = self.segments[self.seg].0;

@@ -7,7 +7,8 @@
 use std::ffi::CStr;
 use std::fs::File;
 use std::io::{Read, Write};
-use std::os::fd::FromRawFd;
+use std::os::fd::{AsRawFd, FromRawFd};
+use std::os::unix::fs::OpenOptionsExt;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -23,7 +24,29 @@ struct Args {
     duration: f64,
 }
 
-fn open_pty() -> std::io::Result<(File, String)> {
+/// Sets the terminal behind `fd` raw: no echo, no line editing.
+///
+/// # Safety
+/// `fd` must be an open terminal descriptor.
+unsafe fn make_raw(fd: libc::c_int) -> std::io::Result<()> {
+    // SAFETY: the caller passes an open terminal; `t` is fully written by tcgetattr.
+    unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        if libc::tcgetattr(fd, &mut t) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        libc::cfmakeraw(&mut t);
+        if libc::tcsetattr(fd, libc::TCSANOW, &t) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
+/// Opens a pseudo-terminal: the master (the controller's end), the slave's path (the bridge's
+/// end), and the slave held open in raw mode, so nothing the controller writes is echoed back
+/// to it before the bridge connects.
+fn open_pty() -> std::io::Result<(File, String, File)> {
     // SAFETY: plain libc calls on a descriptor this function owns; ptsname_r writes into `buf`.
     unsafe {
         let fd = libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY);
@@ -37,13 +60,16 @@ fn open_pty() -> std::io::Result<(File, String)> {
         let flags = libc::fcntl(fd, libc::F_GETFL);
         libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK);
         let path = CStr::from_ptr(buf.as_ptr()).to_string_lossy().into_owned();
-        Ok((File::from_raw_fd(fd), path))
+        let master = File::from_raw_fd(fd);
+        let slave = std::fs::OpenOptions::new().read(true).write(true).custom_flags(libc::O_NOCTTY).open(&path)?;
+        make_raw(slave.as_raw_fd())?;
+        Ok((master, path, slave))
     }
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let (mut pty, path) = match open_pty() {
+    let (mut pty, path, _slave) = match open_pty() {
         Ok(p) => p,
         Err(e) => {
             eprintln!("merlin-motor-emulator: error: cannot open a pseudo-terminal: {e}");

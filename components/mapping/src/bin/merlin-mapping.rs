@@ -80,6 +80,8 @@ fn run(a: &Args) -> Result<()> {
     let mut update_stamp = Stamper::default();
     while node.running() {
         node.tick();
+        map_pub.serve()?;
+        update_pub.serve()?;
         let cycle = Instant::now() + Duration::from_millis(20);
         let (all, errors) = states.drain();
         for e in errors {

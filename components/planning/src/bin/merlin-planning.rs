@@ -51,6 +51,10 @@ struct Args {
     /// full-lock turn.
     #[arg(long, default_value_t = 0.05)]
     steer_reserve: f64,
+    /// Clearance [m] added to the robot's safety margin for plans the robot will drive: the
+    /// tracker's error in tight turns must not reach the obstacles.
+    #[arg(long, default_value_t = 0.05)]
+    extra_margin: f64,
     /// Plans end within this fraction of the goal's tolerances, leaving the rest for the
     /// tracker's error, so the robot itself ends inside the goal region.
     #[arg(long, default_value_t = 0.5)]
@@ -93,6 +97,10 @@ fn run(a: &Args) -> Result<()> {
         return Err(anyhow!("--steer-reserve: must be in [0, max_steer = {}), got {}", robot.max_steer, a.steer_reserve));
     }
     robot.max_steer -= a.steer_reserve;
+    if !(a.extra_margin.is_finite() && a.extra_margin >= 0.0) {
+        return Err(anyhow!("--extra-margin: must be >= 0 [m], got {}", a.extra_margin));
+    }
+    robot.safety_margin += a.extra_margin;
     if !(a.goal_margin.is_finite() && a.goal_margin > 0.0 && a.goal_margin <= 1.0) {
         return Err(anyhow!("--goal-margin: must be in (0, 1], got {}", a.goal_margin));
     }
@@ -124,6 +132,7 @@ fn run(a: &Args) -> Result<()> {
 
     while node.running() {
         node.tick();
+        traj_pub.serve()?;
         let cycle = Instant::now() + Duration::from_millis(20);
 
         // the map: a new one replaces the world; a collision ahead asks for a replan
@@ -211,7 +220,9 @@ fn run(a: &Args) -> Result<()> {
                 let mut target = goal_of(&g);
                 target.pos_tol *= a.goal_margin;
                 target.yaw_tol = target.yaw_tol.map(|t| t * a.goal_margin);
-                let problem = Problem { start: State::new(s.pose.x, s.pose.y, s.pose.theta, s.phi), goal: target };
+                // the servo may stand beyond the planner's steering range (the tracker's reserve)
+                let phi = s.phi.clamp(-robot.max_steer, robot.max_steer);
+                let problem = Problem { start: State::new(s.pose.x, s.pose.y, s.pose.theta, phi), goal: target };
                 match p.validate_problem(&problem) {
                     Err(f) => {
                         node.status_always(Level::Error, 20, &format!("goal rejected: {f}"));
@@ -221,11 +232,21 @@ fn run(a: &Args) -> Result<()> {
                     Ok(()) => {
                         let seed = a.seed + plan_id;
                         let (tx, rx) = channel();
-                        let worker = p.clone();
+                        // a retry searches without the geodesic guide (whose corridor may run
+                        // through a passage too narrow to drive) and with twice the time
+                        let worker = if attempts > 0 {
+                            let mut c = p.config().clone();
+                            c.guidance = None;
+                            c.time_limit *= 2.0;
+                            Planner::new(p.robot().clone(), c, p.checker().clone()).map_err(|e| anyhow!("retry planner: {e}"))?
+                        } else {
+                            p.clone()
+                        };
                         std::thread::spawn(move || {
                             let _ = tx.send(worker.plan(&problem, seed));
                         });
-                        node.status(Level::Ok, 1, &format!("planning (seed {seed})"));
+                        let how = if attempts > 0 { ", unguided retry" } else { "" };
+                        node.status(Level::Ok, 1, &format!("planning (seed {seed}{how})"));
                         job = Some(Job { result: rx, goal: g, seed, why, started: Instant::now() });
                         wanted = None;
                     }

@@ -111,7 +111,10 @@ fn run(a: &Args) -> Result<()> {
                     node.status_always(
                         Level::Warn,
                         4,
-                        &format!("deviated (cross-track {:.2} m, heading {:.2} rad): stopped, replan asked", e.cross_track, e.heading),
+                        &format!(
+                            "deviated at point {} (cross-track {:.2} m, along {:.2} m, heading {:.2} rad): stopped, replan asked",
+                            out.index, e.cross_track, e.along, e.heading
+                        ),
                     );
                 }
                 if out.phase == Phase::Reached && before != Phase::Reached {
