@@ -272,3 +272,52 @@ fn the_serial_bridge_drives_the_motor_emulator_and_stops_on_silence() {
     let x = last["pose"]["x"].as_f64().unwrap();
     assert!((0.35..0.65).contains(&x), "odometry integrated the 1 s at 0.5 m/s: x = {x}");
 }
+
+#[test]
+fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
+    let p = prefix("launch");
+    let port = free_port();
+    let dir = tempfile::tempdir().unwrap();
+    // the shipped graph, with this test's prefix and Zenoh port
+    let graph = std::fs::read_to_string(common::root().join("config/graph.toml"))
+        .unwrap()
+        .replace("prefix = \"merlin\"", &format!("prefix = \"{p}\""))
+        .replace(
+            "args = [\"--zenoh-config\", \"config/zenoh/robot.json5\"]",
+            &format!("args = [\"--zenoh-listen\", \"tcp/127.0.0.1:{port}\"]"),
+        );
+    let graph_path = dir.path().join("graph.toml");
+    std::fs::write(&graph_path, graph).unwrap();
+    let mut launch = Guard(Some(
+        Command::new(common::merlin_bin())
+            .current_dir(common::root())
+            .args(["launch", graph_path.to_str().unwrap(), "--log-dir", dir.path().join("logs").to_str().unwrap()])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    ));
+    // every node of the file says it lives
+    let topic = common::bin("merlin-bus", "merlin-topic");
+    let mut seen: std::collections::BTreeMap<String, i64> = Default::default();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while seen.len() < 5 {
+        assert!(Instant::now() < deadline, "heartbeats seen: {seen:?}");
+        let hb = Command::new(&topic).args(["--prefix", &p, "echo", "heartbeat", "--count", "50", "--timeout", "5"]).output().unwrap();
+        for l in String::from_utf8_lossy(&hb.stdout).lines() {
+            let h: Value = serde_json::from_str(l).unwrap();
+            seen.insert(h["node"].as_str().unwrap().to_string(), h["pid"].as_i64().unwrap());
+        }
+    }
+    assert_eq!(seen.keys().cloned().collect::<Vec<_>>(), ["bridge", "gateway", "mapping", "planning", "tracking"]);
+    // Ctrl-C: every node stops, the supervisor exits 0
+    let child = launch.take();
+    // SAFETY: kill(2) with SIGINT on the launch process this test started.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for (node, pid) in &seen {
+        // SAFETY: signal 0 only asks whether the process exists.
+        let alive = unsafe { libc::kill(*pid as libc::pid_t, 0) } == 0;
+        assert!(!alive, "{node} (pid {pid}) still runs after merlin launch stopped");
+    }
+}

@@ -87,7 +87,13 @@ impl Supervisor {
             .stdout(log.try_clone()?)
             .stderr(log)
             .spawn()
-            .with_context(|| format!("node {}: cannot start {}", m.spec.name, exe.display()))?;
+            .with_context(|| {
+                format!(
+                    "node {}: cannot start {} (the node binaries are built by `cargo build --workspace --bins`)",
+                    m.spec.name,
+                    exe.display()
+                )
+            })?;
         let pid = child.id();
         m.child = Some(child);
         m.restart_at = None;
