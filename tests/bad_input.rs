@@ -106,3 +106,49 @@ fn huge_image_headers_are_refused_before_allocating() {
         &["big.map", "exceeds"],
     );
 }
+
+/// Runs a node binary that must refuse its settings before it joins the bus.
+fn expect_node_error(package: &str, name: &str, args: &[&str], needles: &[&str]) {
+    let out = std::process::Command::new(common::bin(package, name)).args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{name} {args:?}: stderr {err}");
+    assert!(!err.contains("panicked"), "{name} {args:?} panicked: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{name} {args:?}: {n:?} not in {err:?}");
+    }
+}
+
+#[test]
+fn node_settings_files_name_the_file_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = std::fs::read_to_string(common::root().join("config/nodes/tracking.toml")).unwrap();
+    let t = dir.path().join("tracking.toml");
+    std::fs::write(&t, shipped.replace("k_y = 2.25", "k_y = \"stiff\"")).unwrap();
+    expect_node_error(
+        "merlin-tracking",
+        "merlin-tracking",
+        &["--prefix", "bad-in", "--config", t.to_str().unwrap()],
+        &["tracking.toml", "k_y"],
+    );
+    std::fs::write(&t, shipped.replace("rate_hz = 50.0", "rate_hz = -50.0")).unwrap();
+    expect_node_error(
+        "merlin-tracking",
+        "merlin-tracking",
+        &["--prefix", "bad-in", "--config", t.to_str().unwrap()],
+        &["tracking.toml", "tracking.rate_hz"],
+    );
+    let shipped = std::fs::read_to_string(common::root().join("config/nodes/sim.toml")).unwrap();
+    let s = dir.path().join("sim.toml");
+    std::fs::write(&s, shipped.replace("slip = 0.05", "slip = 0.05\ngrip = 1.0")).unwrap();
+    let world = common::root().join("config/scenes/office.json");
+    expect_node_error(
+        "merlin-bridge",
+        "merlin-bridge",
+        &["--prefix", "bad-in", "--world", world.to_str().unwrap(), "--sim-config", s.to_str().unwrap()],
+        &["sim.toml", "grip"],
+    );
+    let g = dir.path().join("graph.toml");
+    std::fs::write(&g, "[graph]\nprefix = 'x'\nrobot = 'y'\n[[node]]\nname = 'a'\nbinary = 'b'\nrestart = 'sometimes'\n").unwrap();
+    expect_error(&["launch", g.to_str().unwrap()], &["graph.toml", "restart"]);
+    expect_error(&["goal", "1,nope,0"], &["--goal", "Y"]);
+}

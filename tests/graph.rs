@@ -140,7 +140,10 @@ fn a_remote_laptop_over_zenoh_sees_the_state_and_sends_the_goal() {
     // ... and sends the goal, which the gateway acknowledges
     let goal = Command::new(merlin).args(["goal", "11.2,15.2,0", "--wait", "30"]).args(laptop).output().unwrap();
     assert!(goal.status.success(), "goal not acknowledged: {}", String::from_utf8_lossy(&goal.stderr));
-    assert!(String::from_utf8_lossy(&goal.stdout).contains("remote goal"), "{}", String::from_utf8_lossy(&goal.stdout));
+    // acknowledged by the gateway or by planning itself, whichever status comes first; the
+    // laptop's only link to the robot is Zenoh either way
+    let ack = String::from_utf8_lossy(&goal.stdout).to_string();
+    assert!(ack.contains("remote goal (11.20, 15.20") || ack.contains("goal (11.20, 15.20, 0.00) received"), "{ack}");
     let out = robot.take().wait_with_output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);

@@ -207,7 +207,8 @@ pub struct ScanHeader {
 pub struct Grid {
     /// The fixed part.
     pub info: GridHeader,
-    /// `width * height` cells.
+    /// `width * height` cells (one byte string in binary encodings, numbers in JSON).
+    #[serde(with = "cells_serde")]
     pub cells: Vec<i8>,
 }
 
@@ -227,6 +228,29 @@ pub struct Scan {
     pub info: ScanHeader,
     /// The ranges [m].
     pub ranges: Vec<f32>,
+}
+
+/// Grid cells: a byte string in binary formats (CBOR: one length and the megabyte as it is,
+/// instead of a million one-byte integers), signed numbers in human-readable ones (JSON).
+mod cells_serde {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(cells: &[i8], s: S) -> Result<S::Ok, S::Error> {
+        if s.is_human_readable() {
+            s.collect_seq(cells)
+        } else {
+            let bytes: Vec<u8> = cells.iter().map(|&c| c as u8).collect();
+            s.serialize_bytes(&bytes)
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<i8>, D::Error> {
+        if d.is_human_readable() {
+            Vec::<i8>::deserialize(d)
+        } else {
+            Ok(serde_bytes::ByteBuf::deserialize(d)?.into_iter().map(|b| b as i8).collect())
+        }
+    }
 }
 
 /// A short ASCII text as a [`NodeName`] or [`Reason`], cut at the capacity.
@@ -271,6 +295,16 @@ mod tests {
         assert_eq!(serde_json::from_str::<Status>(&j).unwrap(), s);
         let g = Grid { info: GridHeader { width: 2, height: 1, resolution: 0.1, ..Default::default() }, cells: vec![0, 100] };
         assert_eq!(serde_json::from_str::<Grid>(&serde_json::to_string(&g).unwrap()).unwrap(), g);
+        // CBOR: the cells as one byte string, negative values intact
+        let big = Grid {
+            info: GridHeader { width: 1024, height: 1024, resolution: 0.05, ..Default::default() },
+            cells: (0..1 << 20).map(|i| [0, 100, -1][i % 3]).collect(),
+        };
+        let mut cbor = Vec::new();
+        ciborium::into_writer(&big, &mut cbor).unwrap();
+        assert!(cbor.len() < (1 << 20) + 200, "one byte per cell: {}", cbor.len());
+        assert_eq!(ciborium::from_reader::<Grid, _>(&cbor[..]).unwrap(), big);
+        assert!(serde_json::to_string(&g).unwrap().contains("\"cells\":[0,100]"), "numbers in JSON");
         let long = "x".repeat(500);
         let r: Reason = text(&long);
         assert_eq!(r.len(), 159, "cut at the capacity");

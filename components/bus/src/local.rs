@@ -194,6 +194,15 @@ impl<H: ZeroCopySend + Debug + Copy + Default + 'static, E: ZeroCopySend + Debug
         Ok(())
     }
 
+    /// Sends `header` with a copy of `items`: one copy (a `memcpy`) from the caller's memory into
+    /// the loaned shared memory, none after.
+    pub fn publish_slice(&self, header: H, items: &[E]) -> Result<(), BusError> {
+        let mut sample = self.inner.loan_slice_uninit(items.len()).map_err(|e| err(&self.topic, "loan", e))?;
+        *sample.user_header_mut() = header;
+        sample.write_from_slice(items).send().map_err(|e| err(&self.topic, "send", e))?;
+        Ok(())
+    }
+
     /// Connects subscribers that joined since the last send and hands them the history: call once
     /// per loop on topics with history (the map, the trajectory), so a late joiner gets them.
     pub fn serve(&self) -> Result<(), BusError> {

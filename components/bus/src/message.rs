@@ -73,7 +73,7 @@ macro_rules! slice_message {
     ($t:ty, $h:ty, $e:ty, $info:ident, $items:ident) => {
         impl LocalSend<$t> for SlicePublisher<$h, $e> {
             fn send(&self, m: &$t) -> Result<(), BusError> {
-                self.publish_with(m.$info, m.$items.len(), |i| m.$items[i])
+                self.publish_slice(m.$info, &m.$items)
             }
             fn serve(&self) -> Result<(), BusError> {
                 SlicePublisher::serve(self)

@@ -2,6 +2,7 @@
 //!
 //! - `merlin plan`: plan one trajectory on a scene or map and print it (or JSON with `--json`).
 //! - `merlin bench`: the paper's Table 1 columns over many seeded trials per scene.
+//! - `merlin bench-bus`: transport latency against the raw libraries; tracking-loop timing.
 //! - `merlin run`: the whole process graph with the simulated rover; exits 0 at the goal.
 //! - `merlin launch GRAPH`: start and supervise a graph from a file.
 //! - `merlin goal X,Y,THETA`: send a goal to a running graph, locally or over Zenoh.
@@ -9,6 +10,7 @@
 //! Exit status: 0 success, 2 no solution, 1 bad input (message on stderr).
 
 mod bench;
+mod bench_bus;
 mod clock;
 mod graph;
 mod problem;
@@ -36,6 +38,8 @@ enum Command {
     Plan(problem::PlanArgs),
     /// Run seeded trials on scenes and report the paper's criteria.
     Bench(bench::BenchArgs),
+    /// Latency of merlin's transports against raw iceoryx2 and Zenoh; the tracking loop's timing.
+    BenchBus(bench_bus::BenchBusArgs),
     /// Run the whole graph with the simulated rover and drive to the goal.
     Run(run::RunArgs),
     /// Start and supervise a process graph from a file.
@@ -57,6 +61,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Plan(a) => problem::run_plan(&a),
         Command::Bench(a) => bench::run_bench(&a),
+        Command::BenchBus(a) => bench_bus::run_bench_bus(&a),
         Command::Run(a) => run::run_run(&a),
         Command::Launch(a) => run::run_launch(&a),
         Command::Goal(a) => run::run_goal(&a),

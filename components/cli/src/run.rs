@@ -23,7 +23,7 @@ use crate::problem::parse_pose;
 use crate::supervisor::{Event, Supervisor};
 
 /// The office scene, compiled in, so `merlin run` works from any directory.
-const OFFICE: &str = include_str!("../../../config/scenes/office.json");
+pub(crate) const OFFICE: &str = include_str!("../../../config/scenes/office.json");
 
 /// Options of `merlin run`.
 #[derive(Args, Debug, Clone)]
@@ -159,7 +159,7 @@ pub fn run_launch(a: &LaunchArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn node(name: &str, binary: &str, args: Vec<String>, restart: Restart) -> NodeSpec {
+pub(crate) fn node(name: &str, binary: &str, args: Vec<String>, restart: Restart) -> NodeSpec {
     NodeSpec { name: name.into(), binary: binary.into(), args, host: "robot".into(), restart, max_restarts: 5, backoff: 0.2 }
 }
 

@@ -65,7 +65,7 @@ pub fn table<T: serde::de::DeserializeOwned>(path: Option<&Path>, table: &str, d
         return Err(anyhow!("{name}: unknown table [{other}] (expected [{table}])"));
     }
     let value = doc.remove(table).ok_or_else(|| anyhow!("{name}: missing table [{table}]"))?;
-    T::deserialize(value).map_err(|e| anyhow!("{name}: [{table}] {e}"))
+    serde_path_to_error::deserialize(value).map_err(|e| anyhow!("{name}: {table}.{}: {}", e.path(), e.inner()))
 }
 
 /// The robot: `--robot FILE` if given, else MERLIN.
