@@ -5,12 +5,16 @@ mod common;
 use std::io::Write;
 
 fn expect_error(args: &[&str], needles: &[&str]) {
-    let out = common::merlin(args);
+    expect_failure("merlin", common::merlin(args), args, needles);
+}
+
+/// Exit status 1, no panic, and every needle in stderr.
+fn expect_failure(name: &str, out: std::process::Output, args: &[&str], needles: &[&str]) {
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{args:?}: stderr {err}");
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    assert_eq!(out.status.code(), Some(1), "{name} {args:?}: stderr {err}");
+    assert!(!err.contains("panicked"), "{name} {args:?} panicked: {err}");
     for n in needles {
-        assert!(err.contains(n), "{args:?}: {n:?} not in {err:?}");
+        assert!(err.contains(n), "{name} {args:?}: {n:?} not in {err:?}");
     }
 }
 
@@ -110,12 +114,7 @@ fn huge_image_headers_are_refused_before_allocating() {
 /// Runs a node binary that must refuse its settings before it joins the bus.
 fn expect_node_error(package: &str, name: &str, args: &[&str], needles: &[&str]) {
     let out = std::process::Command::new(common::bin(package, name)).args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{name} {args:?}: stderr {err}");
-    assert!(!err.contains("panicked"), "{name} {args:?} panicked: {err}");
-    for n in needles {
-        assert!(err.contains(n), "{name} {args:?}: {n:?} not in {err:?}");
-    }
+    expect_failure(name, out, args, needles);
 }
 
 #[test]

@@ -39,6 +39,19 @@ pub struct NodeArgs {
 }
 
 impl NodeArgs {
+    /// The options of a node on the local bus of graph `prefix`, robot `robot_id`.
+    pub fn local(prefix: &str, robot_id: &str) -> Self {
+        Self {
+            prefix: prefix.into(),
+            robot_id: robot_id.into(),
+            transport: "local".into(),
+            zenoh_config: None,
+            zenoh_mode: None,
+            zenoh_listen: vec![],
+            zenoh_connect: vec![],
+        }
+    }
+
     /// The Zenoh options these arguments give.
     pub fn zenoh_options(&self) -> ZenohOptions {
         ZenohOptions {

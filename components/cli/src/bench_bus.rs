@@ -105,12 +105,13 @@ fn spin_until<T>(mut f: impl FnMut() -> Result<Option<T>>) -> Result<T> {
     }
 }
 
-fn merlin_local_fixed(prefix: &str, n: usize) -> Result<Row> {
+/// Ping-pong of owned messages `M` through merlin's `Bus` on the local transport.
+fn merlin_local<M: merlin_bus::Message>(prefix: &str, n: usize, msg: M, bytes: usize, path: &'static str) -> Result<Row> {
     let p = prefix.to_string();
     let pong = move |stop: Arc<AtomicBool>| -> Result<()> {
         let bus = Bus::Local(LocalBus::new(&p, "bench", "pong")?);
-        let mut sub = bus.subscriber::<VehicleState>(&PING)?;
-        let publ = bus.publisher::<VehicleState>(&PONG)?;
+        let mut sub = bus.subscriber::<M>(&PING)?;
+        let publ = bus.publisher::<M>(&PONG)?;
         while !stop.load(Ordering::Relaxed) {
             if let Some(m) = sub.receive()? {
                 publ.publish(&m)?;
@@ -119,16 +120,14 @@ fn merlin_local_fixed(prefix: &str, n: usize) -> Result<Row> {
         Ok(())
     };
     let bus = Bus::Local(LocalBus::new(prefix, "bench", "ping")?);
-    let publ = bus.publisher::<VehicleState>(&PING)?;
-    let mut sub = bus.subscriber::<VehicleState>(&PONG)?;
-    let rtt = pingpong(n, pong, |i| {
-        let mut m = VehicleState::default();
-        m.header.seq = i as u64;
-        publ.publish(&m)?;
+    let publ = bus.publisher::<M>(&PING)?;
+    let mut sub = bus.subscriber::<M>(&PONG)?;
+    let rtt = pingpong(n, pong, |_| {
+        publ.publish(&msg)?;
         spin_until(|| Ok(sub.receive()?))?;
         Ok(())
     })?;
-    Ok(stats("iceoryx2", "merlin Pub<VehicleState>", size_of::<VehicleState>(), rtt))
+    Ok(stats("iceoryx2", path, bytes, rtt))
 }
 
 fn merlin_local_grid_in_place(prefix: &str, n: usize) -> Result<Row> {
@@ -157,31 +156,6 @@ fn merlin_local_grid_in_place(prefix: &str, n: usize) -> Result<Row> {
         Ok(())
     })?;
     Ok(stats("iceoryx2", "merlin slice: one memcpy in, read in place", MIB, rtt))
-}
-
-fn merlin_local_grid_owned(prefix: &str, n: usize) -> Result<Row> {
-    let p = prefix.to_string();
-    let pong = move |stop: Arc<AtomicBool>| -> Result<()> {
-        let bus = Bus::Local(LocalBus::new(&p, "bench", "pong")?);
-        let mut sub = bus.subscriber::<Grid>(&PING)?;
-        let publ = bus.publisher::<Grid>(&PONG)?;
-        while !stop.load(Ordering::Relaxed) {
-            if let Some(m) = sub.receive()? {
-                publ.publish(&m)?;
-            }
-        }
-        Ok(())
-    };
-    let bus = Bus::Local(LocalBus::new(prefix, "bench", "ping")?);
-    let publ = bus.publisher::<Grid>(&PING)?;
-    let mut sub = bus.subscriber::<Grid>(&PONG)?;
-    let grid = Grid { info: GridHeader { width: 1024, height: 1024, resolution: 0.05, ..Default::default() }, cells: vec![0; MIB] };
-    let rtt = pingpong(n, pong, |_| {
-        publ.publish(&grid)?;
-        spin_until(|| Ok(sub.receive()?))?;
-        Ok(())
-    })?;
-    Ok(stats("iceoryx2", "merlin Pub<Grid> (owned Vec copied in and out)", MIB, rtt))
 }
 
 fn raw_node(name: &str) -> Result<Node<ipc::Service>> {
@@ -372,15 +346,7 @@ fn graph_timing(seconds: f64, load: usize) -> Result<(Row, Row, usize)> {
             node("tracking", "merlin-tracking", vec![], Restart::Never),
         ],
     };
-    let args = NodeArgs {
-        prefix,
-        robot_id: "merlin".into(),
-        transport: "local".into(),
-        zenoh_config: None,
-        zenoh_mode: None,
-        zenoh_listen: vec![],
-        zenoh_connect: vec![],
-    };
+    let args = NodeArgs::local(&prefix, "merlin");
     let watcher = Node::start("bench-bus", &args)?;
     let mut drives = watcher.bus.subscriber::<DriveCommand>(&topics::DRIVE)?;
     let mut states = watcher.bus.subscriber::<VehicleState>(&topics::STATE)?;
@@ -463,10 +429,17 @@ pub fn run_bench_bus(a: &BenchBusArgs) -> Result<ExitCode> {
         Ok(())
     };
     run("raw 64", raw_local_fixed(&format!("{prefix}-a"), n))?;
-    run("merlin 64", merlin_local_fixed(&format!("{prefix}-b"), n))?;
+    run(
+        "merlin 64",
+        merlin_local(&format!("{prefix}-b"), n, VehicleState::default(), size_of::<VehicleState>(), "merlin Pub<VehicleState>"),
+    )?;
     run("raw 1 MiB", raw_local_slice(&format!("{prefix}-c"), n / 10, copy_in, "raw iceoryx2 [i8] slice: one memcpy in"))?;
     run("merlin 1 MiB in place", merlin_local_grid_in_place(&format!("{prefix}-d"), n / 10))?;
-    run("merlin 1 MiB owned", merlin_local_grid_owned(&format!("{prefix}-e"), n / 10))?;
+    let grid = Grid { info: GridHeader { width: 1024, height: 1024, resolution: 0.05, ..Default::default() }, cells: vec![0; MIB] };
+    run(
+        "merlin 1 MiB owned",
+        merlin_local(&format!("{prefix}-e"), n / 10, grid.clone(), MIB, "merlin Pub<Grid> (owned Vec copied in and out)"),
+    )?;
     run("fill", Ok(fill_reference(n / 10)))?;
     run("raw 1 MiB untouched", raw_local_slice(&format!("{prefix}-f"), n / 10, untouched, "raw iceoryx2 [i8] slice, not rewritten"))?;
     let zn = a.zenoh_samples;
@@ -477,7 +450,6 @@ pub fn run_bench_bus(a: &BenchBusArgs) -> Result<ExitCode> {
     run("merlin zenoh 64", merlin_zenoh(za, zb, zn, VehicleState::default(), "merlin VehicleState (CBOR)"))?;
     let (za, zb) = zenoh_pair(port()?)?;
     run("raw zenoh 1 MiB", raw_zenoh(za, zb, zn / 5, MIB))?;
-    let grid = Grid { info: GridHeader { width: 1024, height: 1024, resolution: 0.05, ..Default::default() }, cells: vec![0; MIB] };
     let (za, zb) = zenoh_pair(port()?)?;
     run("merlin zenoh 1 MiB", merlin_zenoh(za, zb, zn / 5, grid, "merlin Grid (CBOR)"))?;
     let ratio = |a: usize, b: usize| rows[a].median_us / rows[b].median_us;

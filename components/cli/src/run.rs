@@ -247,15 +247,7 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
 
     stop_flag();
     let t0 = Instant::now();
-    let args = NodeArgs {
-        prefix: prefix.clone(),
-        robot_id: a.robot_id.clone(),
-        transport: "local".into(),
-        zenoh_config: None,
-        zenoh_mode: None,
-        zenoh_listen: vec![],
-        zenoh_connect: vec![],
-    };
+    let args = NodeArgs::local(&prefix, &a.robot_id);
     let watcher = Node::start("run", &args)?;
     let mut status = watcher.bus.subscriber::<Status>(&topics::STATUS)?;
     let mut heartbeats = watcher.bus.subscriber::<Heartbeat>(&topics::HEARTBEAT)?;
