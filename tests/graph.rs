@@ -324,3 +324,13 @@ fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
         assert!(!alive, "{node} (pid {pid}) still runs after merlin launch stopped");
     }
 }
+
+#[test]
+fn planning_placed_on_zenoh_by_its_arguments_alone_still_drives_the_robot() {
+    // planning talks Zenoh only (as on a laptop); the gateway forwards its inputs and imports
+    // its trajectories, status and heartbeat
+    let port = free_port();
+    let (code, v, stderr) = run("zenoh-planning", &["--zenoh-listen", &format!("tcp/127.0.0.1:{port}"), "--planning-over-zenoh"]);
+    assert!(stderr.contains("importing trajectory,status,heartbeat"), "{stderr}");
+    assert_reached("planning over Zenoh", code, &v, &stderr);
+}

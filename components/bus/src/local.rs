@@ -194,6 +194,15 @@ impl<H: ZeroCopySend + Debug + Copy + Default + 'static, E: ZeroCopySend + Debug
         Ok(())
     }
 
+    /// Loans `len` elements of shared memory with `header`, for a producer that writes its
+    /// message in place (a sensor driver filling a scan, a mapper updating cells): nothing is
+    /// copied before or after, so the latency does not grow with the size.
+    pub fn loan(&self, header: H, len: usize) -> Result<SliceLoan<'_, H, E>, BusError> {
+        let mut sample = self.inner.loan_slice_uninit(len).map_err(|e| err(&self.topic, "loan", e))?;
+        *sample.user_header_mut() = header;
+        Ok(SliceLoan { sample, topic: &self.topic })
+    }
+
     /// Sends `header` with a copy of `items`: one copy (a `memcpy`) from the caller's memory into
     /// the loaned shared memory, none after.
     pub fn publish_slice(&self, header: H, items: &[E]) -> Result<(), BusError> {
@@ -207,6 +216,32 @@ impl<H: ZeroCopySend + Debug + Copy + Default + 'static, E: ZeroCopySend + Debug
     /// per loop on topics with history (the map, the trajectory), so a late joiner gets them.
     pub fn serve(&self) -> Result<(), BusError> {
         self.inner.update_connections().map_err(|e| err(&self.topic, "update connections", e))
+    }
+}
+
+/// Shared memory loaned for one message, written in place, then sent.
+pub struct SliceLoan<'a, H: ZeroCopySend + Debug + Copy + Default + 'static, E: ZeroCopySend + Debug + Copy + 'static> {
+    sample: iceoryx2::sample_mut_uninit::SampleMutUninit<ipc::Service, [std::mem::MaybeUninit<E>], H>,
+    topic: &'a Topic,
+}
+
+impl<H: ZeroCopySend + Debug + Copy + Default + 'static, E: ZeroCopySend + Debug + Copy + 'static> SliceLoan<'_, H, E> {
+    /// The elements, in shared memory, to write.
+    pub fn elements(&mut self) -> &mut [std::mem::MaybeUninit<E>] {
+        self.sample.payload_mut()
+    }
+
+    /// Sends the message.
+    ///
+    /// # Safety
+    /// Every element must have been written, or `E` must be valid for any bit pattern and the
+    /// receivers content with whatever the memory held (for a benchmark, or a producer that
+    /// knows which cells it changed in a chunk it wrote before).
+    pub unsafe fn send(self) -> Result<(), BusError> {
+        let topic = self.topic;
+        // SAFETY: the caller's promise above.
+        unsafe { self.sample.assume_init() }.send().map_err(|e| err(topic, "send", e))?;
+        Ok(())
     }
 }
 

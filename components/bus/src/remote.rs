@@ -17,7 +17,7 @@ use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::qos::CongestionControl;
 use zenoh::query::Reply;
-use zenoh::sample::Sample;
+use zenoh::sample::{Locality, Sample};
 
 use crate::{BusError, Message, SERIALIZED_BYTES, err_key};
 
@@ -67,6 +67,7 @@ impl ZenohOptions {
 pub struct ZenohBus {
     session: zenoh::Session,
     robot_id: String,
+    remote_only: bool,
 }
 
 /// Encodes a message as CBOR, counting the bytes in [`SERIALIZED_BYTES`].
@@ -87,7 +88,18 @@ impl ZenohBus {
     pub fn open(robot_id: &str, opts: &ZenohOptions) -> Result<Self, BusError> {
         let config = opts.to_config()?;
         let session = zenoh::open(config).wait().map_err(|e| err_key("zenoh", "open session", e))?;
-        Ok(Self { session, robot_id: robot_id.to_string() })
+        Ok(Self { session, robot_id: robot_id.to_string(), remote_only: false })
+    }
+
+    /// Makes every publisher and subscriber made from now on talk to other sessions only: a
+    /// gateway that forwards a topic both ways never hears its own messages.
+    pub fn remote_only(mut self) -> Self {
+        self.remote_only = true;
+        self
+    }
+
+    fn locality(&self) -> Locality {
+        if self.remote_only { Locality::Remote } else { Locality::Any }
     }
 
     /// The robot id of this session's keys.
@@ -120,6 +132,7 @@ impl ZenohBus {
             .priority(priority)
             .congestion_control(congestion)
             .express(express)
+            .allowed_destination(self.locality())
             .wait()
             .map_err(|e| err_key(key, "declare publisher", e))?;
         let last: Arc<Mutex<Option<Vec<u8>>>> = Arc::new(Mutex::new(None));
@@ -151,7 +164,12 @@ impl ZenohBus {
     /// A subscriber of `M` on key expression `key` (wildcards allowed: `merlin/*/state`); with
     /// `history` it first asks publishers for their last value.
     pub fn subscriber_on<M: Message>(&self, key: &str, history: bool) -> Result<ZenohSubscriber<M>, BusError> {
-        let inner = self.session.declare_subscriber(key.to_string()).wait().map_err(|e| err_key(key, "declare subscriber", e))?;
+        let inner = self
+            .session
+            .declare_subscriber(key.to_string())
+            .allowed_origin(self.locality())
+            .wait()
+            .map_err(|e| err_key(key, "declare subscriber", e))?;
         let replies = if history {
             Some(self.session.get(key.to_string()).timeout(Duration::from_secs(5)).wait().map_err(|e| err_key(key, "query history", e))?)
         } else {

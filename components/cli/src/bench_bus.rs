@@ -158,6 +158,39 @@ fn merlin_local_grid_in_place(prefix: &str, n: usize) -> Result<Row> {
     Ok(stats("iceoryx2", "merlin slice: one memcpy in, read in place", MIB, rtt))
 }
 
+/// merlin's loan API, the message written in place (header and one cell), nothing copied.
+fn merlin_local_loan(prefix: &str, n: usize) -> Result<Row> {
+    let p = prefix.to_string();
+    let h = GridHeader { width: 1024, height: 1024, resolution: 0.05, ..Default::default() };
+    let pong = move |stop: Arc<AtomicBool>| -> Result<()> {
+        let bus = LocalBus::new(&p, "bench", "pong")?;
+        let sub = bus.slice_subscriber::<GridHeader, i8>(&PING)?;
+        let publ = bus.slice_publisher::<GridHeader, i8>(&PONG)?;
+        while !stop.load(Ordering::Relaxed) {
+            if let Some(first) = sub.receive_with(|_, cells| cells[0])? {
+                let mut loan = publ.loan(h, MIB)?;
+                loan.elements()[0].write(first);
+                // SAFETY: i8 is valid for any bits; the rest of the chunk is what earlier
+                // samples left there, which this benchmark never reads.
+                unsafe { loan.send()? };
+            }
+        }
+        Ok(())
+    };
+    let bus = LocalBus::new(prefix, "bench", "ping")?;
+    let publ = bus.slice_publisher::<GridHeader, i8>(&PING)?;
+    let sub = bus.slice_subscriber::<GridHeader, i8>(&PONG)?;
+    let rtt = pingpong(n, pong, |i| {
+        let mut loan = publ.loan(h, MIB)?;
+        loan.elements()[0].write((i % 100) as i8);
+        // SAFETY: as on the pong side.
+        unsafe { loan.send()? };
+        spin_until(|| Ok(sub.receive_with(|_, c| c[0])?))?;
+        Ok(())
+    })?;
+    Ok(stats("iceoryx2", "merlin loan, written in place (one cell)", MIB, rtt))
+}
+
 fn raw_node(name: &str) -> Result<Node<ipc::Service>> {
     NodeBuilder::new()
         .name(&NodeName::new(name).map_err(|e| anyhow!("{e:?}"))?)
@@ -442,6 +475,7 @@ pub fn run_bench_bus(a: &BenchBusArgs) -> Result<ExitCode> {
     )?;
     run("fill", Ok(fill_reference(n / 10)))?;
     run("raw 1 MiB untouched", raw_local_slice(&format!("{prefix}-f"), n / 10, untouched, "raw iceoryx2 [i8] slice, not rewritten"))?;
+    run("merlin 1 MiB loan", merlin_local_loan(&format!("{prefix}-g"), n / 10))?;
     let zn = a.zenoh_samples;
     let port = || std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port());
     let (za, zb) = zenoh_pair(port()?)?;
@@ -459,14 +493,11 @@ pub fn run_bench_bus(a: &BenchBusArgs) -> Result<ExitCode> {
         println!("| {} | {} | {} | {:.2} | {:.2} |", r.transport, r.path, r.bytes, r.median_us, r.p99_us);
     }
     println!();
-    println!("merlin / raw iceoryx2, 64 B: {:.2}×; 1 MiB in place: {:.2}×", ratio(1, 0), ratio(3, 2));
-    println!("merlin 1 MiB in place / merlin 64 B: {:.2}×", ratio(3, 1));
-    println!(
-        "merlin 1 MiB in place minus the megabyte's writing, against merlin 64 B: {:.2}×",
-        (rows[3].median_us - rows[5].median_us).max(0.0) / rows[1].median_us
-    );
+    println!("merlin / raw iceoryx2, 64 B: {:.2}×; 1 MiB with one memcpy: {:.2}×", ratio(1, 0), ratio(3, 2));
+    println!("merlin 1 MiB with one memcpy / merlin 64 B: {:.2}×", ratio(3, 1));
     println!("raw iceoryx2 1 MiB not rewritten / raw 64 B: {:.2}×", ratio(6, 0));
-    println!("merlin / raw Zenoh, 64 B: {:.2}×; 1 MiB: {:.2}×", ratio(8, 7), ratio(10, 9));
+    println!("merlin 1 MiB loan / raw 1 MiB not rewritten: {:.2}×; / merlin 64 B: {:.2}×", ratio(7, 6), ratio(7, 1));
+    println!("merlin / raw Zenoh, 64 B: {:.2}×; 1 MiB: {:.2}×", ratio(9, 8), ratio(11, 10));
     if a.graph_seconds > 0.0 {
         let (jitter, age, load) = graph_timing(a.graph_seconds, a.load)?;
         println!();

@@ -70,6 +70,10 @@ pub struct RunArgs {
     /// Also start the Zenoh gateway, listening here (e.g. tcp/127.0.0.1:7447), for remote monitoring and goals.
     #[arg(long)]
     pub zenoh_listen: Vec<String>,
+    /// Run planning as if on another machine: it talks Zenoh only, through the gateway (needs
+    /// --zenoh-listen), which forwards its inputs and imports its trajectories.
+    #[arg(long)]
+    pub planning_over_zenoh: bool,
     /// Do not send the goal: wait for one from elsewhere (`merlin goal`, locally or over Zenoh)
     /// and judge the run by it.
     #[arg(long)]
@@ -223,23 +227,25 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         bridge.extend(["--cell-size".into(), c.to_string()]);
         mapping.extend(["--cell-size".into(), c.to_string()]);
     }
+    let mut planning: Vec<String> = vec!["--preset".into(), a.preset.clone(), "--seed".into(), a.seed.to_string()];
+    let mut gateway: Vec<String> = a.zenoh_listen.iter().flat_map(|l| ["--zenoh-listen".to_string(), l.clone()]).collect();
+    if a.planning_over_zenoh {
+        let endpoint = a.zenoh_listen.first().ok_or_else(|| anyhow!("--planning-over-zenoh needs --zenoh-listen ENDPOINT"))?;
+        planning.extend(["--transport", "zenoh", "--zenoh-mode", "client", "--zenoh-connect"].map(String::from));
+        planning.push(endpoint.replace("0.0.0.0", "127.0.0.1"));
+        gateway.extend(
+            ["--forward", "state,truth,map,map_update,goal,replan,status,heartbeat", "--import", "trajectory,status,heartbeat"]
+                .map(String::from),
+        );
+    }
     let mut nodes = vec![
         node("bridge", "merlin-bridge", bridge, Restart::OnFailure),
         node("mapping", "merlin-mapping", mapping, Restart::OnFailure),
-        node(
-            "planning",
-            "merlin-planning",
-            vec!["--preset".into(), a.preset.clone(), "--seed".into(), a.seed.to_string()],
-            Restart::OnFailure,
-        ),
+        node("planning", "merlin-planning", planning, Restart::OnFailure),
         node("tracking", "merlin-tracking", vec![], Restart::Always),
     ];
     if !a.zenoh_listen.is_empty() {
-        let mut g = vec![];
-        for l in &a.zenoh_listen {
-            g.extend(["--zenoh-listen".into(), l.clone()]);
-        }
-        nodes.push(node("gateway", "merlin-gateway", g, Restart::Always));
+        nodes.push(node("gateway", "merlin-gateway", gateway, Restart::Always));
     }
     let graph = Graph { graph: GraphSettings { prefix: prefix.clone(), robot: a.robot_id.clone(), stop_timeout: 2.0 }, nodes };
     graph.validate()?;

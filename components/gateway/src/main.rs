@@ -27,6 +27,11 @@ struct Args {
     /// Local topics forwarded to Zenoh, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "state,truth,trajectory,status,heartbeat,map,map_update,scan")]
     forward: Vec<String>,
+    /// Topics taken from Zenoh into the local bus, comma-separated: for nodes that run on
+    /// another machine (e.g. `trajectory,status,heartbeat` for a planner on a laptop). The gateway
+    /// never hears its own messages, so a topic may go both ways.
+    #[arg(long, value_delimiter = ',')]
+    import: Vec<String>,
     /// Accept drive commands from `merlin/<robot>/teleop` (off: nobody on the network can steer).
     #[arg(long)]
     allow_teleop: bool,
@@ -50,6 +55,49 @@ fn main() -> ExitCode {
 trait Forward {
     /// Forwards what waits; returns how many and the errors met.
     fn pump(&mut self) -> (usize, Vec<BusError>);
+}
+
+/// Moves one topic from Zenoh to the local bus.
+struct Importer<M: Message> {
+    from: ZenohSubscriber<M>,
+    to: Pub<M>,
+}
+
+impl<M: Message> Forward for Importer<M> {
+    fn pump(&mut self) -> (usize, Vec<BusError>) {
+        let (mut n, mut errors) = (0, Vec::new());
+        for _ in 0..1024 {
+            match self.from.receive() {
+                Ok(Some(m)) => {
+                    n += 1;
+                    if let Err(e) = self.to.publish(&m) {
+                        errors.push(e);
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => errors.push(e),
+            }
+        }
+        (n, errors)
+    }
+}
+
+fn importer<M: Message>(local: &Bus, zenoh: &ZenohBus, t: &Topic) -> Result<Box<dyn Forward>> {
+    Ok(Box::new(Importer::<M> { from: zenoh.subscriber(t)?, to: local.publisher(t)? }))
+}
+
+/// A mover of topic `t` in either direction, by its payload type.
+fn mover(local: &Bus, zenoh: &ZenohBus, t: &Topic, import: bool) -> Result<Box<dyn Forward>> {
+    macro_rules! by_type {
+        ($($name:literal => $ty:ty),*) => {
+            match t.payload {
+                $($name => if import { importer::<$ty>(local, zenoh, t) } else { forwarder::<$ty>(local, zenoh, t) },)*
+                other => Err(anyhow!("topic {} carries {other}, which the gateway cannot move", t.name)),
+            }
+        };
+    }
+    by_type!("Grid" => Grid, "VehicleState" => VehicleState, "Scan" => Scan, "Goal" => Goal, "Trajectory" => Trajectory,
+        "Status" => Status, "Heartbeat" => Heartbeat, "DriveCommand" => DriveCommand)
 }
 
 struct Forwarder<M: Message> {
@@ -76,39 +124,35 @@ fn forwarder<M: Message>(local: &Bus, zenoh: &ZenohBus, t: &Topic) -> Result<Box
 fn run(a: &Args) -> Result<()> {
     let robot = merlin_presets::robot(a.robot.as_deref())?;
     let local = Bus::Local(LocalBus::new(&a.node.prefix, &a.node.robot_id, "gateway-forward")?);
-    let zenoh = ZenohBus::open(&a.node.robot_id, &a.node.zenoh_options())?;
+    let zenoh = ZenohBus::open(&a.node.robot_id, &a.node.zenoh_options())?.remote_only();
     let local_args = NodeArgs { transport: "local".into(), ..a.node.clone() };
     let mut node = Node::start("gateway", &local_args)?;
-    let mut forwards: Vec<Box<dyn Forward>> = Vec::new();
-    for name in &a.forward {
-        let t = topics::by_name(name).ok_or_else(|| anyhow!("--forward: unknown topic {name:?}"))?;
-        forwards.push(match t.payload {
-            "Grid" => forwarder::<Grid>(&local, &zenoh, t)?,
-            "VehicleState" => forwarder::<VehicleState>(&local, &zenoh, t)?,
-            "Scan" => forwarder::<Scan>(&local, &zenoh, t)?,
-            "Goal" => forwarder::<Goal>(&local, &zenoh, t)?,
-            "Trajectory" => forwarder::<Trajectory>(&local, &zenoh, t)?,
-            "Status" => forwarder::<Status>(&local, &zenoh, t)?,
-            "Heartbeat" => forwarder::<Heartbeat>(&local, &zenoh, t)?,
-            "DriveCommand" => forwarder::<DriveCommand>(&local, &zenoh, t)?,
-            other => return Err(anyhow!("--forward: topic {name} carries {other}, which the gateway cannot forward")),
-        });
+    let mut movers: Vec<Box<dyn Forward>> = Vec::new();
+    for (names, import) in [(&a.forward, false), (&a.import, true)] {
+        for name in names {
+            let flag = if import { "--import" } else { "--forward" };
+            let t = topics::by_name(name).ok_or_else(|| anyhow!("{flag}: unknown topic {name:?}"))?;
+            if import && (t.name == topics::GOAL.name || t.name == topics::DRIVE.name) {
+                return Err(anyhow!(
+                    "--import: {name} comes in only through the gateway's own checks (goals always, drive with --allow-teleop)"
+                ));
+            }
+            movers.push(mover(&local, &zenoh, t, import).map_err(|e| anyhow!("{flag}: {e}"))?);
+        }
     }
     let mut remote_goals: ZenohSubscriber<Goal> = zenoh.subscriber_on(&topics::GOAL.zenoh_key(&a.node.robot_id), false)?;
     let goal_pub: Pub<Goal> = local.publisher(&topics::GOAL)?;
     let teleop_key = format!("merlin/{}/teleop", a.node.robot_id);
     let mut teleop: Option<(ZenohSubscriber<DriveCommand>, Pub<DriveCommand>)> =
         if a.allow_teleop { Some((zenoh.subscriber_on(&teleop_key, false)?, local.publisher(&topics::DRIVE)?)) } else { None };
-    node.status(
-        Level::Ok,
-        0,
-        &format!("forwarding {} to Zenoh; goals from {}", a.forward.join(","), topics::GOAL.zenoh_key(&a.node.robot_id)),
-    );
+    let imports = if a.import.is_empty() { "nothing".to_string() } else { a.import.join(",") };
+    let goal_key = topics::GOAL.zenoh_key(&a.node.robot_id);
+    node.status(Level::Ok, 0, &format!("forwarding {} to Zenoh; importing {imports}; goals from {goal_key}", a.forward.join(",")));
     let max_speed = robot.v_max.max(robot.reverse_speed());
     while node.running() {
         node.tick();
         let cycle = Instant::now() + Duration::from_millis(5);
-        for f in forwards.iter_mut() {
+        for f in movers.iter_mut() {
             let (_, errors) = f.pump();
             errors.iter().for_each(|e| node.report(e));
         }
