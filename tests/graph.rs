@@ -261,10 +261,13 @@ fn the_serial_bridge_drives_the_motor_emulator_and_stops_on_silence() {
     }
     assert!(drives.len() >= 50, "the controller received the commands: {}", drives.len());
     assert!(drives.iter().all(|d| d["speed"] == 0.5 && d["steer"] == 0.1), "{:?}", drives.first());
-    let last_drive = drives.last().unwrap()["t_ms"].as_u64().unwrap();
-    let first_stop = stops_after_drive.first().expect("a stop after the commands ended")["t_ms"].as_u64().unwrap();
-    println!("serial: stop sent {} ms after the last drive command", first_stop - last_drive);
-    assert!(first_stop - last_drive <= 200 + 10 + 20, "{} ms", first_stop - last_drive);
+    // the bridge repeats the last command until the watchdog's 0.2 s run out, then stops
+    let sent: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap();
+    let last_cmd = sent["last_stamp_ns"].as_u64().unwrap();
+    let first_stop = stops_after_drive.first().expect("a stop after the commands ended")["unix_ns"].as_u64().unwrap();
+    let delay = (first_stop as f64 - last_cmd as f64) * 1e-9;
+    println!("serial: the controller got the stop {delay:.3} s after the last drive command on the bus");
+    assert!((0.19..=0.2 + 0.01 + 0.02).contains(&delay), "stop {delay:.3} s after the last command (cmd_timeout 0.2 s)");
     // wheel odometry from the controller's reports: about 0.5 m driven
     let mut last = None;
     while let Ok(l) = states.try_recv() {

@@ -1,7 +1,8 @@
 //! `merlin-motor-emulator`: MERLIN's motor controller on a pseudo-terminal, for testing the
 //! bridge's serial backend without the robot. It prints `{"device": PATH}` first (open that with
 //! `merlin-bridge --backend serial --device PATH`), then one JSON line per command it receives;
-//! it answers each drive command with `A`, reports odometry (`O`) at 50 Hz, and drives an ideal
+//! (with the receive time, `t_ms` since its start and `unix_ns` on the wall clock); it answers
+//! each drive command with `A`, reports odometry (`O`) at 50 Hz, and drives an ideal
 //! motor: the wheel speed is the last command's, zero after a stop.
 
 use std::ffi::CStr;
@@ -92,16 +93,20 @@ fn main() -> ExitCode {
             let line: Vec<u8> = pending.drain(..=i).collect();
             let line = String::from_utf8_lossy(&line).to_string();
             let t_ms = t0.elapsed().as_millis() as u64;
+            let unix_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
             let reply = match ToController::decode(&line) {
                 Ok(ToController::Drive { seq, cmd }) => {
                     speed = cmd.speed;
                     servo = cmd.steer;
-                    println!("{}", serde_json::json!({"kind": "drive", "seq": seq, "speed": cmd.speed, "steer": cmd.steer, "t_ms": t_ms}));
+                    println!(
+                        "{}",
+                        serde_json::json!({"kind": "drive", "seq": seq, "speed": cmd.speed, "steer": cmd.steer, "t_ms": t_ms, "unix_ns": unix_ns})
+                    );
                     FromController::Accepted(seq)
                 }
                 Ok(ToController::Stop(seq)) => {
                     speed = 0.0;
-                    println!("{}", serde_json::json!({"kind": "stop", "seq": seq, "t_ms": t_ms}));
+                    println!("{}", serde_json::json!({"kind": "stop", "seq": seq, "t_ms": t_ms, "unix_ns": unix_ns}));
                     FromController::Accepted(seq)
                 }
                 Err(e) => {

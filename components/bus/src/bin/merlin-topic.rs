@@ -36,7 +36,7 @@ enum Command {
         #[arg(long)]
         timeout: Option<f64>,
     },
-    /// Publish drive commands at a fixed rate.
+    /// Publish drive commands at a fixed rate; prints the stamp of the last one.
     PubDrive {
         /// Speed [m/s].
         #[arg(long, allow_hyphen_values = true)]
@@ -117,14 +117,18 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let mut stamp = Stamper::default();
             let period = Duration::from_secs_f64(1.0 / rate);
             let mut next = Instant::now();
+            let mut last_stamp_ns = 0;
             for _ in 0..count {
                 if !node.running() {
                     break;
                 }
-                p.publish(&DriveCommand { header: stamp.next(Frame::BaseLink), speed, steer })?;
+                let header = stamp.next(Frame::BaseLink);
+                last_stamp_ns = header.stamp_ns;
+                p.publish(&DriveCommand { header, speed, steer })?;
                 next += period;
                 node.sleep_until(next);
             }
+            println!("{}", serde_json::json!({ "sent": count, "last_stamp_ns": last_stamp_ns }));
             Ok(ExitCode::SUCCESS)
         }
         Command::PubGrid { cells, count, interval_ms } => {
