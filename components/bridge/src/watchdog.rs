@@ -1,4 +1,4 @@
-//! The command watchdog: no fresh command within `cmd_timeout` means speed zero, latched until a
+//! The command watchdog (fed from a monotonic clock: the bridge uses its own `Instant`): no fresh command within `cmd_timeout` means speed zero, latched until a
 //! fresh command arrives.
 
 use crate::Actuation;

@@ -186,6 +186,14 @@ impl Node {
         self.status_always(Level::Warn, 900, &e.to_string());
     }
 
+    /// Reports the error of a failed send or serve, if any, as a warning status; the node goes on
+    /// (a transient bus failure never ends a running node).
+    pub fn check(&mut self, r: Result<(), BusError>) {
+        if let Err(e) = r {
+            self.report(&e);
+        }
+    }
+
     /// Sleeps until `deadline` (or not at all if it passed), returning early on a stop signal.
     pub fn sleep_until(&self, deadline: Instant) {
         while self.running() {

@@ -452,6 +452,9 @@ fn graph_timing(seconds: f64, load: usize) -> Result<(Row, Row, usize)> {
 
 /// Runs `merlin bench-bus`.
 pub fn run_bench_bus(a: &BenchBusArgs) -> Result<ExitCode> {
+    if a.samples < 100 || a.zenoh_samples < 50 {
+        return Err(anyhow!("--samples must be at least 100 and --zenoh-samples at least 50"));
+    }
     let prefix = format!("bench-bus-{}", std::process::id());
     let n = a.samples;
     let mut rows = Vec::new();

@@ -242,7 +242,8 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         node("bridge", "merlin-bridge", bridge, Restart::OnFailure),
         node("mapping", "merlin-mapping", mapping, Restart::OnFailure),
         node("planning", "merlin-planning", planning, Restart::OnFailure),
-        node("tracking", "merlin-tracking", vec![], Restart::Always),
+        // restarted after 1 s: longer than cmd_timeout, so a stop after a crash is the bridge's watchdog
+        NodeSpec { backoff: 1.0, ..node("tracking", "merlin-tracking", vec![], Restart::Always) },
     ];
     if !a.zenoh_listen.is_empty() {
         nodes.push(node("gateway", "merlin-gateway", gateway, Restart::Always));
@@ -299,6 +300,10 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
             break format!("time limit of {} s passed", a.time_limit);
         }
         print_events(&sup.poll(), t0);
+        // a late subscriber (a restarted planner) gets the goal from the topic's history
+        if let Err(e) = goal_pub.serve() {
+            eprintln!("run: goal: {e}");
+        }
         let gave_up = sup.gave_up();
         if !gave_up.is_empty() {
             break format!("node {} failed and is not restarted", gave_up.join(", "));
@@ -432,16 +437,19 @@ pub fn run_goal(a: &GoalArgs) -> Result<ExitCode> {
     };
     g.validate().map_err(|e| anyhow!("goal: {e}"))?;
     let t0 = Instant::now();
+    let sent_from = merlin_bus::node::now_ns();
     let mut next_send = Instant::now();
     while t0.elapsed().as_secs_f64() < a.wait && node.running() {
         if Instant::now() >= next_send {
             publ.publish(&Goal { header: stamp.next(Frame::Map), ..g })?;
             next_send = Instant::now() + Duration::from_millis(500);
         }
-        for s in status.drain().0 {
+        // statuses kept from before this goal (the topic's history) say nothing about it
+        for s in status.drain().0.into_iter().filter(|s| s.header.stamp_ns >= sent_from) {
             let who = s.node.to_string();
             let reason = s.reason.to_string();
-            let ack = (who == "planning" && (s.code == 1 || s.code == 20)) || (who == "gateway" && (s.code == 10 || s.code == 20));
+            let ack = (who == "planning" && ((s.code == 1 && reason.contains("received")) || s.code == 20))
+                || (who == "gateway" && (s.code == 10 || s.code == 20));
             if ack {
                 println!("{who}: {reason}");
                 return Ok(if s.level == Level::Error || s.code == 20 { ExitCode::from(2) } else { ExitCode::SUCCESS });

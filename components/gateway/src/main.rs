@@ -66,6 +66,10 @@ struct Importer<M: Message> {
 impl<M: Message> Forward for Importer<M> {
     fn pump(&mut self) -> (usize, Vec<BusError>) {
         let (mut n, mut errors) = (0, Vec::new());
+        // late local subscribers get the topic's history
+        if let Err(e) = self.to.serve() {
+            errors.push(e);
+        }
         for _ in 0..1024 {
             match self.from.receive() {
                 Ok(Some(m)) => {
@@ -152,15 +156,17 @@ fn run(a: &Args) -> Result<()> {
     while node.running() {
         node.tick();
         let cycle = Instant::now() + Duration::from_millis(5);
+        node.check(goal_pub.serve());
         for f in movers.iter_mut() {
             let (_, errors) = f.pump();
             errors.iter().for_each(|e| node.report(e));
         }
-        loop {
+        // bounded per cycle: a flood from the network cannot starve the forwarding
+        for _ in 0..64 {
             match remote_goals.receive() {
                 Ok(Some(g)) => match g.validate() {
                     Ok(()) => {
-                        goal_pub.publish(&g)?;
+                        node.check(goal_pub.publish(&g));
                         node.status_always(
                             Level::Ok,
                             10,
@@ -174,10 +180,10 @@ fn run(a: &Args) -> Result<()> {
             }
         }
         if let Some((sub, publ)) = teleop.as_mut() {
-            loop {
+            for _ in 0..64 {
                 match sub.receive() {
                     Ok(Some(c)) => match c.validate(max_speed, robot.max_steer) {
-                        Ok(()) => publ.publish(&c)?,
+                        Ok(()) => node.check(publ.publish(&c)),
                         Err(e) => node.status_always(Level::Warn, 20, &format!("teleop command rejected: {e}")),
                     },
                     Ok(None) => break,

@@ -199,6 +199,18 @@ impl Tracker {
         if self.phase != Phase::Following {
             return self.stop(phi, Errors::default(), false);
         }
+        if !self.located {
+            // first look at a new trajectory: the segment the robot is nearest to (a tracker
+            // restarted after a cusp finds its place, not the first segment)
+            let nearest = |&(a, b): &(usize, usize)| {
+                self.points[a..=b]
+                    .iter()
+                    .map(|p| (p.x - x).hypot(p.y - y) + (wrap(theta - p.theta)).abs() * 0.5)
+                    .fold(f64::INFINITY, f64::min)
+            };
+            self.seg =
+                (0..self.segments.len()).min_by(|&i, &j| nearest(&self.segments[i]).total_cmp(&nearest(&self.segments[j]))).unwrap_or(0);
+        }
         let (s0, s1) = self.segments[self.seg];
         // the nearest point ahead on this segment
         let mut best = (self.idx.max(s0), f64::INFINITY);

@@ -73,6 +73,12 @@ fn run(a: &Args) -> Result<()> {
     let mut stamp = Stamper::default();
     map_pub.publish(&grid_to_message(&grid, stamp.next(Frame::Map)))?;
     node.status(Level::Ok, 0, &format!("map {} published: {} x {} cells of {resolution} m", a.map.display(), grid.width, grid.height));
+    if a.min_hits == 0 {
+        anyhow::bail!("--min-hits: must be at least 1");
+    }
+    if !(a.update_period.is_finite() && a.update_period >= 0.0) {
+        anyhow::bail!("--update-period: must be a finite number >= 0 [s], got {}", a.update_period);
+    }
     let mut fuser = ScanFuser::new(grid, FusionConfig { min_hits: a.min_hits, ..FusionConfig::default() });
     // recent states, to fuse each scan at the pose it was taken from (matched by stamp)
     let mut history: VecDeque<VehicleState> = VecDeque::with_capacity(HISTORY);
@@ -80,8 +86,8 @@ fn run(a: &Args) -> Result<()> {
     let mut update_stamp = Stamper::default();
     while node.running() {
         node.tick();
-        map_pub.serve()?;
-        update_pub.serve()?;
+        node.check(map_pub.serve());
+        node.check(update_pub.serve());
         let cycle = Instant::now() + Duration::from_millis(20);
         let (all, errors) = states.drain();
         for e in errors {
@@ -124,7 +130,7 @@ fn run(a: &Args) -> Result<()> {
                 }
             }
             if dirty && last_update.elapsed().as_secs_f64() >= a.update_period {
-                update_pub.publish(&grid_to_message(fuser.grid(), update_stamp.next(Frame::Map)))?;
+                node.check(update_pub.publish(&grid_to_message(fuser.grid(), update_stamp.next(Frame::Map))));
                 node.status_always(Level::Ok, 1, &format!("map updated: {added_total} cells found by the range sensor"));
                 dirty = false;
                 last_update = Instant::now();

@@ -3,7 +3,7 @@
 //! so the tracker stops), or when the tracker asks on `replan`. The planner runs on a worker
 //! thread: the node keeps its heartbeat and reads the bus while it searches.
 //!
-//! Status codes: 0 idle, 1 planning, 2 trajectory published, 3 replanning (map changed),
+//! Status codes: 1 planning, 2 trajectory published, 3 replanning (map changed),
 //! 4 replanning (tracker asked), 10 waiting for map or odometry, 20 goal rejected, 21 no
 //! solution, 900 bad message.
 
@@ -37,7 +37,8 @@ struct Args {
     /// Robot file (TOML with a [robot] table); default MERLIN.
     #[arg(long)]
     robot: Option<PathBuf>,
-    /// Seed of the first plan; plan n uses seed + n - 1, so a run is reproducible.
+    /// Seed of the first plan; each later attempt uses the seed plus the number of trajectories
+    /// and attempts before it, so a run with the same inputs is reproducible.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Wall-clock budget per plan [s] (default: the preset's).
@@ -132,7 +133,7 @@ fn run(a: &Args) -> Result<()> {
 
     while node.running() {
         node.tick();
-        traj_pub.serve()?;
+        node.check(traj_pub.serve());
         let cycle = Instant::now() + Duration::from_millis(20);
 
         // the map: a new one replaces the world; a collision ahead asks for a replan
@@ -162,7 +163,7 @@ fn run(a: &Args) -> Result<()> {
                         );
                         plan_id += 1;
                         let hold = Trajectory { info: header(&mut stamp, plan_id, goal.map(|g| g.pose), 0), points: Vec::new() };
-                        traj_pub.publish(&hold)?;
+                        node.check(traj_pub.publish(&hold));
                         current = None;
                         wanted = Some(Why::MapChanged);
                         attempts = 0;
@@ -234,14 +235,13 @@ fn run(a: &Args) -> Result<()> {
                         let (tx, rx) = channel();
                         // a retry searches without the geodesic guide (whose corridor may run
                         // through a passage too narrow to drive) and with twice the time
-                        let worker = if attempts > 0 {
+                        let unguided = || {
                             let mut c = p.config().clone();
                             c.guidance = None;
                             c.time_limit *= 2.0;
-                            Planner::new(p.robot().clone(), c, p.checker().clone()).map_err(|e| anyhow!("retry planner: {e}"))?
-                        } else {
-                            p.clone()
+                            Planner::new(p.robot().clone(), c, p.checker().clone()).ok()
                         };
+                        let worker = if attempts > 0 { unguided().unwrap_or_else(|| p.clone()) } else { p.clone() };
                         std::thread::spawn(move || {
                             let _ = tx.send(worker.plan(&problem, seed));
                         });
@@ -260,16 +260,27 @@ fn run(a: &Args) -> Result<()> {
         if let Some(j) = &job
             && let Ok(out) = j.result.try_recv()
         {
-            let j = job.take().expect("job present");
-            let p = planner.as_ref().expect("a plan ran, so a planner exists");
+            let finished = job.take();
             plan_id += 1;
-            match out.result {
-                Ok(traj) => {
+            match (finished, planner.as_ref(), out.result) {
+                (None, _, _) | (_, None, _) => {}
+                // the goal changed while this search ran: its result is for a goal nobody wants
+                (Some(j), Some(_), _) if !goal.is_some_and(|g| same_goal(&g, &j.goal)) => {
+                    node.status(Level::Ok, 1, "a search for a superseded goal ended: result dropped");
+                }
+                (Some(j), Some(p), Ok(traj))
+                    if first_collision(p.checker(), &to_points(&traj.samples(p.robot(), p.config().dt)), 0).is_some() =>
+                {
+                    // the map changed while this search ran, and the result crosses what was found
+                    node.status_always(Level::Warn, 3, &format!("plan {plan_id} collides with the map updated meanwhile; replanning"));
+                    wanted = Some(j.why);
+                }
+                (Some(j), Some(p), Ok(traj)) => {
                     let samples = traj.samples(p.robot(), p.config().dt);
                     let points = to_points(&samples);
                     let length = traj.length(p.robot(), p.config().dt);
                     let msg = Trajectory { info: header(&mut stamp, plan_id, Some(j.goal.pose), j.seed), points };
-                    traj_pub.publish(&msg)?;
+                    node.check(traj_pub.publish(&msg));
                     node.status_always(
                         Level::Ok,
                         2,
@@ -284,7 +295,7 @@ fn run(a: &Args) -> Result<()> {
                     at = 0;
                     current = Some(msg);
                 }
-                Err(f) => {
+                (Some(j), Some(_), Err(f)) => {
                     attempts += 1;
                     if attempts < a.attempts && !f.is_bad_input() {
                         node.status_always(Level::Warn, 21, &format!("no solution ({f}); trying again"));
@@ -299,6 +310,11 @@ fn run(a: &Args) -> Result<()> {
         node.sleep_until(cycle);
     }
     Ok(())
+}
+
+/// The same goal region (a goal sent again has a new header, not a new meaning).
+fn same_goal(a: &Goal, b: &Goal) -> bool {
+    a.pose == b.pose && a.pos_tol == b.pos_tol && a.yaw_tol == b.yaw_tol && a.heading_free == b.heading_free
 }
 
 fn header(stamp: &mut Stamper, plan_id: u64, goal: Option<Pose2>, seed: u64) -> TrajectoryHeader {

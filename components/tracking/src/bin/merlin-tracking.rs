@@ -83,7 +83,11 @@ fn run(a: &Args) -> Result<()> {
                         node.status_always(Level::Ok, 1, &format!("following trajectory {} ({n} points)", t.info.plan_id));
                     }
                 }
-                Err(e) => node.status_always(Level::Error, 20, &format!("trajectory {} rejected: {e}", t.info.plan_id)),
+                Err(e) => {
+                    // a bad trajectory is not followed, nor is the one before it: hold still
+                    tracker.set_trajectory(Vec::new());
+                    node.status_always(Level::Error, 20, &format!("trajectory {} rejected, holding: {e}", t.info.plan_id))
+                }
             }
         }
         let (s, errors) = states.latest();
@@ -106,7 +110,7 @@ fn run(a: &Args) -> Result<()> {
                 let before = tracker.phase();
                 let out = tracker.update(s.pose.x, s.pose.y, s.pose.theta, s.phi, period.as_secs_f64());
                 if out.replan {
-                    replan.publish(&VehicleState { header: replan_stamp.next(Frame::Map), ..s })?;
+                    node.check(replan.publish(&VehicleState { header: replan_stamp.next(Frame::Map), ..s }));
                     let e = out.errors;
                     node.status_always(
                         Level::Warn,
@@ -136,7 +140,7 @@ fn run(a: &Args) -> Result<()> {
                 (out.speed, out.steer)
             }
         };
-        drive.publish(&DriveCommand { header: drive_stamp.next(Frame::BaseLink), speed, steer })?;
+        node.check(drive.publish(&DriveCommand { header: drive_stamp.next(Frame::BaseLink), speed, steer }));
         if Instant::now() > next + period {
             // fell behind (the machine was busy): skip the lost cycles instead of bursting
             next = Instant::now();

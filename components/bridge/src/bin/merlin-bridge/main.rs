@@ -21,7 +21,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
 use merlin_bridge::serial::{DeadReckoning, FromController, ToController};
 use merlin_bridge::{Actuation, Limits, SimConfig, SimVehicle, Watchdog};
-use merlin_bus::node::{Stamper, now_ns};
+use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs, Pub};
 use merlin_interfaces::{DriveCommand, Frame, Header, Level, Pose2, Scan, ScanHeader, VehicleState, topics};
 use merlin_maps::LoadOptions;
@@ -96,6 +96,8 @@ struct Commands {
     limits: Limits,
     watchdog: Watchdog,
     stopped: bool,
+    /// The watchdog's monotonic clock: a step of the wall clock never keeps a command fresh.
+    epoch: Instant,
 }
 
 impl Commands {
@@ -103,12 +105,18 @@ impl Commands {
         if !(cmd_timeout.is_finite() && cmd_timeout > 0.0) {
             bail!("--cmd-timeout: must be a number > 0 [s], got {cmd_timeout}");
         }
-        Ok(Self { sub: node.bus.subscriber(&topics::DRIVE)?, limits, watchdog: Watchdog::new((cmd_timeout * 1e9) as u64), stopped: true })
+        Ok(Self {
+            sub: node.bus.subscriber(&topics::DRIVE)?,
+            limits,
+            watchdog: Watchdog::new((cmd_timeout * 1e9) as u64),
+            stopped: true,
+            epoch: Instant::now(),
+        })
     }
 
     /// What the actuators get now.
     fn output(&mut self, node: &mut Node) -> Actuation {
-        let now = now_ns();
+        let now = self.epoch.elapsed().as_nanos() as u64;
         let (cmds, errors) = self.sub.drain();
         errors.iter().for_each(|e| node.report(e));
         for c in cmds {
@@ -132,6 +140,17 @@ impl Commands {
     }
 }
 
+/// Serial errors in a row (a second at the default rate) before the bridge gives up, after
+/// telling the controller to stop.
+const MAX_SERIAL_ERRORS: u32 = 100;
+
+/// Reports a failed publish as a warning status; the bridge goes on.
+fn report(node: &mut Node, r: Result<(), merlin_bus::BusError>) {
+    if let Err(e) = r {
+        node.report(&e);
+    }
+}
+
 fn state_msg(stamp: &mut Stamper, frame: Frame, s: State, v: f64) -> VehicleState {
     VehicleState { header: stamp.next(frame), pose: Pose2 { x: s.x, y: s.y, theta: s.theta }, v, phi: s.phi }
 }
@@ -146,6 +165,24 @@ fn run_sim(a: &Args) -> Result<()> {
     )?;
     if !(cfg.rate_hz.is_finite() && cfg.rate_hz >= 100.0) {
         bail!("sim.rate_hz: must be at least 100, got {}", cfg.rate_hz);
+    }
+    for (name, v) in [
+        ("servo_time", cfg.servo_time),
+        ("speed_quantum", cfg.speed_quantum),
+        ("steer_quantum", cfg.steer_quantum),
+        ("odom_noise", cfg.odom_noise),
+        ("pose_noise", cfg.pose_noise),
+        ("heading_noise", cfg.heading_noise),
+        ("range_noise", cfg.range_noise),
+        ("fov", cfg.fov),
+        ("range_max", cfg.range_max),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            bail!("sim.{name}: must be a finite number >= 0, got {v}");
+        }
+    }
+    if !(cfg.steer_bias.is_finite() && (0.0..1.0).contains(&cfg.slip)) {
+        bail!("sim.steer_bias / sim.slip: must be finite, slip in [0, 1), got {} / {}", cfg.steer_bias, cfg.slip);
     }
     let path = a.world.as_ref().ok_or_else(|| anyhow!("--world FILE is required for the sim backend (the ground truth)"))?;
     let world = merlin_maps::load(path, LoadOptions { unknown_is_obstacle: true, cell_size: a.cell_size })?;
@@ -182,13 +219,13 @@ fn run_sim(a: &Args) -> Result<()> {
         step += 1;
         let truth = sim.truth();
         let state = state_msg(&mut state_stamp, Frame::Map, sim.localised(), sim.wheel_speed());
-        state_pub.publish(&state)?;
-        truth_pub.publish(&state_msg(&mut truth_stamp, Frame::Map, truth, sim.wheel_speed() * (1.0 - cfg.slip)))?;
+        report(&mut node, state_pub.publish(&state));
+        report(&mut node, truth_pub.publish(&state_msg(&mut truth_stamp, Frame::Map, truth, sim.wheel_speed() * (1.0 - cfg.slip))));
         if step.is_multiple_of(scan_every) {
             let ranges = sim.scan(&world.world);
             // stamped as the state of this step: the pose the scan was taken from
             let header = Header { stamp_ns: state.header.stamp_ns, ..scan_stamp.next(Frame::BaseLink) };
-            scan_pub.publish(&Scan { info: scan_info(header), ranges })?;
+            report(&mut node, scan_pub.publish(&Scan { info: scan_info(header), ranges }));
         }
         if Instant::now() > next + period * 10 {
             next = Instant::now();
@@ -217,6 +254,7 @@ fn run_serial(a: &Args) -> Result<()> {
     }
     let period = Duration::from_secs_f64(1.0 / a.serial_rate);
     let mut seq = 0u64;
+    let mut serial_errors = 0u32;
     let mut next = Instant::now();
     node.status(Level::Warn, 1, &format!("serial bridge on {}, waiting for drive commands", device.display()));
     while node.running() {
@@ -225,12 +263,27 @@ fn run_serial(a: &Args) -> Result<()> {
         let out = commands.output(&mut node);
         seq += 1;
         let line = if commands.stopped { ToController::Stop(seq) } else { ToController::Drive { seq, cmd: out } };
-        port.write_line(&line.encode()).with_context(|| format!("{}: write", device.display()))?;
-        for l in port.read_lines().with_context(|| format!("{}: read", device.display()))? {
+        let lines = port.write_line(&line.encode()).and_then(|()| port.read_lines());
+        let lines = match lines {
+            Ok(l) => {
+                serial_errors = 0;
+                l
+            }
+            Err(e) => {
+                serial_errors += 1;
+                node.status_always(Level::Error, 3, &format!("{}: {e} ({serial_errors} in a row)", device.display()));
+                if serial_errors >= MAX_SERIAL_ERRORS {
+                    let _ = port.write_line(&ToController::Stop(seq + 1).encode());
+                    bail!("{}: {serial_errors} serial errors in a row: {e}", device.display());
+                }
+                Vec::new()
+            }
+        };
+        for l in lines {
             match FromController::decode(&l) {
                 Ok(FromController::Odometry { speed, servo, distance, .. }) => {
                     let s = odom.report(distance, servo);
-                    state_pub.publish(&state_msg(&mut stamp, Frame::Odom, s, speed))?;
+                    report(&mut node, state_pub.publish(&state_msg(&mut stamp, Frame::Odom, s, speed)));
                 }
                 Ok(FromController::Accepted(_)) => {}
                 Ok(FromController::Error { code, text }) => {
