@@ -72,6 +72,18 @@ impl NodeArgs {
     }
 }
 
+/// The exit status of a node's `run`: success, or the error printed as `<program>: error: ...`
+/// with status 1 (every merlin binary ends this way).
+pub fn exit_code<E: std::fmt::Display>(program: &str, result: Result<(), E>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{program}: error: {e:#}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
 /// Now on the robot's clock [ns since the Unix epoch]: every stamp of the graph comes from here.
 pub fn now_ns() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)

@@ -41,14 +41,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("merlin-gateway: error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+    merlin_bus::node::exit_code("merlin-gateway", run(&Args::parse()))
 }
 
 /// Moves one topic from the local bus to Zenoh.

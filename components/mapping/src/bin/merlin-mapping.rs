@@ -50,14 +50,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("merlin-mapping: error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+    merlin_bus::node::exit_code("merlin-mapping", run(&Args::parse()))
 }
 
 fn run(a: &Args) -> Result<()> {

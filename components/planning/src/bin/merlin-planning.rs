@@ -66,14 +66,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("merlin-planning: error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+    merlin_bus::node::exit_code("merlin-planning", run(&Args::parse()))
 }
 
 /// Why a plan is wanted.

@@ -31,14 +31,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("merlin-tracking: error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+    merlin_bus::node::exit_code("merlin-tracking", run(&Args::parse()))
 }
 
 const DEFAULT: &str = include_str!("../../../../config/nodes/tracking.toml");

@@ -72,13 +72,7 @@ fn main() -> ExitCode {
         "serial" => run_serial(&args),
         other => Err(anyhow!("--backend: {other:?} is not sim or serial")),
     };
-    match r {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("merlin-bridge: error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+    merlin_bus::node::exit_code("merlin-bridge", r)
 }
 
 fn parse_pose(s: &str) -> Result<(f64, f64, f64)> {
