@@ -15,6 +15,7 @@
 #![warn(missing_docs)]
 
 pub mod messages;
+pub mod schema;
 pub mod topics;
 pub mod validate;
 

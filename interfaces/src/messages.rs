@@ -226,8 +226,50 @@ pub struct Trajectory {
 pub struct Scan {
     /// The fixed part.
     pub info: ScanHeader,
-    /// The ranges [m].
+    /// The ranges [m] (infinite: no return; `null` in JSON, which has no infinity).
+    #[serde(with = "ranges_serde")]
     pub ranges: Vec<f32>,
+}
+
+/// The fixed part of a planner's search tree; its [`TreeEdge`]s follow as a slice.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend, Default)]
+pub struct PlanTreeHeader {
+    /// Stamp, sequence, frame (`map`).
+    pub header: Header,
+    /// The plan the tree belongs to ([`TrajectoryHeader::plan_id`]).
+    pub plan_id: u64,
+    /// Iterations the search ran.
+    pub iterations: u64,
+    /// Edges the tree had; more than the slice holds when it was cut to its capacity.
+    pub edges_total: u64,
+    /// Whether each edge carries the random sample it was grown toward (debug level `samples`).
+    pub with_samples: bool,
+}
+
+/// Points along one edge of the search tree, parent first.
+pub const TREE_EDGE_POINTS: usize = 5;
+
+/// One edge of the search tree, as a short polyline along the driven curve.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend, Default)]
+pub struct TreeEdge {
+    /// The search iteration that added it (the `plan_iter` timeline).
+    pub iteration: u32,
+    /// (x, y) [m] along the edge, from the parent to the child.
+    pub points: [[f32; 2]; TREE_EDGE_POINTS],
+    /// The sample (x [m], y [m], heading [rad]) the edge was grown toward; zero unless the header
+    /// says `with_samples`.
+    pub sample: [f32; 3],
+}
+
+/// A search tree with its edges, for the network and recordings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanTree {
+    /// The fixed part.
+    pub info: PlanTreeHeader,
+    /// The edges, in the order the search added them.
+    pub edges: Vec<TreeEdge>,
 }
 
 /// Grid cells: a byte string in binary formats (CBOR: one length and the megabyte as it is,
@@ -249,6 +291,23 @@ mod cells_serde {
             Vec::<i8>::deserialize(d)
         } else {
             Ok(serde_bytes::ByteBuf::deserialize(d)?.into_iter().map(|b| b as i8).collect())
+        }
+    }
+}
+
+/// Scan ranges: infinite (no return) is `null` in human-readable formats, which have no infinity.
+mod ranges_serde {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(ranges: &[f32], s: S) -> Result<S::Ok, S::Error> {
+        if s.is_human_readable() { s.collect_seq(ranges.iter().map(|r| r.is_finite().then_some(*r))) } else { s.collect_seq(ranges) }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f32>, D::Error> {
+        if d.is_human_readable() {
+            Ok(Vec::<Option<f32>>::deserialize(d)?.into_iter().map(|r| r.unwrap_or(f32::INFINITY)).collect())
+        } else {
+            Vec::<f32>::deserialize(d)
         }
     }
 }
@@ -277,6 +336,8 @@ mod tests {
         zero_copy::<TrajectoryHeader>();
         zero_copy::<TrajectoryPoint>();
         zero_copy::<ScanHeader>();
+        zero_copy::<PlanTreeHeader>();
+        zero_copy::<TreeEdge>();
         zero_copy::<i8>();
         zero_copy::<f32>();
     }
@@ -305,6 +366,10 @@ mod tests {
         assert!(cbor.len() < (1 << 20) + 200, "one byte per cell: {}", cbor.len());
         assert_eq!(ciborium::from_reader::<Grid, _>(&cbor[..]).unwrap(), big);
         assert!(serde_json::to_string(&g).unwrap().contains("\"cells\":[0,100]"), "numbers in JSON");
+        let scan = Scan { info: ScanHeader::default(), ranges: vec![1.5, f32::INFINITY] };
+        let j = serde_json::to_string(&scan).unwrap();
+        assert!(j.contains("[1.5,null]"), "no return is null in JSON: {j}");
+        assert_eq!(serde_json::from_str::<Scan>(&j).unwrap(), scan);
         let long = "x".repeat(500);
         let r: Reason = text(&long);
         assert_eq!(r.len(), 159, "cut at the capacity");

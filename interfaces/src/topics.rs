@@ -40,6 +40,9 @@ pub struct Topic {
     pub name: &'static str,
     /// The payload type's name (for schemas and recordings).
     pub payload: &'static str,
+    /// The node that publishes it (`*`: every node; `operator`: `merlin goal`, `merlin run`, a
+    /// gateway), so `merlin replay --replace NODE` knows what to leave to the live node.
+    pub producer: &'static str,
     /// Largest slice length a publisher starts with, for slice topics (0: fixed-size message).
     pub initial_slice_len: usize,
     /// Quality of service.
@@ -65,41 +68,104 @@ const fn qos(history: usize, buffer: usize, reliability: Reliability, priority: 
 }
 
 /// The occupancy grid (`GridHeader` + `[i8]`); the last one is kept for late joiners.
-pub const MAP: Topic =
-    Topic { name: "map", payload: "Grid", initial_slice_len: 1 << 20, qos: qos(1, 2, Reliability::Reliable, Priority::Bulk) };
+pub const MAP: Topic = Topic {
+    name: "map",
+    producer: "mapping",
+    payload: "Grid",
+    initial_slice_len: 1 << 20,
+    qos: qos(1, 2, Reliability::Reliable, Priority::Bulk),
+};
 /// Map updates fused from range scans (the same type as the map).
-pub const MAP_UPDATE: Topic =
-    Topic { name: "map_update", payload: "Grid", initial_slice_len: 1 << 20, qos: qos(1, 4, Reliability::Reliable, Priority::Bulk) };
+pub const MAP_UPDATE: Topic = Topic {
+    name: "map_update",
+    producer: "mapping",
+    payload: "Grid",
+    initial_slice_len: 1 << 20,
+    qos: qos(1, 4, Reliability::Reliable, Priority::Bulk),
+};
 /// The vehicle state (odometry).
-pub const STATE: Topic =
-    Topic { name: "state", payload: "VehicleState", initial_slice_len: 0, qos: qos(1, 16, Reliability::BestEffort, Priority::Data) };
+pub const STATE: Topic = Topic {
+    name: "state",
+    producer: "bridge",
+    payload: "VehicleState",
+    initial_slice_len: 0,
+    qos: qos(1, 16, Reliability::BestEffort, Priority::Data),
+};
 /// The simulation's true vehicle state (sim bridge only; for evaluation, never for control).
-pub const TRUTH: Topic =
-    Topic { name: "truth", payload: "VehicleState", initial_slice_len: 0, qos: qos(1, 16, Reliability::BestEffort, Priority::Data) };
+pub const TRUTH: Topic = Topic {
+    name: "truth",
+    producer: "bridge",
+    payload: "VehicleState",
+    initial_slice_len: 0,
+    qos: qos(1, 16, Reliability::BestEffort, Priority::Data),
+};
 /// Range scans (`ScanHeader` + `[f32]`).
-pub const SCAN: Topic =
-    Topic { name: "scan", payload: "Scan", initial_slice_len: 1024, qos: qos(1, 4, Reliability::BestEffort, Priority::Bulk) };
+pub const SCAN: Topic = Topic {
+    name: "scan",
+    producer: "bridge",
+    payload: "Scan",
+    initial_slice_len: 1024,
+    qos: qos(1, 4, Reliability::BestEffort, Priority::Bulk),
+};
 /// Goals.
-pub const GOAL: Topic =
-    Topic { name: "goal", payload: "Goal", initial_slice_len: 0, qos: qos(1, 8, Reliability::Reliable, Priority::Data) };
+pub const GOAL: Topic = Topic {
+    name: "goal",
+    producer: "operator",
+    payload: "Goal",
+    initial_slice_len: 0,
+    qos: qos(1, 8, Reliability::Reliable, Priority::Data),
+};
 /// Trajectories (`TrajectoryHeader` + `[TrajectoryPoint]`); the last one is kept for late joiners.
-pub const TRAJECTORY: Topic =
-    Topic { name: "trajectory", payload: "Trajectory", initial_slice_len: 8192, qos: qos(1, 4, Reliability::Reliable, Priority::Bulk) };
+pub const TRAJECTORY: Topic = Topic {
+    name: "trajectory",
+    producer: "planning",
+    payload: "Trajectory",
+    initial_slice_len: 8192,
+    qos: qos(1, 4, Reliability::Reliable, Priority::Bulk),
+};
+/// The planner's search tree of each plan (`PlanTreeHeader` + `[TreeEdge]`), for visualisation.
+pub const PLAN_TREE: Topic = Topic {
+    name: "plan_tree",
+    producer: "planning",
+    payload: "PlanTree",
+    initial_slice_len: 4096,
+    qos: qos(1, 4, Reliability::BestEffort, Priority::Bulk),
+};
 /// Drive commands (speed, steering angle) to the bridge.
-pub const DRIVE: Topic =
-    Topic { name: "drive", payload: "DriveCommand", initial_slice_len: 0, qos: qos(0, 4, Reliability::BestEffort, Priority::Control) };
+pub const DRIVE: Topic = Topic {
+    name: "drive",
+    producer: "tracking",
+    payload: "DriveCommand",
+    initial_slice_len: 0,
+    qos: qos(0, 16, Reliability::BestEffort, Priority::Control),
+};
 /// Requests of the tracker for a replan from the current state.
-pub const REPLAN: Topic =
-    Topic { name: "replan", payload: "VehicleState", initial_slice_len: 0, qos: qos(0, 8, Reliability::Reliable, Priority::Data) };
+pub const REPLAN: Topic = Topic {
+    name: "replan",
+    producer: "tracking",
+    payload: "VehicleState",
+    initial_slice_len: 0,
+    qos: qos(0, 8, Reliability::Reliable, Priority::Data),
+};
 /// Node status (planner, tracker, bridge, ...), with reasons.
-pub const STATUS: Topic =
-    Topic { name: "status", payload: "Status", initial_slice_len: 0, qos: qos(8, 64, Reliability::Reliable, Priority::Data) };
+pub const STATUS: Topic = Topic {
+    name: "status",
+    producer: "*",
+    payload: "Status",
+    initial_slice_len: 0,
+    qos: qos(8, 64, Reliability::Reliable, Priority::Data),
+};
 /// Heartbeats of every node.
-pub const HEARTBEAT: Topic =
-    Topic { name: "heartbeat", payload: "Heartbeat", initial_slice_len: 0, qos: qos(0, 64, Reliability::BestEffort, Priority::Data) };
+pub const HEARTBEAT: Topic = Topic {
+    name: "heartbeat",
+    producer: "*",
+    payload: "Heartbeat",
+    initial_slice_len: 0,
+    qos: qos(0, 64, Reliability::BestEffort, Priority::Data),
+};
 
 /// Every topic.
-pub const ALL: &[Topic] = &[MAP, MAP_UPDATE, STATE, TRUTH, SCAN, GOAL, TRAJECTORY, DRIVE, REPLAN, STATUS, HEARTBEAT];
+pub const ALL: &[Topic] = &[MAP, MAP_UPDATE, STATE, TRUTH, SCAN, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, REPLAN, STATUS, HEARTBEAT];
 
 /// The topic of a name.
 pub fn by_name(name: &str) -> Option<&'static Topic> {

@@ -159,6 +159,18 @@ pub fn trajectory(points: &[TrajectoryPoint], max_speed: f64, max_steer: f64) ->
     Ok(())
 }
 
+impl crate::messages::PlanTree {
+    /// Finite points and samples.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        for (i, e) in self.edges.iter().enumerate() {
+            if !e.points.iter().flatten().chain(e.sample.iter()).all(|v| v.is_finite()) {
+                return Err(Invalid::new("PlanTree", format!("edges[{i}]"), "points and sample must be finite"));
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

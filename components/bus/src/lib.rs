@@ -15,6 +15,7 @@
 
 #![warn(missing_docs)]
 
+pub mod any;
 pub mod bus;
 pub mod local;
 pub mod message;

@@ -47,7 +47,8 @@ pub struct LocalBus {
 impl LocalBus {
     /// Joins the bus of graph `prefix` for robot `robot_id`, as node `node_name`.
     pub fn new(prefix: &str, robot_id: &str, node_name: &str) -> Result<Self, BusError> {
-        let topic = Topic { name: "<node>", payload: "", initial_slice_len: 0, qos: merlin_interfaces::topics::HEARTBEAT.qos };
+        let topic =
+            Topic { name: "<node>", producer: "*", payload: "", initial_slice_len: 0, qos: merlin_interfaces::topics::HEARTBEAT.qos };
         set_log_level_from_env_or(LogLevel::Error);
         let name = NodeName::new(node_name).map_err(|e| err(&topic, "node name", e))?;
         remove_dead_nodes();

@@ -5,8 +5,8 @@
 use std::fmt::Debug;
 
 use merlin_interfaces::{
-    DriveCommand, Goal, Grid, GridHeader, Header, Heartbeat, Scan, ScanHeader, Status, Topic, Trajectory, TrajectoryHeader,
-    TrajectoryPoint, VehicleState,
+    DriveCommand, Goal, Grid, GridHeader, Header, Heartbeat, PlanTree, PlanTreeHeader, Scan, ScanHeader, Status, Topic, Trajectory,
+    TrajectoryHeader, TrajectoryPoint, TreeEdge, VehicleState,
 };
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -121,6 +121,13 @@ impl FromParts<ScanHeader, f32> for Scan {
     }
 }
 
+impl FromParts<PlanTreeHeader, TreeEdge> for PlanTree {
+    fn from_parts(info: PlanTreeHeader, edges: Vec<TreeEdge>) -> Self {
+        PlanTree { info, edges }
+    }
+}
+
 slice_message!(Grid, GridHeader, i8, info, cells);
+slice_message!(PlanTree, PlanTreeHeader, TreeEdge, info, edges);
 slice_message!(Trajectory, TrajectoryHeader, TrajectoryPoint, info, points);
 slice_message!(Scan, ScanHeader, f32, info, ranges);

@@ -153,7 +153,12 @@ impl Node {
         })
     }
 
-    /// Whether the node should go on (no stop signal yet).
+    /// The stop flag (set by SIGINT/SIGTERM), for loops that run outside the node.
+    pub fn stop_flag(&self) -> Arc<AtomicBool> {
+        self.stop.clone()
+    }
+
+    /// Whether the node should go on (no SIGINT/SIGTERM yet).
     pub fn running(&self) -> bool {
         !self.stop.load(Ordering::SeqCst)
     }

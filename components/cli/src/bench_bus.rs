@@ -41,8 +41,8 @@ pub struct BenchBusArgs {
 }
 
 const QOS: Qos = Qos { history: 0, buffer: 2, reliability: Reliability::Reliable, priority: Priority::Data };
-const PING: Topic = Topic { name: "bench_ping", payload: "bench", initial_slice_len: 1 << 20, qos: QOS };
-const PONG: Topic = Topic { name: "bench_pong", payload: "bench", initial_slice_len: 1 << 20, qos: QOS };
+const PING: Topic = Topic { name: "bench_ping", producer: "bench", payload: "bench", initial_slice_len: 1 << 20, qos: QOS };
+const PONG: Topic = Topic { name: "bench_pong", producer: "bench", payload: "bench", initial_slice_len: 1 << 20, qos: QOS };
 const MIB: usize = 1 << 20;
 
 /// One measured case.

@@ -6,6 +6,8 @@
 //! - `merlin run`: the whole process graph with the simulated rover; exits 0 at the goal.
 //! - `merlin launch GRAPH`: start and supervise a graph from a file.
 //! - `merlin goal X,Y,THETA`: send a goal to a running graph, locally or over Zenoh.
+//! - `merlin record FILE`: every bus message to MCAP; `merlin replay FILE`: back onto the bus.
+//! - `merlin viz FILE --save OUT.rrd`: a recording as a Rerun file.
 //!
 //! Exit status: 0 success, 2 no solution, 1 bad input (message on stderr).
 
@@ -14,6 +16,7 @@ mod bench_bus;
 mod clock;
 mod graph;
 mod problem;
+mod recording;
 mod report;
 mod run;
 mod supervisor;
@@ -46,6 +49,12 @@ enum Command {
     Launch(run::LaunchArgs),
     /// Send a goal to a running graph.
     Goal(run::GoalArgs),
+    /// Record every message of a running graph to an MCAP file.
+    Record(merlin_recorder::cli::RecordArgs),
+    /// Republish a recording on the bus at its recorded timing, optionally leaving out nodes that run live.
+    Replay(merlin_recorder::cli::ReplayArgs),
+    /// Draw a recording as a Rerun file (or stream it to a viewer).
+    Viz(recording::VizArgs),
 }
 
 fn main() -> ExitCode {
@@ -65,6 +74,9 @@ fn main() -> ExitCode {
         Command::Run(a) => run::run_run(&a),
         Command::Launch(a) => run::run_launch(&a),
         Command::Goal(a) => run::run_goal(&a),
+        Command::Record(a) => recording::record(&a),
+        Command::Replay(a) => recording::replay(&a),
+        Command::Viz(a) => recording::viz(&a),
     };
     match result {
         Ok(code) => code,

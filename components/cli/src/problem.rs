@@ -148,7 +148,9 @@ pub fn run_plan(a: &PlanArgs) -> Result<ExitCode> {
     let s = setup(a, &a.map).with_context(|| "cannot set up the plan".to_string())?;
     let mut tree = Vec::new();
     let out = if a.svg.is_some() {
-        s.planner.plan_observed(&s.problem, a.seed, &clock::thread_cpu_seconds, &mut |p, c| tree.push([p.x, p.y, c.x, c.y]))
+        s.planner.plan_observed(&s.problem, a.seed, &clock::thread_cpu_seconds, &mut |g| {
+            tree.push([g.parent.x, g.parent.y, g.child.x, g.child.y])
+        })
     } else {
         s.planner.plan_with_clock(&s.problem, a.seed, &clock::thread_cpu_seconds)
     };

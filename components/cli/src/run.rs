@@ -18,6 +18,8 @@ use merlin_interfaces::{Frame, Goal, Heartbeat, Level, Pose2, Status, Trajectory
 use merlin_maps::LoadOptions;
 use merlin_world::CollisionChecker;
 
+use merlin_viz::sinks::SinkArgs;
+
 use crate::graph::{Graph, GraphSettings, NodeSpec, Restart};
 use crate::problem::parse_pose;
 use crate::supervisor::{Event, Supervisor};
@@ -55,6 +57,10 @@ pub struct RunArgs {
     /// Planner seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// The planner's wall-clock budget per plan [s] (default: the preset's). A search that ends
+    /// within it is reproducible (replay); one cut by it depends on the machine's load.
+    #[arg(long)]
+    pub plan_time_limit: Option<f64>,
     /// Give up after this long [s].
     #[arg(long, default_value_t = 180.0)]
     pub time_limit: f64,
@@ -81,6 +87,12 @@ pub struct RunArgs {
     /// Print the outcome as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Rerun sinks of the run's `viz` node (none: no viz node).
+    #[command(flatten)]
+    pub viz: SinkArgs,
+    /// Record every message of the run to this MCAP file (a `recorder` node).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
 }
 
 /// Options of `merlin launch`.
@@ -94,6 +106,33 @@ pub struct LaunchArgs {
     /// Where the nodes' logs go.
     #[arg(long, default_value = "logs/latest")]
     pub log_dir: PathBuf,
+    /// Rerun sinks of a `viz` node added to the graph (none: no viz node).
+    #[command(flatten)]
+    pub viz: SinkArgs,
+    /// Record every message to this MCAP file (a `recorder` node added to the graph).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+}
+
+/// The observing nodes a run or launch adds: `viz` when a Rerun sink is asked for, `recorder`
+/// with `record`; both first, so they see everything. `recording_id` is shared by every Rerun
+/// writer of the run; `meta_files` (KEY=PATH) go into the recording's metadata.
+fn observers(viz: &SinkArgs, record: Option<&Path>, recording_id: &str, meta_files: &[String]) -> Vec<NodeSpec> {
+    let mut nodes = Vec::new();
+    if let Some(file) = record {
+        let mut args = vec![path_arg(file)];
+        for m in meta_files {
+            args.extend(["--meta-file".to_string(), m.clone()]);
+        }
+        // never restarted: a new recorder would start the file again
+        nodes.push(node("recorder", "merlin-record", args, Restart::Never));
+    }
+    if viz.any() {
+        let mut v = viz.clone();
+        v.recording_id.get_or_insert_with(|| recording_id.to_string());
+        nodes.push(node("viz", "merlin-viz", v.to_args(), Restart::OnFailure));
+    }
+    nodes
 }
 
 /// Options of `merlin goal`.
@@ -148,7 +187,11 @@ fn print_events(events: &[Event], t0: Instant) {
 
 /// Runs `merlin launch`.
 pub fn run_launch(a: &LaunchArgs) -> Result<ExitCode> {
-    let graph = Graph::load(&a.graph)?;
+    let mut graph = Graph::load(&a.graph)?;
+    let id = format!("{}-{}", graph.graph.prefix, merlin_bus::node::now_ns());
+    let extra = observers(&a.viz, a.record.as_deref(), &id, &[format!("graph={}", a.graph.display())]);
+    graph.nodes.splice(0..0, extra);
+    graph.validate()?;
     stop_flag();
     let t0 = Instant::now();
     let (mut sup, events) = Supervisor::start(graph, &a.host, &a.log_dir)?;
@@ -228,6 +271,9 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         mapping.extend(["--cell-size".into(), c.to_string()]);
     }
     let mut planning: Vec<String> = vec!["--preset".into(), a.preset.clone(), "--seed".into(), a.seed.to_string()];
+    if let Some(t) = a.plan_time_limit {
+        planning.extend(["--time-limit".into(), t.to_string()]);
+    }
     let mut gateway: Vec<String> = a.zenoh_listen.iter().flat_map(|l| ["--zenoh-listen".to_string(), l.clone()]).collect();
     if a.planning_over_zenoh {
         let endpoint = a.zenoh_listen.first().ok_or_else(|| anyhow!("--planning-over-zenoh needs --zenoh-listen ENDPOINT"))?;
@@ -238,13 +284,24 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
                 .map(String::from),
         );
     }
-    let mut nodes = vec![
+    let config_path = a.log_dir.join("effective-config.json");
+    let effective = serde_json::json!({
+        "map": path_arg(&map_path), "world": path_arg(&world_path),
+        "start": [start.0, start.1, start.2], "goal": [goal.0, goal.1, goal.2], "pos_tol": pos_tol, "yaw_tol": yaw_tol,
+        "preset": a.preset, "planner": merlin_presets::planner(&a.preset, None)?, "seed": a.seed,
+        "robot": robot, "robot_id": a.robot_id, "prefix": prefix,
+        "planning": planning, "bridge": bridge, "mapping": mapping,
+    });
+    std::fs::write(&config_path, serde_json::to_string_pretty(&effective)?)
+        .with_context(|| format!("{}: cannot write", config_path.display()))?;
+    let mut nodes = observers(&a.viz, a.record.as_deref(), &prefix, &[format!("config={}", path_arg(&config_path))]);
+    nodes.extend([
         node("bridge", "merlin-bridge", bridge, Restart::OnFailure),
         node("mapping", "merlin-mapping", mapping, Restart::OnFailure),
         node("planning", "merlin-planning", planning, Restart::OnFailure),
         // restarted after 1 s: longer than cmd_timeout, so a stop after a crash is the bridge's watchdog
         NodeSpec { backoff: 1.0, ..node("tracking", "merlin-tracking", vec![], Restart::Always) },
-    ];
+    ]);
     if !a.zenoh_listen.is_empty() {
         nodes.push(node("gateway", "merlin-gateway", gateway, Restart::Always));
     }

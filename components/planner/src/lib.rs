@@ -37,7 +37,7 @@ pub use config::{ControlSpaceKind, GoalCheck, PlannerConfig};
 pub use metric::Metric;
 pub use metrics::{PlanMetrics, TrialSummary};
 pub use robot::Robot;
-pub use rrt::{Failure, PlanOutcome, PlanStats, Planner, Problem};
+pub use rrt::{Failure, PlanOutcome, PlanStats, Planner, Problem, TreeGrowth};
 pub use state::{Goal, State};
 pub use trajectory::{Piece, Sample, Trajectory};
 

@@ -102,6 +102,21 @@ pub struct PlanStats {
     pub clock_total: f64,
 }
 
+/// One edge added to the search tree, as [`Planner::plan_observed`] reports it.
+#[derive(Debug, Clone, Copy)]
+pub struct TreeGrowth<'a> {
+    /// The iteration that added it (1-based).
+    pub iteration: u64,
+    /// The random sample the tree was extended toward.
+    pub sample: &'a State,
+    /// The node it leaves from.
+    pub parent: &'a State,
+    /// The control and duration driven.
+    pub edge: &'a Edge,
+    /// The new node.
+    pub child: &'a State,
+}
+
 /// The result of a planning call.
 #[derive(Debug, Clone)]
 pub struct PlanOutcome {
@@ -191,17 +206,17 @@ impl Planner {
     /// [`Planner::plan`], also timing the call with `clock` (seconds; e.g. the thread's CPU
     /// time, which `merlin bench` reports as D_S). The budget stays on the wall clock.
     pub fn plan_with_clock(&self, problem: &Problem, seed: u64, clock: &dyn Fn() -> f64) -> PlanOutcome {
-        self.plan_observed(problem, seed, clock, &mut |_, _| {})
+        self.plan_observed(problem, seed, clock, &mut |_| {})
     }
 
-    /// [`Planner::plan_with_clock`], calling `on_edge(parent, child)` for every edge added to the
-    /// tree (for visualisation; it must be cheap, it runs inside the timed search).
+    /// [`Planner::plan_with_clock`], calling `on_edge` for every edge added to the tree (for
+    /// visualisation; it must be cheap, it runs inside the timed search).
     pub fn plan_observed(
         &self,
         problem: &Problem,
         seed: u64,
         clock: &dyn Fn() -> f64,
-        on_edge: &mut dyn FnMut(&State, &State),
+        on_edge: &mut dyn FnMut(&TreeGrowth),
     ) -> PlanOutcome {
         let c0 = clock();
         let t0 = Instant::now();
@@ -239,7 +254,7 @@ impl Planner {
         rng: &mut StdRng,
         deadline: Instant,
         stats: &mut PlanStats,
-        on_edge: &mut dyn FnMut(&State, &State),
+        on_edge: &mut dyn FnMut(&TreeGrowth),
     ) -> Result<Trajectory, Failure> {
         let cfg = &self.config;
         let goal = &problem.goal;
@@ -315,7 +330,7 @@ impl Planner {
                 let Some((chain, in_goal)) = self.steer_toward(&from, &qs, ahead, goal, every_step, stats) else { continue };
                 let mut parent = near;
                 for (edge, end) in chain {
-                    on_edge(&nodes[parent].state, &end);
+                    on_edge(&TreeGrowth { iteration: iter, sample: &qs, parent: &nodes[parent].state, edge: &edge, child: &end });
                     nodes.push(Node { state: end, parent: parent as u32, edge: Some(edge) });
                     parent = nn.add(end);
                     if let Some((_, gd)) = &guide {
@@ -368,7 +383,7 @@ impl Planner {
                 continue;
             };
             let id = nodes.len();
-            on_edge(&from, &end);
+            on_edge(&TreeGrowth { iteration: iter, sample: &qs, parent: &from, edge: &edge, child: &end });
             nodes.push(Node { state: end, parent: near as u32, edge: Some(edge) });
             nn.add(end);
             stats.nodes = nodes.len();

@@ -4,7 +4,9 @@
 
 #![warn(missing_docs)]
 
-use merlin_interfaces::TrajectoryPoint;
+pub mod tree;
+
+use merlin_interfaces::{TrajectoryPoint, VehicleState};
 use merlin_planner::{Sample, Trajectory};
 use merlin_world::CollisionChecker;
 
@@ -23,6 +25,17 @@ pub fn to_points(samples: &[Sample]) -> Vec<TrajectoryPoint> {
             TrajectoryPoint { t: s.t, x: s.x, y: s.y, theta: s.theta, phi: s.phi, v: s.v, vs, cusp: cusps.contains(&i) }
         })
         .collect()
+}
+
+/// Speed [m/s] below which the robot counts as standing (a replan starts only then).
+pub const STANDING_SPEED: f64 = 1e-3;
+
+/// The state a plan starts from, chosen by stamps rather than by arrival, so that a replay of the
+/// same inputs starts from the same state: the first of `states` (oldest first) stamped at or
+/// after `trigger_ns` (the goal's, map update's or replan request's stamp), and standing when
+/// `standing` is asked. `None`: that state has not arrived yet.
+pub fn start_state<'a>(states: impl IntoIterator<Item = &'a VehicleState>, trigger_ns: u64, standing: bool) -> Option<VehicleState> {
+    states.into_iter().find(|s| s.header.stamp_ns >= trigger_ns && (!standing || s.v.abs() < STANDING_SPEED)).copied()
 }
 
 /// A bus goal as a planner goal (`heading_free`: no heading tolerance).
@@ -91,5 +104,19 @@ mod tests {
         let checker = CollisionChecker::new(Arc::new(World::from_scene(&scene, Some(0.05)).unwrap()), Footprint::Disc { radius: 0.2 });
         assert_eq!(first_collision(&checker, &pts, 0), Some(37), "3.7 m: the disc touches the box at 3.9 m");
         assert_eq!(first_collision(&checker, &pts[..30], 0), None);
+    }
+
+    #[test]
+    fn the_start_state_is_chosen_by_stamp() {
+        let at = |t: u64, v: f64| VehicleState {
+            header: merlin_interfaces::Header { stamp_ns: t, ..Default::default() },
+            v,
+            ..Default::default()
+        };
+        let states = [at(10, 0.0), at(20, 0.5), at(30, 0.2), at(40, 0.0)];
+        assert_eq!(start_state(&states, 15, false).map(|s| s.header.stamp_ns), Some(20), "the first at or after the trigger");
+        assert_eq!(start_state(&states, 20, false).map(|s| s.header.stamp_ns), Some(20));
+        assert_eq!(start_state(&states, 15, true).map(|s| s.header.stamp_ns), Some(40), "a replan waits for the robot to stand");
+        assert_eq!(start_state(&states, 41, false), None, "not arrived yet");
     }
 }

@@ -1,12 +1,18 @@
 //! `merlin-planning`: plans when a goal arrives and publishes the trajectory; replans when a map
 //! update makes the rest of the trajectory collide (publishing an empty "hold" trajectory first,
 //! so the tracker stops), or when the tracker asks on `replan`. The planner runs on a worker
-//! thread: the node keeps its heartbeat and reads the bus while it searches.
+//! thread: the node keeps its heartbeat and reads the bus while it searches. Each search's tree
+//! goes out on `plan_tree` (for the viewer).
+//!
+//! A plan starts from the first state stamped at or after what asked for it (the goal, the map
+//! update, the replan request; for a replan, the first standing one), so a replay of the same
+//! inputs with the same seed reproduces the same trajectories.
 //!
 //! Status codes: 1 planning, 2 trajectory published, 3 replanning (map changed),
 //! 4 replanning (tracker asked), 10 waiting for map or odometry, 20 goal rejected, 21 no
 //! solution, 900 bad message.
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -17,9 +23,10 @@ use anyhow::{Result, anyhow};
 use clap::Parser;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{Frame, Goal, Grid, Level, Pose2, Trajectory, TrajectoryHeader, VehicleState, topics};
+use merlin_interfaces::{Frame, Goal, Grid, Level, PlanTree, PlanTreeHeader, Pose2, Trajectory, TrajectoryHeader, VehicleState, topics};
 use merlin_planner::{PlanOutcome, Planner, PlannerConfig, Problem, Robot, State};
-use merlin_planning::{first_collision, goal_of, progress, to_points};
+use merlin_planning::tree::{Grown, tree_edges};
+use merlin_planning::{first_collision, goal_of, progress, start_state, to_points};
 use merlin_world::{CollisionChecker, World};
 
 /// Plan on goals, replan on map changes and tracker requests.
@@ -63,7 +70,24 @@ struct Args {
     /// Attempts (each with the next seed) before a goal is given up.
     #[arg(long, default_value_t = 3)]
     attempts: u32,
+    /// What of each search goes out on `plan_tree`: `none`, `edges` (the tree), or `samples`
+    /// (each edge with the random sample it was grown toward).
+    #[arg(long, default_value = "edges", value_parser = ["none", "edges", "samples"])]
+    tree: String,
+    /// Most tree edges published per search (the first ones; the header tells the total).
+    #[arg(long, default_value_t = 32768)]
+    tree_max_edges: usize,
 }
+
+/// Maps kept to choose a plan's map from by stamp.
+const MAPS_KEPT: usize = 8;
+
+/// States kept to choose a plan's start from by stamp [ns].
+const STATE_HISTORY_NS: u64 = 4_000_000_000;
+
+/// A goal stamped further ahead of the newest state than this [ns] (another machine's clock) is
+/// treated as stamped now.
+const CLOCK_SKEW_NS: u64 = 500_000_000;
 
 fn main() -> ExitCode {
     merlin_bus::node::exit_code("merlin-planning", run(&Args::parse()))
@@ -78,10 +102,12 @@ enum Why {
 }
 
 struct Job {
-    result: Receiver<PlanOutcome>,
+    result: Receiver<(PlanOutcome, Vec<Grown>)>,
     goal: Goal,
     seed: u64,
     why: Why,
+    trigger_ns: u64,
+    start: VehicleState,
     started: Instant,
 }
 
@@ -111,12 +137,19 @@ fn run(a: &Args) -> Result<()> {
     let mut goals = node.bus.subscriber::<Goal>(&topics::GOAL)?;
     let mut replans = node.bus.subscriber::<VehicleState>(&topics::REPLAN)?;
     let traj_pub = node.bus.publisher::<Trajectory>(&topics::TRAJECTORY)?;
+    let tree_pub = node.bus.publisher::<PlanTree>(&topics::PLAN_TREE)?;
+    let mut tree_stamp = Stamper::default();
     let mut stamp = Stamper::default();
 
-    let mut planner: Option<Planner> = None;
-    let mut state: Option<VehicleState> = None;
+    // the planner on each of the last maps, by the map's stamp (newest last): a plan uses the
+    // newest map stamped at or before its start state, so a replay picks the same one
+    let mut planners: VecDeque<(u64, Planner)> = VecDeque::new();
+    let mut states_seen: VecDeque<VehicleState> = VecDeque::new();
     let mut goal: Option<Goal> = None;
-    let mut wanted: Option<Why> = None;
+    let mut wanted: Option<(Why, u64)> = None;
+    // a retry after a failed search starts where the failed one did (by then its state may have
+    // left the history)
+    let mut retry_from: Option<VehicleState> = None;
     let mut job: Option<Job> = None;
     let mut attempts = 0u32;
     let mut plan_id = 0u64;
@@ -127,6 +160,7 @@ fn run(a: &Args) -> Result<()> {
     while node.running() {
         node.tick();
         node.check(traj_pub.serve());
+        node.check(tree_pub.serve());
         let cycle = Instant::now() + Duration::from_millis(20);
 
         // the map: a new one replaces the world; a collision ahead asks for a replan
@@ -158,27 +192,35 @@ fn run(a: &Args) -> Result<()> {
                         let hold = Trajectory { info: header(&mut stamp, plan_id, goal.map(|g| g.pose), 0), points: Vec::new() };
                         node.check(traj_pub.publish(&hold));
                         current = None;
-                        wanted = Some(Why::MapChanged);
+                        wanted = Some((Why::MapChanged, g.info.header.stamp_ns));
+                        retry_from = None;
                         attempts = 0;
                     }
-                    planner = Some(p);
+                    planners.push_back((g.info.header.stamp_ns, p));
+                    if planners.len() > MAPS_KEPT {
+                        planners.pop_front();
+                    }
                 }
                 Err(e) => node.status_always(Level::Warn, 900, &format!("map rejected: {e}")),
             }
         }
 
-        let (s, errors) = states.latest();
+        let (ss, errors) = states.drain();
         errors.iter().for_each(|e| node.report(e));
-        if let Some(s) = s {
+        for s in ss {
             match s.validate() {
                 Ok(()) => {
                     if let Some(t) = &current {
                         at = progress(&t.points, at, s.pose.x, s.pose.y);
                     }
-                    state = Some(s);
+                    states_seen.push_back(s);
                 }
                 Err(e) => node.status_always(Level::Warn, 900, &format!("state rejected: {e}")),
             }
+        }
+        let newest_ns = states_seen.back().map_or(0, |s| s.header.stamp_ns);
+        while states_seen.front().is_some_and(|s| s.header.stamp_ns + STATE_HISTORY_NS < newest_ns) {
+            states_seen.pop_front();
         }
 
         let (gs, errors) = goals.drain();
@@ -188,7 +230,13 @@ fn run(a: &Args) -> Result<()> {
                 Ok(()) => {
                     node.status_always(Level::Ok, 1, &format!("goal ({:.2}, {:.2}, {:.2}) received", g.pose.x, g.pose.y, g.pose.theta));
                     goal = Some(g);
-                    wanted = Some(Why::Goal);
+                    let mut trigger = g.header.stamp_ns;
+                    if newest_ns > 0 && trigger > newest_ns + CLOCK_SKEW_NS {
+                        node.status_always(Level::Warn, 1, "goal stamped ahead of the robot's clock: planning from the newest state");
+                        trigger = newest_ns;
+                    }
+                    wanted = Some((Why::Goal, trigger));
+                    retry_from = None;
                     attempts = 0;
                 }
                 Err(e) => node.status_always(Level::Error, 20, &format!("goal rejected: {e}")),
@@ -200,17 +248,19 @@ fn run(a: &Args) -> Result<()> {
             && goal.is_some()
         {
             node.status_always(Level::Warn, 4, &format!("tracker asks for a replan at ({:.2}, {:.2})", r.pose.x, r.pose.y));
-            wanted = Some(Why::TrackerAsked);
+            wanted = Some((Why::TrackerAsked, r.header.stamp_ns));
+            retry_from = None;
             attempts = 0;
             current = None;
         }
 
         // start a plan when one is wanted, the map and state are known, and (for a replan) the robot stands
         if job.is_none()
-            && let (Some(why), Some(g), Some(p), Some(s)) = (wanted, goal, planner.as_ref(), state)
+            && let (Some((why, trigger_ns)), Some(g), false) = (wanted, goal, planners.is_empty())
         {
-            let standing = s.v.abs() < 1e-3;
-            if why == Why::Goal || standing {
+            if let Some(s) = retry_from.or_else(|| start_state(&states_seen, trigger_ns, why != Why::Goal))
+                && let Some((map_ns, p)) = planners.iter().rev().find(|(t, _)| *t <= s.header.stamp_ns).or(planners.front())
+            {
                 let mut target = goal_of(&g);
                 target.pos_tol *= a.goal_margin;
                 target.yaw_tol = target.yaw_tol.map(|t| t * a.goal_margin);
@@ -235,27 +285,54 @@ fn run(a: &Args) -> Result<()> {
                             Planner::new(p.robot().clone(), c, p.checker().clone()).ok()
                         };
                         let worker = if attempts > 0 { unguided().unwrap_or_else(|| p.clone()) } else { p.clone() };
+                        let keep_tree = a.tree != "none";
                         std::thread::spawn(move || {
-                            let _ = tx.send(worker.plan(&problem, seed));
+                            let mut grown = Vec::new();
+                            let t0 = Instant::now();
+                            let clock = || t0.elapsed().as_secs_f64();
+                            let out = worker.plan_observed(&problem, seed, &clock, &mut |g| {
+                                if keep_tree {
+                                    grown.push(Grown::from(g));
+                                }
+                            });
+                            let _ = tx.send((out, grown));
                         });
                         let how = if attempts > 0 { ", unguided retry" } else { "" };
-                        node.status(Level::Ok, 1, &format!("planning (seed {seed}{how})"));
-                        job = Some(Job { result: rx, goal: g, seed, why, started: Instant::now() });
+                        node.status(
+                            Level::Ok,
+                            1,
+                            &format!("planning (seed {seed}{how}; start stamped {}, map stamped {map_ns})", s.header.stamp_ns),
+                        );
+                        job = Some(Job { result: rx, goal: g, seed, why, trigger_ns, start: s, started: Instant::now() });
                         wanted = None;
+                        retry_from = None;
                     }
                 }
             }
-        } else if wanted.is_some() && job.is_none() && (planner.is_none() || state.is_none()) {
+        } else if wanted.is_some() && job.is_none() && (planners.is_empty() || states_seen.is_empty()) {
             node.status(Level::Warn, 10, "waiting for the map and odometry");
         }
 
         // a finished plan
         if let Some(j) = &job
-            && let Ok(out) = j.result.try_recv()
+            && let Ok((out, grown)) = j.result.try_recv()
         {
             let finished = job.take();
             plan_id += 1;
-            match (finished, planner.as_ref(), out.result) {
+            if a.tree != "none"
+                && let Some((_, p)) = planners.back()
+            {
+                let edges = tree_edges(&grown, p.robot(), p.config().dt, a.tree_max_edges, a.tree == "samples");
+                let info = PlanTreeHeader {
+                    header: tree_stamp.next(Frame::Map),
+                    plan_id,
+                    iterations: out.stats.iterations,
+                    edges_total: grown.len() as u64,
+                    with_samples: a.tree == "samples",
+                };
+                node.check(tree_pub.publish(&PlanTree { info, edges }));
+            }
+            match (finished, planners.back().map(|(_, p)| p), out.result) {
                 (None, _, _) | (_, None, _) => {}
                 // the goal changed while this search ran: its result is for a goal nobody wants
                 (Some(j), Some(_), _) if !goal.is_some_and(|g| same_goal(&g, &j.goal)) => {
@@ -266,7 +343,8 @@ fn run(a: &Args) -> Result<()> {
                 {
                     // the map changed while this search ran, and the result crosses what was found
                     node.status_always(Level::Warn, 3, &format!("plan {plan_id} collides with the map updated meanwhile; replanning"));
-                    wanted = Some(j.why);
+                    // on the newest map, from the first state after it
+                    wanted = Some((j.why, planners.back().map_or(j.trigger_ns, |(t, _)| *t)));
                 }
                 (Some(j), Some(p), Ok(traj)) => {
                     let samples = traj.samples(p.robot(), p.config().dt);
@@ -292,7 +370,8 @@ fn run(a: &Args) -> Result<()> {
                     attempts += 1;
                     if attempts < a.attempts && !f.is_bad_input() {
                         node.status_always(Level::Warn, 21, &format!("no solution ({f}); trying again"));
-                        wanted = Some(j.why);
+                        wanted = Some((j.why, j.trigger_ns));
+                        retry_from = Some(j.start);
                     } else {
                         node.status_always(Level::Error, 21, &format!("no solution after {attempts} attempts: {f}"));
                         goal = None;

@@ -1,0 +1,381 @@
+//! [`Painter`]: bus messages in, Rerun entities out. It keeps what a picture needs across
+//! messages (the first map, to show what was discovered; the current trajectory, to compute the
+//! tracking error; the driven path) and nothing else.
+
+use merlin_bus::any::AnyMessage;
+use merlin_interfaces::{DriveCommand, Goal, Grid, Level, PlanTree, Scan, Status, Topic, Trajectory, VehicleState, topics};
+use merlin_world::Footprint;
+use re_sdk::RecordingStream;
+use re_sdk_types::archetypes::{Arrows3D, Clear, GridMap, LineStrips3D, Points3D, Scalars, TextLog, Transform3D, ViewCoordinates};
+use re_sdk_types::components::{Color, Colormap, ImageFormat, TextLogLevel};
+use re_sdk_types::datatypes::{Angle, ChannelDatatype, ColorModel, RotationAxisAngle};
+
+/// The timeline of the messages' stamps.
+pub const ROBOT_TIME: &str = "robot_time";
+/// The timeline of the planner's search iterations.
+pub const PLAN_ITER: &str = "plan_iter";
+
+/// Tree edges per logged batch (one entity each, so the tree grows along `plan_iter`).
+const TREE_BATCH: usize = 256;
+/// Driven path: logged again at most this often [ns] of robot time.
+const PATH_PERIOD_NS: u64 = 200_000_000;
+/// Driven path: points kept at most (older ones thinned to every other).
+const PATH_POINTS: usize = 20_000;
+
+const GREEN: [u8; 3] = [40, 200, 80];
+const ORANGE: [u8; 3] = [255, 140, 0];
+const ROBOT: [u8; 3] = [230, 30, 200];
+const TRUTH: [u8; 3] = [120, 120, 255];
+const TREE: [u8; 3] = [150, 150, 150];
+const SAMPLE: [u8; 3] = [255, 220, 0];
+const NEW: [u8; 3] = [230, 20, 20];
+const GOAL: [u8; 3] = [20, 120, 255];
+
+/// What was drawn, and what was refused.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct PainterStats {
+    /// Messages drawn.
+    pub drawn: u64,
+    /// Messages refused as invalid (each is also logged under `log/viz`).
+    pub rejected: u64,
+}
+
+/// Turns bus messages into Rerun entities on one recording stream.
+pub struct Painter {
+    rec: RecordingStream,
+    footprint: Footprint,
+    first_map: Option<Grid>,
+    trajectory: Option<Trajectory>,
+    path: Vec<[f32; 3]>,
+    truth_path: Vec<[f32; 3]>,
+    path_logged_ns: u64,
+    truth_logged_ns: u64,
+    /// Counters.
+    pub stats: PainterStats,
+}
+
+fn rgb(c: [u8; 3]) -> Color {
+    Color::from_rgb(c[0], c[1], c[2])
+}
+
+fn pose_transform(x: f64, y: f64, theta: f64) -> Transform3D {
+    Transform3D::from_translation_rotation(
+        [x as f32, y as f32, 0.0],
+        RotationAxisAngle::new([0.0, 0.0, 1.0], Angle::from_radians(theta as f32)),
+    )
+}
+
+fn level(l: Level) -> TextLogLevel {
+    TextLogLevel::from(match l {
+        Level::Ok => TextLogLevel::INFO,
+        Level::Warn => TextLogLevel::WARN,
+        Level::Error => TextLogLevel::ERROR,
+    })
+}
+
+fn push_path(path: &mut Vec<[f32; 3]>, p: [f32; 3]) {
+    if path.last().is_some_and(|q| (q[0] - p[0]).hypot(q[1] - p[1]) < 0.01) {
+        return;
+    }
+    path.push(p);
+    if path.len() > PATH_POINTS {
+        *path = path.iter().step_by(2).copied().collect();
+    }
+}
+
+impl Painter {
+    /// A painter on `rec`, drawing the robot with `footprint`. Logs the static parts: axes
+    /// (z up), the `map` → `odom` transform (identity: merlin has no localisation node; the sim's
+    /// state is already in `map`), the footprint, and the blueprint.
+    pub fn new(rec: RecordingStream, footprint: Footprint) -> re_sdk::RecordingStreamResult<Self> {
+        rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        rec.log_static("world/map/odom", &Transform3D::from_translation([0.0, 0.0, 0.0]))?;
+        let outline: Vec<[f32; 3]> = match footprint {
+            Footprint::Rectangle { length, width, rear_overhang } => {
+                let (r, f, w) = (-rear_overhang as f32, (length - rear_overhang) as f32, (width / 2.0) as f32);
+                vec![[r, -w, 0.0], [f, -w, 0.0], [f, w, 0.0], [r, w, 0.0], [r, -w, 0.0]]
+            }
+            Footprint::Disc { radius } => (0..=32)
+                .map(|i| {
+                    let a = i as f64 / 32.0 * std::f64::consts::TAU;
+                    [(radius * a.cos()) as f32, (radius * a.sin()) as f32, 0.0]
+                })
+                .collect(),
+        };
+        rec.log_static("world/map/odom/base_link/footprint", &LineStrips3D::new([outline]).with_colors([rgb(ROBOT)]).with_radii([0.015]))?;
+        rec.log_static(
+            "world/map/odom/base_link/heading",
+            &Arrows3D::from_vectors([[0.4, 0.0, 0.0]]).with_colors([rgb(ROBOT)]).with_radii([0.02]),
+        )?;
+        crate::blueprint::send(&rec)?;
+        Ok(Self {
+            rec,
+            footprint,
+            first_map: None,
+            trajectory: None,
+            path: Vec::new(),
+            truth_path: Vec::new(),
+            path_logged_ns: 0,
+            truth_logged_ns: 0,
+            stats: PainterStats::default(),
+        })
+    }
+
+    /// The recording stream.
+    pub fn stream(&self) -> &RecordingStream {
+        &self.rec
+    }
+
+    /// The robot's footprint.
+    pub fn footprint(&self) -> Footprint {
+        self.footprint
+    }
+
+    fn reject(&mut self, topic: &Topic, why: &str) -> re_sdk::RecordingStreamResult<()> {
+        self.stats.rejected += 1;
+        self.rec.log("log/viz", &TextLog::new(format!("{} rejected: {why}", topic.name)).with_level(TextLogLevel::from(TextLogLevel::WARN)))
+    }
+
+    /// Draws `m`, received on `topic` (at `log_time_ns`, used when the message has no stamp).
+    /// An invalid message is counted and reported under `log/viz`, never drawn.
+    pub fn show(&mut self, topic: &Topic, m: &AnyMessage, log_time_ns: u64) -> re_sdk::RecordingStreamResult<()> {
+        let stamp = match m.header().stamp_ns {
+            0 => log_time_ns,
+            s => s,
+        };
+        self.rec.reset_time();
+        self.rec.set_timestamp_nanos_since_epoch(ROBOT_TIME, stamp as i64);
+        let r = match m {
+            AnyMessage::Grid(g) => match g.info.validate(g.cells.len()) {
+                Ok(()) => self.grid(topic, g),
+                Err(e) => return self.reject(topic, &e.to_string()),
+            },
+            AnyMessage::VehicleState(s) => match s.validate() {
+                Ok(()) if topic.name == topics::TRUTH.name => self.truth(s),
+                Ok(()) if topic.name == topics::STATE.name => self.state(s),
+                Ok(()) => Ok(()),
+                Err(e) => return self.reject(topic, &e.to_string()),
+            },
+            AnyMessage::Trajectory(t) => self.trajectory(t),
+            AnyMessage::PlanTree(t) => match t.validate() {
+                Ok(()) => self.tree(t),
+                Err(e) => return self.reject(topic, &e.to_string()),
+            },
+            AnyMessage::Scan(s) => match s.info.validate() {
+                Ok(()) => self.scan(s),
+                Err(e) => return self.reject(topic, &e.to_string()),
+            },
+            AnyMessage::Goal(g) => match g.validate() {
+                Ok(()) => self.goal(g),
+                Err(e) => return self.reject(topic, &e.to_string()),
+            },
+            AnyMessage::DriveCommand(d) => self.drive(d),
+            AnyMessage::Status(s) => self.status(s),
+            AnyMessage::Heartbeat(_) => Ok(()),
+        };
+        self.stats.drawn += 1;
+        r
+    }
+
+    fn grid(&mut self, topic: &Topic, g: &Grid) -> re_sdk::RecordingStreamResult<()> {
+        let (w, h) = (g.info.width, g.info.height);
+        let cells: Vec<u8> = g.cells.iter().map(|&c| c as u8).collect();
+        let o = g.info.origin;
+        let map = GridMap::new(cells, ImageFormat::from_color_model([w, h], ColorModel::L, ChannelDatatype::U8), g.info.resolution as f32)
+            .with_translation([o.x as f32, o.y as f32, 0.0])
+            .with_rotation_axis_angle(RotationAxisAngle::new([0.0, 0.0, 1.0], Angle::from_radians(o.theta as f32)))
+            .with_colormap(Colormap::RvizMap);
+        self.rec.log("world/map", &map)?;
+        if topic.name == topics::MAP.name || self.first_map.is_none() {
+            if topic.name == topics::MAP.name {
+                self.first_map = Some(g.clone());
+            }
+            return Ok(());
+        }
+        // what the scans found that the first map did not have
+        let Some(first) = &self.first_map else { return Ok(()) };
+        if first.info.width != w || first.info.height != h {
+            return Ok(());
+        }
+        let r = g.info.resolution;
+        let (c, s) = (o.theta.cos(), o.theta.sin());
+        let found: Vec<[f32; 3]> = g
+            .cells
+            .iter()
+            .zip(&first.cells)
+            .enumerate()
+            .filter(|(_, (new, old))| **new >= 50 && **old < 50)
+            .map(|(i, _)| {
+                let (ix, iy) = ((i % w as usize) as f64 + 0.5, (i / w as usize) as f64 + 0.5);
+                let (lx, ly) = (ix * r, iy * r);
+                [(o.x + c * lx - s * ly) as f32, (o.y + s * lx + c * ly) as f32, 0.01]
+            })
+            .collect();
+        self.rec.log("world/map/discovered", &Points3D::new(found).with_colors([rgb(NEW)]).with_radii([(r * 0.5) as f32]))
+    }
+
+    fn state(&mut self, s: &VehicleState) -> re_sdk::RecordingStreamResult<()> {
+        let p = s.pose;
+        self.rec.log("world/map/odom/base_link", &pose_transform(p.x, p.y, p.theta))?;
+        self.rec.log("plots/speed/measured", &Scalars::single(s.v))?;
+        self.rec.log("plots/steer/measured", &Scalars::single(s.phi))?;
+        if let Some(t) = &self.trajectory
+            && let Some((cte, he)) = tracking_error(t, s)
+        {
+            self.rec.log("plots/error/cross_track", &Scalars::single(cte))?;
+            self.rec.log("plots/error/heading", &Scalars::single(he))?;
+        }
+        push_path(&mut self.path, [p.x as f32, p.y as f32, 0.02]);
+        if s.header.stamp_ns >= self.path_logged_ns + PATH_PERIOD_NS {
+            self.path_logged_ns = s.header.stamp_ns;
+            self.rec.log("world/map/driven", &LineStrips3D::new([self.path.clone()]).with_colors([rgb(ROBOT)]).with_radii([0.01]))?;
+        }
+        Ok(())
+    }
+
+    fn truth(&mut self, s: &VehicleState) -> re_sdk::RecordingStreamResult<()> {
+        push_path(&mut self.truth_path, [s.pose.x as f32, s.pose.y as f32, 0.015]);
+        if s.header.stamp_ns >= self.truth_logged_ns + PATH_PERIOD_NS {
+            self.truth_logged_ns = s.header.stamp_ns;
+            self.rec.log("world/map/truth", &LineStrips3D::new([self.truth_path.clone()]).with_colors([rgb(TRUTH)]).with_radii([0.008]))?;
+        }
+        Ok(())
+    }
+
+    fn trajectory(&mut self, t: &Trajectory) -> re_sdk::RecordingStreamResult<()> {
+        if t.points.is_empty() {
+            self.trajectory = None;
+            self.rec.log("world/map/trajectory", &Clear::recursive())?;
+            return self.rec.log("log/planning", &TextLog::new(format!("plan {}: hold (stop and wait)", t.info.plan_id)));
+        }
+        // one strip per driving direction: forward green, reverse orange
+        let mut strips: Vec<Vec<[f32; 3]>> = Vec::new();
+        let mut colors = Vec::new();
+        for (i, p) in t.points.iter().enumerate() {
+            let q = [p.x as f32, p.y as f32, 0.03];
+            if i == 0 || p.cusp {
+                if let Some(last) = strips.last().and_then(|s| s.last()).copied() {
+                    strips.push(vec![last]);
+                } else {
+                    strips.push(Vec::new());
+                }
+                colors.push(rgb(if p.v < 0.0 { ORANGE } else { GREEN }));
+            }
+            if let Some(s) = strips.last_mut() {
+                s.push(q);
+            }
+        }
+        self.trajectory = Some(t.clone());
+        self.rec.log("world/map/trajectory", &LineStrips3D::new(strips).with_colors(colors).with_radii([0.02]))
+    }
+
+    fn tree(&mut self, t: &PlanTree) -> re_sdk::RecordingStreamResult<()> {
+        self.rec.log("world/map/tree", &Clear::recursive())?;
+        for (b, batch) in t.edges.chunks(TREE_BATCH).enumerate() {
+            let last = batch.last().map_or(0, |e| e.iteration);
+            self.rec.set_time_sequence(PLAN_ITER, last as i64);
+            let strips: Vec<Vec<[f32; 3]>> = batch.iter().map(|e| e.points.iter().map(|p| [p[0], p[1], 0.005]).collect()).collect();
+            self.rec
+                .log(format!("world/map/tree/edges/{b:04}"), &LineStrips3D::new(strips).with_colors([rgb(TREE)]).with_radii([0.004]))?;
+            if t.info.with_samples {
+                let samples: Vec<[f32; 3]> = batch.iter().map(|e| [e.sample[0], e.sample[1], 0.006]).collect();
+                self.rec
+                    .log(format!("world/map/tree/samples/{b:04}"), &Points3D::new(samples).with_colors([rgb(SAMPLE)]).with_radii([0.02]))?;
+            }
+        }
+        self.rec.disable_timeline(PLAN_ITER);
+        let cut = if t.edges.len() as u64 == t.info.edges_total { String::new() } else { format!(" (first {} shown)", t.edges.len()) };
+        self.rec.log(
+            "log/planning",
+            &TextLog::new(format!(
+                "plan {}: tree of {} edges in {} iterations{cut}",
+                t.info.plan_id, t.info.edges_total, t.info.iterations
+            )),
+        )
+    }
+
+    fn scan(&mut self, s: &Scan) -> re_sdk::RecordingStreamResult<()> {
+        let i = &s.info;
+        let hits: Vec<[f32; 3]> = s
+            .ranges
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.is_finite() && **r >= i.range_min && **r <= i.range_max)
+            .map(|(k, r)| {
+                let a = i.angle_min + k as f32 * i.angle_increment;
+                [r * a.cos(), r * a.sin(), 0.05]
+            })
+            .collect();
+        self.rec.log("world/map/odom/base_link/scan", &Points3D::new(hits).with_colors([rgb(NEW)]).with_radii([0.015]))
+    }
+
+    fn goal(&mut self, g: &Goal) -> re_sdk::RecordingStreamResult<()> {
+        let (x, y, t) = (g.pose.x as f32, g.pose.y as f32, g.pose.theta as f32);
+        let circle: Vec<[f32; 3]> = (0..=48)
+            .map(|i| {
+                let a = i as f32 / 48.0 * std::f32::consts::TAU;
+                [x + g.pos_tol as f32 * a.cos(), y + g.pos_tol as f32 * a.sin(), 0.01]
+            })
+            .collect();
+        self.rec.log("world/map/goal/region", &LineStrips3D::new([circle]).with_colors([rgb(GOAL)]).with_radii([0.01]))?;
+        self.rec.log(
+            "world/map/goal/pose",
+            &Arrows3D::from_vectors([[0.5 * t.cos(), 0.5 * t.sin(), 0.0]])
+                .with_origins([[x, y, 0.01]])
+                .with_colors([rgb(GOAL)])
+                .with_radii([0.025]),
+        )
+    }
+
+    fn drive(&mut self, d: &DriveCommand) -> re_sdk::RecordingStreamResult<()> {
+        self.rec.log("plots/speed/command", &Scalars::single(d.speed))?;
+        self.rec.log("plots/steer/command", &Scalars::single(d.steer))
+    }
+
+    fn status(&mut self, s: &Status) -> re_sdk::RecordingStreamResult<()> {
+        let node = s.node.to_string();
+        let node = if node.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') && !node.is_empty() {
+            node
+        } else {
+            "unnamed".into()
+        };
+        self.rec.log(format!("log/{node}"), &TextLog::new(format!("[{}] {}", s.code, s.reason)).with_level(level(s.level)))
+    }
+}
+
+/// Signed cross-track error [m] (positive: the robot is left of the path) and heading error
+/// [rad] of `s` against the nearest point of `t`.
+pub fn tracking_error(t: &Trajectory, s: &VehicleState) -> Option<(f64, f64)> {
+    let (x, y) = (s.pose.x, s.pose.y);
+    let p = t.points.iter().min_by(|a, b| (a.x - x).hypot(a.y - y).total_cmp(&(b.x - x).hypot(b.y - y)))?;
+    let (c, sn) = (p.theta.cos(), p.theta.sin());
+    let cte = -sn * (x - p.x) + c * (y - p.y);
+    let he = (s.pose.theta - p.theta + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    Some((cte, he))
+}
+
+/// Draws every message of `recording` in order, at its recorded stamps; returns the counters.
+pub fn paint_recording(painter: &mut Painter, recording: &merlin_recorder::file::Recording) -> re_sdk::RecordingStreamResult<PainterStats> {
+    for r in &recording.messages {
+        painter.show(r.topic, &r.message, r.log_time_ns)?;
+    }
+    Ok(painter.stats.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use merlin_interfaces::{Pose2, TrajectoryHeader, TrajectoryPoint};
+
+    #[test]
+    fn tracking_error_is_signed() {
+        let points = (0..10).map(|i| TrajectoryPoint { x: i as f64 * 0.1, ..Default::default() }).collect();
+        let t = Trajectory { info: TrajectoryHeader::default(), points };
+        let s = VehicleState { pose: Pose2 { x: 0.5, y: 0.2, theta: 0.1 }, ..Default::default() };
+        let (cte, he) = tracking_error(&t, &s).unwrap();
+        assert!((cte - 0.2).abs() < 1e-9 && (he - 0.1).abs() < 1e-9, "{cte} {he}");
+        let s = VehicleState { pose: Pose2 { x: 0.5, y: -0.3, theta: -3.0 }, ..Default::default() };
+        let (cte, he) = tracking_error(&t, &s).unwrap();
+        assert!((cte + 0.3).abs() < 1e-9 && (he + 3.0).abs() < 1e-9, "right of the path is negative: {cte} {he}");
+    }
+}
