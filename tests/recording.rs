@@ -23,18 +23,28 @@ fn prefix(test: &str) -> String {
     format!("test-rec-{test}-{}", std::process::id())
 }
 
-/// Kills the child on drop (a failing test leaves nothing running).
+/// A child in its own process group, stopped with the whole group on drop (a failing test
+/// leaves nothing running; the `rerun` command from PyPI is a Python launcher with the viewer as
+/// its child, so the group, not the launcher alone, must go).
 struct Guard(Option<Child>);
 
 impl Guard {
     fn spawn(cmd: &mut Command) -> Self {
-        Self(Some(cmd.spawn().expect("spawn")))
+        use std::os::unix::process::CommandExt;
+        Self(Some(cmd.process_group(0).spawn().expect("spawn")))
     }
 
-    /// SIGTERM, then the exit status.
+    /// SIGTERM to the group (SIGKILL after 10 s), then the exit status.
     fn stop(&mut self) -> std::process::ExitStatus {
         let mut c = self.0.take().expect("running");
-        unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+        unsafe { libc::kill(-(c.id() as i32), libc::SIGTERM) };
+        let t0 = Instant::now();
+        while c.try_wait().expect("wait").is_none() {
+            if t0.elapsed() > Duration::from_secs(10) {
+                unsafe { libc::kill(-(c.id() as i32), libc::SIGKILL) };
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
         c.wait().expect("wait")
     }
 }
@@ -42,7 +52,7 @@ impl Guard {
 impl Drop for Guard {
     fn drop(&mut self) {
         if let Some(c) = self.0.as_mut() {
-            let _ = c.kill();
+            unsafe { libc::kill(-(c.id() as i32), libc::SIGKILL) };
             let _ = c.wait();
         }
     }
