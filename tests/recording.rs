@@ -34,13 +34,14 @@ impl Guard {
         Self(Some(cmd.process_group(0).spawn().expect("spawn")))
     }
 
-    /// SIGTERM to the group (SIGKILL after 10 s), then the exit status.
+    /// SIGTERM to the group (SIGKILL after 120 s: a recorder writes out its queue first), then
+    /// the exit status.
     fn stop(&mut self) -> std::process::ExitStatus {
         let mut c = self.0.take().expect("running");
         unsafe { libc::kill(-(c.id() as i32), libc::SIGTERM) };
         let t0 = Instant::now();
         while c.try_wait().expect("wait").is_none() {
-            if t0.elapsed() > Duration::from_secs(10) {
+            if t0.elapsed() > Duration::from_secs(120) {
                 unsafe { libc::kill(-(c.id() as i32), libc::SIGKILL) };
             }
             std::thread::sleep(Duration::from_millis(20));
