@@ -122,7 +122,7 @@ fn node_settings_files_name_the_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
     let shipped = std::fs::read_to_string(common::root().join("config/nodes/tracking.toml")).unwrap();
     let t = dir.path().join("tracking.toml");
-    std::fs::write(&t, shipped.replace("k_y = 2.25", "k_y = \"stiff\"")).unwrap();
+    std::fs::write(&t, shipped.replace("k_y = 6.25", "k_y = \"stiff\"")).unwrap();
     expect_node_error(
         "merlin-tracking",
         "merlin-tracking",

@@ -212,6 +212,52 @@ pub struct Grid {
     pub cells: Vec<i8>,
 }
 
+/// What the tracker is doing, as [`TrackingState::phase`] carries it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ZeroCopySend, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackingPhase {
+    /// No trajectory yet.
+    #[default]
+    Idle = 0,
+    /// Stage 1: following the trajectory with feedback.
+    Following = 1,
+    /// Stage 2: driving a correction manoeuvre back onto the trajectory.
+    Correcting = 2,
+    /// Stage 3: stopped, a replan asked for.
+    Replanning = 3,
+    /// Stopped on an empty trajectory (the planner replans on its own).
+    Holding = 4,
+    /// Stopped at the end of the trajectory.
+    Reached = 5,
+}
+
+/// The tracker's stage and errors, every control cycle (so Rerun and recordings show them).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend, Default)]
+pub struct TrackingState {
+    /// Stamp (when the cycle ran), sequence, frame (`map`).
+    pub header: Header,
+    /// The trajectory followed (0: none yet).
+    pub plan_id: u64,
+    /// What the tracker is doing.
+    pub phase: TrackingPhase,
+    /// Stage of the position correction: 1, 2 or 3 (0: not tracking).
+    pub stage: u8,
+    /// Cross-track error, left positive [m] (against the manoeuvre while correcting).
+    pub cross_track: f64,
+    /// Heading error [rad].
+    pub heading: f64,
+    /// Along-track error: distance the speed profile asked for minus distance driven [m].
+    pub along: f64,
+    /// Index of the reference point on the trajectory.
+    pub index: u32,
+    /// Correction manoeuvres started since the tracker started.
+    pub corrections: u32,
+    /// Replans asked for since the tracker started.
+    pub replans: u32,
+}
+
 /// A trajectory with its points, for the network and recordings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {

@@ -49,6 +49,14 @@ pub fn json_schema(payload: &str) -> Option<Value> {
             "level": { "type": "string", "enum": ["ok", "warn", "error"] },
             "code": integer("node-specific state code"), "reason": string("why, for a person"),
         })),
+        "TrackingState" => object(json!({
+            "header": header(), "plan_id": integer("the trajectory followed"),
+            "phase": { "type": "string", "enum": ["idle", "following", "correcting", "replanning", "holding", "reached"] },
+            "stage": integer("stage of the position correction, 1-3 (0: not tracking)"),
+            "cross_track": number("cross-track error, left positive [m]"), "heading": number("heading error [rad]"),
+            "along": number("along-track error [m]"), "index": integer("reference point"),
+            "corrections": integer("manoeuvres so far"), "replans": integer("replans asked so far"),
+        })),
         "Heartbeat" => object(json!({ "header": header(), "node": string("the node"), "pid": integer("its process id") })),
         "Grid" => object(json!({
             "info": object(json!({
@@ -154,6 +162,7 @@ mod tests {
         check("Goal", &Goal { header: h, pose: Pose2::default(), pos_tol: 0.5, yaw_tol: 0.7, heading_free: false });
         check("DriveCommand", &DriveCommand { header: h, speed: 0.5, steer: 0.1 });
         check("Status", &Status { header: h, node: text("planning"), level: Level::Warn, code: 3, reason: text("why") });
+        check("TrackingState", &TrackingState { header: h, phase: TrackingPhase::Correcting, stage: 2, ..Default::default() });
         check("Heartbeat", &Heartbeat { header: h, node: text("bridge"), pid: 42 });
         check("Grid", &Grid { info: GridHeader { width: 2, height: 1, resolution: 0.1, ..Default::default() }, cells: vec![-1, 100] });
         check(

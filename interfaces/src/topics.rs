@@ -147,6 +147,14 @@ pub const REPLAN: Topic = Topic {
     initial_slice_len: 0,
     qos: qos(0, 8, Reliability::Reliable, Priority::Data),
 };
+/// The tracker's stage and errors, every control cycle.
+pub const TRACKING: Topic = Topic {
+    name: "tracking",
+    producer: "tracking",
+    payload: "TrackingState",
+    initial_slice_len: 0,
+    qos: qos(1, 16, Reliability::BestEffort, Priority::Data),
+};
 /// Node status (planner, tracker, bridge, ...), with reasons.
 pub const STATUS: Topic = Topic {
     name: "status",
@@ -165,7 +173,7 @@ pub const HEARTBEAT: Topic = Topic {
 };
 
 /// Every topic.
-pub const ALL: &[Topic] = &[MAP, MAP_UPDATE, STATE, TRUTH, SCAN, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, REPLAN, STATUS, HEARTBEAT];
+pub const ALL: &[Topic] = &[MAP, MAP_UPDATE, STATE, TRUTH, SCAN, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, REPLAN, TRACKING, STATUS, HEARTBEAT];
 
 /// The topic of a name.
 pub fn by_name(name: &str) -> Option<&'static Topic> {

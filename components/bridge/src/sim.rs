@@ -69,6 +69,66 @@ impl Default for SimConfig {
     }
 }
 
+impl SimConfig {
+    /// Checks every number, naming the field (`sim.<field>`).
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.rate_hz.is_finite() && self.rate_hz >= 100.0) {
+            return Err(format!("sim.rate_hz: must be at least 100, got {}", self.rate_hz));
+        }
+        for (name, v) in [
+            ("servo_time", self.servo_time),
+            ("speed_quantum", self.speed_quantum),
+            ("steer_quantum", self.steer_quantum),
+            ("odom_noise", self.odom_noise),
+            ("pose_noise", self.pose_noise),
+            ("heading_noise", self.heading_noise),
+            ("range_noise", self.range_noise),
+            ("fov", self.fov),
+            ("range_max", self.range_max),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("sim.{name}: must be a finite number >= 0, got {v}"));
+            }
+        }
+        if !self.steer_bias.is_finite() {
+            return Err(format!("sim.steer_bias: must be finite, got {}", self.steer_bias));
+        }
+        if !(0.0..1.0).contains(&self.slip) {
+            return Err(format!("sim.slip: must be in [0, 1), got {}", self.slip));
+        }
+        Ok(())
+    }
+}
+
+/// A shove of the true pose (a forced deviation, for tests and `merlin bench-track`): at `at`
+/// seconds, by (dx, dy) in the world frame, turned by `dtheta`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Push {
+    /// When [s].
+    pub at: f64,
+    /// Shift x [m].
+    pub dx: f64,
+    /// Shift y [m].
+    pub dy: f64,
+    /// Turn [rad].
+    pub dtheta: f64,
+}
+
+impl Push {
+    /// Parses `T,DX,DY,DTHETA` (the `--push` option); the error names the option.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|t| t.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| format!("--push: {s:?} is not T,DX,DY,DTHETA"))?;
+        match v[..] {
+            [at, dx, dy, dtheta] if v.iter().all(|n| n.is_finite()) && at >= 0.0 => Ok(Self { at, dx, dy, dtheta }),
+            _ => Err(format!("--push: {s:?} is not T,DX,DY,DTHETA of finite numbers with T >= 0")),
+        }
+    }
+}
+
 /// The simulated rover.
 #[derive(Debug)]
 pub struct SimVehicle {
@@ -119,6 +179,14 @@ impl SimVehicle {
         }
         s.phi = self.odom.phi;
         s
+    }
+
+    /// Shoves the true pose by (dx, dy) [m] in the world frame and turns it by `dtheta` [rad]: a
+    /// forced deviation (a collision, a slide) the wheel odometry does not see.
+    pub fn push(&mut self, dx: f64, dy: f64, dtheta: f64) {
+        self.truth.x += dx;
+        self.truth.y += dy;
+        self.truth.theta = merlin_planner::state::wrap_angle(self.truth.theta + dtheta);
     }
 
     /// The wheel speed of the last step [m/s].

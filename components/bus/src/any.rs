@@ -2,7 +2,9 @@
 //! [`TopicSubscriber`]/[`TopicPublisher`] move it by its [`Topic`]. The recorder, the replayer
 //! and the viewer bridge handle every topic this way without a match per message type.
 
-use merlin_interfaces::{DriveCommand, Goal, Grid, Header, Heartbeat, PlanTree, Scan, Status, Topic, Trajectory, VehicleState};
+use merlin_interfaces::{
+    DriveCommand, Goal, Grid, Header, Heartbeat, PlanTree, Scan, Status, Topic, TrackingState, Trajectory, VehicleState,
+};
 
 use crate::{Bus, BusError, Message, Pub, Sub};
 
@@ -108,7 +110,7 @@ macro_rules! any_messages {
     };
 }
 
-any_messages!(VehicleState, Goal, DriveCommand, Status, Heartbeat, Grid, Trajectory, Scan, PlanTree);
+any_messages!(VehicleState, Goal, DriveCommand, TrackingState, Status, Heartbeat, Grid, Trajectory, Scan, PlanTree);
 
 fn unknown(topic: &Topic, payload: &str) -> BusError {
     BusError { topic: topic.name.into(), what: "open topic", detail: format!("unknown payload type {payload:?}") }

@@ -13,6 +13,7 @@
 
 mod bench;
 mod bench_bus;
+mod bench_track;
 mod clock;
 mod graph;
 mod problem;
@@ -41,6 +42,8 @@ enum Command {
     Plan(problem::PlanArgs),
     /// Run seeded trials on scenes and report the paper's criteria.
     Bench(bench::BenchArgs),
+    /// The three-stage tracker against open loop, pure pursuit and Stanley with the sim's model mismatch.
+    BenchTrack(bench_track::BenchTrackArgs),
     /// Latency of merlin's transports against raw iceoryx2 and Zenoh; the tracking loop's timing.
     BenchBus(bench_bus::BenchBusArgs),
     /// Run the whole graph with the simulated rover and drive to the goal.
@@ -70,6 +73,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Plan(a) => problem::run_plan(&a),
         Command::Bench(a) => bench::run_bench(&a),
+        Command::BenchTrack(a) => bench_track::run_bench_track(&a),
         Command::BenchBus(a) => bench_bus::run_bench_bus(&a),
         Command::Run(a) => run::run_run(&a),
         Command::Launch(a) => run::run_launch(&a),

@@ -64,6 +64,13 @@ pub struct RunArgs {
     /// Give up after this long [s].
     #[arg(long, default_value_t = 180.0)]
     pub time_limit: f64,
+    /// Tracker settings for the tracking node (TOML with a [tracking] table).
+    #[arg(long)]
+    pub tracking_config: Option<PathBuf>,
+    /// Shove the simulated rover's true pose T s after it first moves by DX, DY [m] and DTHETA
+    /// [rad] (a forced deviation; repeatable).
+    #[arg(long, value_name = "T,DX,DY,DTHETA", allow_hyphen_values = true)]
+    pub push: Vec<String>,
     /// Where the nodes' logs go.
     #[arg(long, default_value = "logs/latest")]
     pub log_dir: PathBuf,
@@ -223,6 +230,10 @@ struct Outcome {
     time: f64,
     plans: u64,
     replans: u64,
+    /// Correction manoeuvres the tracker started (stage 2).
+    corrections: u64,
+    /// Replans the tracker asked for (stage 3).
+    tracker_replans: u64,
     collisions: u64,
     reason: String,
 }
@@ -265,6 +276,13 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
     let prefix = a.prefix.clone().unwrap_or_else(|| format!("merlin-run-{}", std::process::id()));
     let start_arg = format!("{},{},{}", start.0, start.1, start.2);
     let mut bridge = vec!["--backend".into(), "sim".into(), "--world".into(), path_arg(&world_path), "--start".into(), start_arg];
+    for p in &a.push {
+        bridge.extend(["--push".into(), p.clone()]);
+    }
+    let mut tracking: Vec<String> = Vec::new();
+    if let Some(c) = &a.tracking_config {
+        tracking.extend(["--config".into(), path_arg(c)]);
+    }
     let mut mapping = vec!["--map".into(), path_arg(&map_path), "--fuse-scans".into()];
     if let Some(c) = a.cell_size {
         bridge.extend(["--cell-size".into(), c.to_string()]);
@@ -290,7 +308,7 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         "start": [start.0, start.1, start.2], "goal": [goal.0, goal.1, goal.2], "pos_tol": pos_tol, "yaw_tol": yaw_tol,
         "preset": a.preset, "planner": merlin_presets::planner(&a.preset, None)?, "seed": a.seed,
         "robot": robot, "robot_id": a.robot_id, "prefix": prefix,
-        "planning": planning, "bridge": bridge, "mapping": mapping,
+        "planning": planning, "bridge": bridge, "mapping": mapping, "tracking": tracking,
     });
     std::fs::write(&config_path, serde_json::to_string_pretty(&effective)?)
         .with_context(|| format!("{}: cannot write", config_path.display()))?;
@@ -300,7 +318,7 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         node("mapping", "merlin-mapping", mapping, Restart::OnFailure),
         node("planning", "merlin-planning", planning, Restart::OnFailure),
         // restarted after 1 s: longer than cmd_timeout, so a stop after a crash is the bridge's watchdog
-        NodeSpec { backoff: 1.0, ..node("tracking", "merlin-tracking", vec![], Restart::Always) },
+        NodeSpec { backoff: 1.0, ..node("tracking", "merlin-tracking", tracking, Restart::Always) },
     ]);
     if !a.zenoh_listen.is_empty() {
         nodes.push(node("gateway", "merlin-gateway", gateway, Restart::Always));
@@ -334,8 +352,18 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
     let mut goal_sent = false;
     let mut last_truth: Option<VehicleState> = None;
     let mut in_collision = false;
-    let mut out =
-        Outcome { reached: false, a_s: None, heading_error: None, time: 0.0, plans: 0, replans: 0, collisions: 0, reason: String::new() };
+    let mut out = Outcome {
+        reached: false,
+        a_s: None,
+        heading_error: None,
+        time: 0.0,
+        plans: 0,
+        replans: 0,
+        corrections: 0,
+        tracker_replans: 0,
+        collisions: 0,
+        reason: String::new(),
+    };
     let mut next_progress = Instant::now() + Duration::from_secs(2);
     let deadline = t0 + Duration::from_secs_f64(a.time_limit);
     eprintln!(
@@ -397,6 +425,8 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
             eprintln!("[{:7.2} s] {node}: {}", t0.elapsed().as_secs_f64(), s.reason);
             match (node.as_str(), s.level, s.code) {
                 ("tracking", _, 2) => reached_status = true,
+                ("tracking", _, 6) => out.corrections += 1,
+                ("tracking", _, 4) => out.tracker_replans += 1,
                 ("planning", Level::Error, _) => failed = Some(format!("planning: {}", s.reason)),
                 ("planning", _, 3) | ("planning", _, 4) => out.replans += 1,
                 _ => {}
@@ -465,13 +495,14 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string(&out)?);
     } else {
         println!(
-            "merlin run: {}: A_S = {} m, heading error = {} rad, {:.1} s, {} plan(s), {} replan(s), {} collision(s)",
+            "merlin run: {}: A_S = {} m, heading error = {} rad, {:.1} s, {} plan(s), {} replan(s), {} manoeuvre(s), {} collision(s)",
             out.reason,
             out.a_s.map_or("-".into(), |v| format!("{v:.3}")),
             out.heading_error.map_or("-".into(), |v| format!("{v:.3}")),
             out.time,
             out.plans,
             out.replans,
+            out.corrections,
             out.collisions
         );
     }

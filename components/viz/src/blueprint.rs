@@ -8,13 +8,14 @@ use re_sdk::blueprint::{
 };
 
 /// The map view (3D, z up, looking at `world`) on the left, two thirds of the width; speed,
-/// steering and tracking error plots and the node log on the right; the side panels collapsed
+/// steering, tracking error and the tracker's stage plots and the node log on the right; the side panels collapsed
 /// so the map has the room, the time panel on `robot_time`.
 pub fn layout() -> Blueprint {
     let plots: Vec<ContainerLike> = vec![
         TimeSeriesView::new("speed [m/s]").with_origin("/plots/speed").into(),
         TimeSeriesView::new("steering [rad]").with_origin("/plots/steer").into(),
         TimeSeriesView::new("tracking error [m, rad]").with_origin("/plots/error").into(),
+        TimeSeriesView::new("tracker: stage, its errors [m, rad]").with_origin("/plots/tracker").into(),
         TextLogView::new("nodes").with_origin("/log").into(),
     ];
     let root = Horizontal::new([Spatial3DView::new("map").with_origin("/world").into(), Vertical::new(plots).into()])

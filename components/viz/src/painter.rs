@@ -3,7 +3,7 @@
 //! tracking error; the driven path) and nothing else.
 
 use merlin_bus::any::AnyMessage;
-use merlin_interfaces::{DriveCommand, Goal, Grid, Level, PlanTree, Scan, Status, Topic, Trajectory, VehicleState, topics};
+use merlin_interfaces::{DriveCommand, Goal, Grid, Level, PlanTree, Scan, Status, Topic, TrackingState, Trajectory, VehicleState, topics};
 use merlin_world::Footprint;
 use re_sdk::RecordingStream;
 use re_sdk_types::archetypes::{Arrows3D, Clear, GridMap, LineStrips3D, Points3D, Scalars, TextLog, Transform3D, ViewCoordinates};
@@ -170,6 +170,7 @@ impl Painter {
                 Err(e) => return self.reject(topic, &e.to_string()),
             },
             AnyMessage::DriveCommand(d) => self.drive(d),
+            AnyMessage::TrackingState(t) => self.tracking(t),
             AnyMessage::Status(s) => self.status(s),
             AnyMessage::Heartbeat(_) => Ok(()),
         };
@@ -330,6 +331,14 @@ impl Painter {
     fn drive(&mut self, d: &DriveCommand) -> re_sdk::RecordingStreamResult<()> {
         self.rec.log("plots/speed/command", &Scalars::single(d.speed))?;
         self.rec.log("plots/steer/command", &Scalars::single(d.steer))
+    }
+
+    /// The tracker's own view: its stage (1 feedback, 2 manoeuvre, 3 replan) and errors.
+    fn tracking(&mut self, t: &TrackingState) -> re_sdk::RecordingStreamResult<()> {
+        self.rec.log("plots/tracker/stage", &Scalars::single(f64::from(t.stage)))?;
+        self.rec.log("plots/tracker/cross_track", &Scalars::single(t.cross_track))?;
+        self.rec.log("plots/tracker/heading", &Scalars::single(t.heading))?;
+        self.rec.log("plots/tracker/along", &Scalars::single(t.along))
     }
 
     fn status(&mut self, s: &Status) -> re_sdk::RecordingStreamResult<()> {

@@ -1,20 +1,27 @@
-//! `merlin-tracking`: follows the trajectory in a fixed-rate loop (50 Hz by default), publishes
-//! drive commands, asks the planner for a replan when the robot leaves the path, and reports its
-//! phase and errors.
+//! `merlin-tracking`: follows the trajectory in a fixed-rate loop (50 Hz by default) with the
+//! three-stage tracker, publishes drive commands and its stage and errors (`tracking`), asks the
+//! planner for a replan when no correction manoeuvre brings the robot back, and reports.
 //!
-//! Status codes: 0 idle, 1 following, 2 goal reached, 3 holding (planner replanning),
-//! 4 deviated (replan asked), 5 odometry stale, 20 trajectory rejected, 900 bad message.
+//! The map (for collision-checking manoeuvres) is turned into a collision checker on a worker
+//! thread, so a large map never stalls the control loop.
+//!
+//! Status codes: 0 idle, 1 following (stage 1), 2 goal reached, 3 holding (planner replanning),
+//! 4 replan asked (stage 3), 5 odometry stale, 6 correcting (stage 2), 20 trajectory rejected,
+//! 21 map rejected, 900 bad message.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Result, anyhow};
 use clap::Parser;
 use merlin_bus::node::{Stamper, now_ns};
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{DriveCommand, Frame, Level, Trajectory, VehicleState, topics, validate};
-use merlin_tracking::{Phase, Tracker, TrackerConfig, Vehicle};
+use merlin_interfaces::{DriveCommand, Frame, Grid, Level, TrackingPhase, TrackingState, Trajectory, VehicleState, topics, validate};
+use merlin_tracking::{Controller, Input, Phase, Tracker, TrackerConfig, Vehicle};
+use merlin_world::{CollisionChecker, World};
 
 /// Follow the trajectory.
 #[derive(Parser, Debug)]
@@ -28,6 +35,9 @@ struct Args {
     /// Robot file (TOML with a [robot] table); default MERLIN.
     #[arg(long)]
     robot: Option<PathBuf>,
+    /// Treat unknown map cells as free when checking manoeuvres (default: obstacles).
+    #[arg(long)]
+    unknown_free: bool,
 }
 
 fn main() -> ExitCode {
@@ -35,6 +45,42 @@ fn main() -> ExitCode {
 }
 
 const DEFAULT: &str = include_str!("../../../../config/nodes/tracking.toml");
+
+fn phase_message(p: Phase) -> TrackingPhase {
+    match p {
+        Phase::Idle => TrackingPhase::Idle,
+        Phase::Following => TrackingPhase::Following,
+        Phase::Correcting => TrackingPhase::Correcting,
+        Phase::Replanning => TrackingPhase::Replanning,
+        Phase::Holding => TrackingPhase::Holding,
+        Phase::Reached => TrackingPhase::Reached,
+    }
+}
+
+/// Builds collision checkers from grids on a worker thread: send a grid, receive its checker.
+fn map_worker(
+    footprint: merlin_world::Footprint,
+    unknown_is_obstacle: bool,
+) -> (mpsc::Sender<Grid>, mpsc::Receiver<Result<(u64, Arc<CollisionChecker>), String>>) {
+    let (grid_tx, grid_rx) = mpsc::channel::<Grid>();
+    let (out_tx, out_rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        while let Ok(mut g) = grid_rx.recv() {
+            // only the newest of a burst matters
+            while let Ok(newer) = grid_rx.try_recv() {
+                g = newer;
+            }
+            let built = merlin_mapping::grid_from_message(&g)
+                .map_err(|e| e.to_string())
+                .and_then(|grid| World::from_grid(grid, unknown_is_obstacle).map_err(|e| e.to_string()))
+                .map(|w| (g.info.header.stamp_ns, Arc::new(CollisionChecker::new(Arc::new(w), footprint))));
+            if out_tx.send(built).is_err() {
+                break;
+            }
+        }
+    });
+    (grid_tx, out_rx)
+}
 
 fn run(a: &Args) -> Result<()> {
     let robot = merlin_presets::robot(a.robot.as_deref())?;
@@ -44,26 +90,43 @@ fn run(a: &Args) -> Result<()> {
     let mut node = Node::start("tracking", &a.node)?;
     let mut states = node.bus.subscriber::<VehicleState>(&topics::STATE)?;
     let mut trajectories = node.bus.subscriber::<Trajectory>(&topics::TRAJECTORY)?;
+    let mut maps = node.bus.subscriber::<Grid>(&topics::MAP)?;
+    let mut updates = node.bus.subscriber::<Grid>(&topics::MAP_UPDATE)?;
     let drive = node.bus.publisher::<DriveCommand>(&topics::DRIVE)?;
     let replan = node.bus.publisher::<VehicleState>(&topics::REPLAN)?;
-    let (mut drive_stamp, mut replan_stamp) = (Stamper::default(), Stamper::default());
-    let mut tracker = Tracker::new(cfg, Vehicle { wheelbase: robot.wheelbase, max_steer: robot.max_steer });
+    let tracking = node.bus.publisher::<TrackingState>(&topics::TRACKING)?;
+    let (mut drive_stamp, mut replan_stamp, mut tracking_stamp) = (Stamper::default(), Stamper::default(), Stamper::default());
+    let (grid_tx, checkers) = map_worker(robot.collision_footprint(), !a.unknown_free);
+    let mut tracker = Tracker::new(cfg, Vehicle::of(&robot));
     let period = Duration::from_secs_f64(1.0 / cfg.rate_hz);
     let max_speed = robot.v_max.max(robot.reverse_speed());
     let mut state: Option<VehicleState> = None;
-    let mut plan_id = None;
+    let mut plan_id = 0u64;
     let mut next = Instant::now();
     node.status(Level::Ok, 0, "idle: no trajectory");
     while node.running() {
         node.tick();
         next += period;
+        for sub in [&mut maps, &mut updates] {
+            let (g, errors) = sub.latest();
+            errors.iter().for_each(|e| node.report(e));
+            if let Some(g) = g {
+                let _ = grid_tx.send(g);
+            }
+        }
+        while let Ok(built) = checkers.try_recv() {
+            match built {
+                Ok((_, checker)) => tracker.set_map(checker),
+                Err(e) => node.status_always(Level::Error, 21, &format!("map rejected (manoeuvres checked against the previous one): {e}")),
+            }
+        }
         let (t, errors) = trajectories.latest();
         errors.iter().for_each(|e| node.report(e));
         if let Some(t) = t {
             let check = if t.points.is_empty() { Ok(()) } else { validate::trajectory(&t.points, max_speed, robot.max_steer) };
             match check {
                 Ok(()) => {
-                    plan_id = Some(t.info.plan_id);
+                    plan_id = t.info.plan_id;
                     let n = t.points.len();
                     tracker.set_trajectory(t.points);
                     if n == 0 {
@@ -101,16 +164,26 @@ fn run(a: &Args) -> Result<()> {
             }
             Some(s) => {
                 let before = tracker.phase();
-                let out = tracker.update(s.pose.x, s.pose.y, s.pose.theta, s.phi, period.as_secs_f64());
+                let input = Input { x: s.pose.x, y: s.pose.y, theta: s.pose.theta, phi: s.phi, dt: period.as_secs_f64() };
+                let out = tracker.update(&input);
+                let e = out.errors;
                 if out.replan {
                     node.check(replan.publish(&VehicleState { header: replan_stamp.next(Frame::Map), ..s }));
-                    let e = out.errors;
                     node.status_always(
                         Level::Warn,
                         4,
+                        &format!("stage 3 at point {}: {}; stopped, replan asked", out.index, tracker.replan_reason()),
+                    );
+                }
+                if out.new_manoeuvre
+                    && let Some(m) = tracker.manoeuvre()
+                {
+                    node.status_always(
+                        Level::Warn,
+                        6,
                         &format!(
-                            "deviated at point {} (cross-track {:.2} m, along {:.2} m, heading {:.2} rad): stopped, replan asked",
-                            out.index, e.cross_track, e.along, e.heading
+                            "stage 2: deviated (cross-track {:.2} m, heading {:.2} rad), manoeuvre of {:.2} m back to point {}",
+                            e.cross_track, e.heading, m.length, m.rejoin
                         ),
                     );
                 }
@@ -118,18 +191,25 @@ fn run(a: &Args) -> Result<()> {
                     node.status_always(
                         Level::Ok,
                         2,
-                        &format!(
-                            "goal reached: trajectory {} done at ({:.3}, {:.3}, {:.3})",
-                            plan_id.unwrap_or(0),
-                            s.pose.x,
-                            s.pose.y,
-                            s.pose.theta
-                        ),
+                        &format!("goal reached: trajectory {plan_id} done at ({:.3}, {:.3}, {:.3})", s.pose.x, s.pose.y, s.pose.theta),
                     );
                 }
                 if out.phase == Phase::Following && before != Phase::Following {
                     node.status(Level::Ok, 1, "following");
                 }
+                let counts = tracker.counts();
+                node.check(tracking.publish(&TrackingState {
+                    header: tracking_stamp.next(Frame::Map),
+                    plan_id,
+                    phase: phase_message(out.phase),
+                    stage: out.phase.stage(),
+                    cross_track: e.cross_track,
+                    heading: e.heading,
+                    along: e.along,
+                    index: out.index as u32,
+                    corrections: counts.corrections,
+                    replans: counts.replans,
+                }));
                 (out.speed, out.steer)
             }
         };

@@ -9,7 +9,7 @@
 //! `scan` (sim), `truth` (sim: the true state, for evaluation only) and its status.
 //!
 //! Status codes: 0 driving, 1 stopped by the watchdog, 2 command clamped to the limits,
-//! 3 controller error, 900 bad message.
+//! 3 controller error, 4 sim: pushed (`--push`), 900 bad message.
 
 mod serial_port;
 
@@ -45,6 +45,10 @@ struct Args {
     /// Start pose X,Y,THETA (default: the scene's start; odometry starts here for serial).
     #[arg(long, allow_hyphen_values = true)]
     start: Option<String>,
+    /// Sim backend: shove the true pose at T seconds after the robot first moves, by DX, DY [m]
+    /// (map frame) and DTHETA [rad]: a forced deviation for tests (repeatable).
+    #[arg(long, value_name = "T,DX,DY,DTHETA", allow_hyphen_values = true)]
+    push: Vec<String>,
     /// Simulator settings (TOML with a [sim] table); default config/nodes/sim.toml.
     #[arg(long)]
     sim_config: Option<PathBuf>,
@@ -157,27 +161,8 @@ fn run_sim(a: &Args) -> Result<()> {
         "config/nodes/sim.toml",
         include_str!("../../../../../config/nodes/sim.toml"),
     )?;
-    if !(cfg.rate_hz.is_finite() && cfg.rate_hz >= 100.0) {
-        bail!("sim.rate_hz: must be at least 100, got {}", cfg.rate_hz);
-    }
-    for (name, v) in [
-        ("servo_time", cfg.servo_time),
-        ("speed_quantum", cfg.speed_quantum),
-        ("steer_quantum", cfg.steer_quantum),
-        ("odom_noise", cfg.odom_noise),
-        ("pose_noise", cfg.pose_noise),
-        ("heading_noise", cfg.heading_noise),
-        ("range_noise", cfg.range_noise),
-        ("fov", cfg.fov),
-        ("range_max", cfg.range_max),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            bail!("sim.{name}: must be a finite number >= 0, got {v}");
-        }
-    }
-    if !(cfg.steer_bias.is_finite() && (0.0..1.0).contains(&cfg.slip)) {
-        bail!("sim.steer_bias / sim.slip: must be finite, slip in [0, 1), got {} / {}", cfg.steer_bias, cfg.slip);
-    }
+    let name = a.sim_config.as_ref().map_or("config/nodes/sim.toml".to_string(), |p| p.display().to_string());
+    cfg.validate().map_err(|e| anyhow!("{name}: {e}"))?;
     let path = a.world.as_ref().ok_or_else(|| anyhow!("--world FILE is required for the sim backend (the ground truth)"))?;
     let world = merlin_maps::load(path, LoadOptions { unknown_is_obstacle: true, cell_size: a.cell_size })?;
     let start = match (&a.start, &world.scene) {
@@ -185,6 +170,8 @@ fn run_sim(a: &Args) -> Result<()> {
         (None, Some(sc)) => (sc.start.x, sc.start.y, sc.start.theta),
         (None, None) => bail!("--start X,Y,THETA is required for a world without its own start"),
     };
+    let mut pushes = a.push.iter().map(|p| merlin_bridge::Push::parse(p)).collect::<Result<Vec<_>, String>>().map_err(|e| anyhow!(e))?;
+    let mut moving_since: Option<Instant> = None;
     let mut sim = SimVehicle::new(robot.clone(), cfg, State::new(start.0, start.1, start.2, 0.0));
     let mut node = Node::start("bridge", &a.node)?;
     let mut commands = Commands::new(&node, Limits::of(&robot), a.cmd_timeout)?;
@@ -209,6 +196,17 @@ fn run_sim(a: &Args) -> Result<()> {
         node.tick();
         next += period;
         let out = commands.output(&mut node);
+        if out.speed != 0.0 && moving_since.is_none() {
+            moving_since = Some(Instant::now());
+        }
+        if let Some(t0) = moving_since
+            && let Some(i) = pushes.iter().position(|p| t0.elapsed().as_secs_f64() >= p.at)
+        {
+            let p = pushes.remove(i);
+            sim.push(p.dx, p.dy, p.dtheta);
+            let what = format!("sim: pushed by ({:.2} m, {:.2} m, {:.2} rad) {:.1} s after the start", p.dx, p.dy, p.dtheta, p.at);
+            node.status_always(Level::Warn, 4, &what);
+        }
         sim.step(out);
         step += 1;
         let truth = sim.truth();
