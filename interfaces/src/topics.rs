@@ -25,7 +25,10 @@ pub enum Priority {
 pub struct Qos {
     /// Messages kept for a subscriber that joins late (the map: 1, so it gets the last one).
     pub history: usize,
-    /// Messages a subscriber buffers before the oldest is dropped or the publisher waits.
+    /// Messages a subscriber buffers before the oldest is dropped or the publisher waits. Topics
+    /// of small messages buffer at least 250 ms at their highest rate (1 kHz state and status in
+    /// the recorder's load test, 200 Hz scans), so a subscriber descheduled that long on a loaded
+    /// machine (the recorder) loses nothing; a control loop reads the newest anyway.
     pub buffer: usize,
     /// Loss handling.
     pub reliability: Reliability,
@@ -89,7 +92,7 @@ pub const STATE: Topic = Topic {
     producer: "bridge",
     payload: "VehicleState",
     initial_slice_len: 0,
-    qos: qos(1, 16, Reliability::BestEffort, Priority::Data),
+    qos: qos(1, 256, Reliability::BestEffort, Priority::Data),
 };
 /// The simulation's true vehicle state (sim bridge only; for evaluation, never for control).
 pub const TRUTH: Topic = Topic {
@@ -97,7 +100,7 @@ pub const TRUTH: Topic = Topic {
     producer: "bridge",
     payload: "VehicleState",
     initial_slice_len: 0,
-    qos: qos(1, 16, Reliability::BestEffort, Priority::Data),
+    qos: qos(1, 256, Reliability::BestEffort, Priority::Data),
 };
 /// Range scans (`ScanHeader` + `[f32]`).
 pub const SCAN: Topic = Topic {
@@ -105,7 +108,7 @@ pub const SCAN: Topic = Topic {
     producer: "bridge",
     payload: "Scan",
     initial_slice_len: 1024,
-    qos: qos(1, 4, Reliability::BestEffort, Priority::Bulk),
+    qos: qos(1, 64, Reliability::BestEffort, Priority::Bulk),
 };
 /// Goals.
 pub const GOAL: Topic = Topic {
@@ -137,7 +140,7 @@ pub const DRIVE: Topic = Topic {
     producer: "tracking",
     payload: "DriveCommand",
     initial_slice_len: 0,
-    qos: qos(0, 16, Reliability::BestEffort, Priority::Control),
+    qos: qos(0, 256, Reliability::BestEffort, Priority::Control),
 };
 /// Requests of the tracker for a replan from the current state.
 pub const REPLAN: Topic = Topic {
@@ -153,7 +156,7 @@ pub const TRACKING: Topic = Topic {
     producer: "tracking",
     payload: "TrackingState",
     initial_slice_len: 0,
-    qos: qos(1, 16, Reliability::BestEffort, Priority::Data),
+    qos: qos(1, 256, Reliability::BestEffort, Priority::Data),
 };
 /// Node status (planner, tracker, bridge, ...), with reasons.
 pub const STATUS: Topic = Topic {
@@ -161,7 +164,7 @@ pub const STATUS: Topic = Topic {
     producer: "*",
     payload: "Status",
     initial_slice_len: 0,
-    qos: qos(8, 64, Reliability::Reliable, Priority::Data),
+    qos: qos(8, 256, Reliability::Reliable, Priority::Data),
 };
 /// Heartbeats of every node.
 pub const HEARTBEAT: Topic = Topic {
@@ -169,7 +172,7 @@ pub const HEARTBEAT: Topic = Topic {
     producer: "*",
     payload: "Heartbeat",
     initial_slice_len: 0,
-    qos: qos(0, 64, Reliability::BestEffort, Priority::Data),
+    qos: qos(0, 256, Reliability::BestEffort, Priority::Data),
 };
 
 /// Every topic.
