@@ -123,6 +123,9 @@ pub struct Row {
     pub per_run: Vec<Option<Outcome>>,
 }
 
+/// One run: an outcome per controller, or why its plan failed.
+type RunResult = Result<Vec<Outcome>, String>;
+
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -227,7 +230,7 @@ pub fn run_bench_track(a: &BenchTrackArgs) -> Result<ExitCode> {
         // manoeuvres keep the trajectories' margin
         let manoeuvres = CollisionChecker::new(world.clone(), planned.collision_footprint());
         // per run: one outcome per controller, or why the plan failed
-        let results: Mutex<Vec<(usize, Result<Vec<Outcome>, String>)>> = Mutex::new(Vec::new());
+        let results: Mutex<Vec<(usize, RunResult)>> = Mutex::new(Vec::new());
         let next = AtomicUsize::new(0);
         let failed: Mutex<Option<anyhow::Error>> = Mutex::new(None);
         std::thread::scope(|scope| {
