@@ -57,11 +57,11 @@ fn phase_message(p: Phase) -> TrackingPhase {
     }
 }
 
+/// A map's collision checker with the map's stamp, or why the map was rejected.
+type Built = Result<(u64, Arc<CollisionChecker>), String>;
+
 /// Builds collision checkers from grids on a worker thread: send a grid, receive its checker.
-fn map_worker(
-    footprint: merlin_world::Footprint,
-    unknown_is_obstacle: bool,
-) -> (mpsc::Sender<Grid>, mpsc::Receiver<Result<(u64, Arc<CollisionChecker>), String>>) {
+fn map_worker(footprint: merlin_world::Footprint, unknown_is_obstacle: bool) -> (mpsc::Sender<Grid>, mpsc::Receiver<Built>) {
     let (grid_tx, grid_rx) = mpsc::channel::<Grid>();
     let (out_tx, out_rx) = mpsc::channel();
     std::thread::spawn(move || {
