@@ -109,7 +109,6 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
     let (mut t, mut sum_sq, mut n) = (0.0, 0.0, 0usize);
     let mut out = Outcome::default();
     let mut pushes = ep.pushes.clone();
-    let mut cmd = Actuation::default();
     while t < ep.time_limit {
         if let Some(i) = pushes.iter().position(|p| p.at <= t) {
             let p = pushes.remove(i);
@@ -146,7 +145,7 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
             }
             Phase::Idle | Phase::Holding | Phase::Replanning => {}
         }
-        cmd = limits.clamp(o.speed, o.steer);
+        let cmd: Actuation = limits.clamp(o.speed, o.steer);
         for _ in 0..steps {
             sim.step(cmd);
             let truth = sim.truth();
@@ -163,7 +162,6 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
             break;
         }
     }
-    let _ = cmd;
     let f = sim.truth();
     out.time = t;
     out.a_s = (f.x - ep.goal.x).hypot(f.y - ep.goal.y);
