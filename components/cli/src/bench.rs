@@ -1,25 +1,40 @@
-//! `merlin bench`: seeded trials per scene, the paper's Table 1 columns, a progress bar, JSON.
+//! `merlin bench`: seeded trials per scene (or per MovingAI scenario problem), the paper's Table 1
+//! columns, a progress bar, JSON, and OMPL's benchmark log format for Planner Arena.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use merlin_planner::TrialSummary;
+use merlin_maps::scen;
+use merlin_planner::guide::Guide;
 use merlin_planner::metrics::{PlanMetrics, plan_metrics};
+use merlin_planner::{Failure, Goal, Planner, Problem, State, TrialSummary};
 use serde::Serialize;
 
 use crate::clock;
-use crate::problem::{PlanArgs, setup};
+use crate::ompl_log::{self, Experiment, Kind, PlannerBlock};
+use crate::problem::{PlanArgs, load_planner, setup};
 
 /// Options of `merlin bench`.
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     /// Scene or map files (maps need --start and --goal).
-    #[arg(long, num_args = 1.., required = true)]
+    #[arg(long, num_args = 1.., required_unless_present = "scen")]
     pub scene: Vec<PathBuf>,
-    /// Trials per scene; trial i uses seed SEED + i.
+    /// MovingAI scenario files (`.scen`); each names its `.map`, found beside it; needs --cell-size.
+    /// Headings: see `merlin_maps::scen` and the README (the start faces along the grid's shortest
+    /// path for the robot's disc, the goal faces the way that path arrives).
+    #[arg(long, num_args = 1..)]
+    pub scen: Vec<PathBuf>,
+    /// Problems taken from each scenario file, spread evenly over it (all buckets).
+    #[arg(long, default_value_t = 20)]
+    pub problems: usize,
+    /// Trials per scene; trial i uses seed SEED + i. A scenario problem runs once, with seed
+    /// SEED + its place in the selection.
     #[arg(long, default_value_t = 18)]
     pub trials: usize,
     /// Wall-clock budget per trial [s].
@@ -37,6 +52,10 @@ pub struct BenchArgs {
     /// Write one object per scene and preset, with the per-trial metrics, to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Write one OMPL benchmark log per scene (or scenario file) into this folder, for
+    /// `ompl_benchmark_statistics.py` and Planner Arena.
+    #[arg(long)]
+    pub ompl_log: Option<PathBuf>,
     /// Robot file for maps without a robot block.
     #[arg(long)]
     pub robot: Option<PathBuf>,
@@ -49,6 +68,28 @@ pub struct BenchArgs {
     /// Cell size of MovingAI maps [m].
     #[arg(long)]
     pub cell_size: Option<f64>,
+    /// Goal position tolerance [m] for maps and scenario problems (default 0.5).
+    #[arg(long)]
+    pub pos_tol: Option<f64>,
+    /// Goal heading tolerance [rad] for maps and scenario problems (default 0.785; negative:
+    /// ignore heading).
+    #[arg(long, allow_hyphen_values = true)]
+    pub yaw_tol: Option<f64>,
+}
+
+/// A scenario problem a trial ran on.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScenRef {
+    /// Line of the `.scen` file.
+    pub line: usize,
+    /// Its bucket.
+    pub bucket: u32,
+    /// The optimal grid path [m] (the file's length times the cell size).
+    pub optimal: f64,
+    /// Start pose (x, y, θ) by the heading rule, for `merlin plan --start` (none when undefined).
+    pub start: Option<[f64; 3]>,
+    /// Goal pose (x, y, θ) by the heading rule.
+    pub goal: Option<[f64; 3]>,
 }
 
 /// One trial in the JSON output.
@@ -64,6 +105,23 @@ pub struct TrialRecord {
     pub metrics: Option<PlanMetrics>,
     /// Wall-clock seconds of the call.
     pub wall_s: f64,
+    /// CPU seconds of the call, found or not (D_S when found).
+    pub spent_s: f64,
+    /// Iterations run.
+    pub iterations: u64,
+    /// Tree nodes.
+    pub nodes: usize,
+    /// OMPL's status of the run (index into `ompl_log::STATUS`).
+    #[serde(skip)]
+    pub status: usize,
+    /// The scenario problem, for `--scen`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub problem: Option<ScenRef>,
+    /// Driven length over the optimal grid path, for `--scen`: above 1 where the car's turning
+    /// radius costs, below where it drives straight what the 8-connected grid path (which may
+    /// not cut corners) zig-zags, and where the goal tolerance ends it early.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub over_optimal: Option<f64>,
 }
 
 /// One scene and preset in the JSON output.
@@ -78,73 +136,243 @@ pub struct SceneRecord {
     /// The summary (Table 1 columns).
     #[serde(flatten)]
     pub summary: TrialSummary,
+    /// Median driven length over the optimal grid path (`--scen`), successes only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub over_optimal_median: Option<f64>,
     /// Every trial.
     pub per_trial: Vec<TrialRecord>,
+    /// The settings, one `key = value` per line (for the OMPL log).
+    #[serde(skip)]
+    pub settings: Vec<String>,
+    /// Setup text of the problem (for the OMPL log).
+    #[serde(skip)]
+    pub setup: String,
+    /// Wall-clock seconds of all trials.
+    #[serde(skip)]
+    pub total_s: f64,
+}
+
+/// OMPL's status of a planning result.
+fn status_of(r: &Result<merlin_planner::Trajectory, Failure>) -> usize {
+    match r {
+        Ok(_) => ompl_log::EXACT,
+        Err(Failure::BudgetExhausted { .. }) => ompl_log::TIMEOUT,
+        Err(Failure::GoalOutsideMap(..) | Failure::GoalInCollision(..)) => ompl_log::INVALID_GOAL,
+        Err(_) => ompl_log::INVALID_START,
+    }
+}
+
+/// Runs one seeded trial: plans on the thread's CPU clock and measures the result.
+pub fn run_trial(planner: &Planner, problem: &Problem, seed: u64) -> TrialRecord {
+    let out = planner.plan_with_clock(problem, seed, &clock::thread_cpu_seconds);
+    let (found, reason, metrics) = match &out.result {
+        Ok(t) => {
+            let robot = planner.robot();
+            let samples = t.samples(robot, planner.config().dt);
+            let m = plan_metrics(
+                t,
+                &samples,
+                robot,
+                &crate::report::real_checker(planner),
+                &problem.goal,
+                &out.stats,
+                out.stats.clock_total,
+                out.stats.clock_first.unwrap_or(f64::NAN),
+            );
+            (true, "found".to_string(), Some(m))
+        }
+        Err(f) => (false, f.to_string(), None),
+    };
+    TrialRecord {
+        seed,
+        found,
+        reason,
+        metrics,
+        wall_s: out.stats.wall_total,
+        spent_s: out.stats.clock_total,
+        iterations: out.stats.iterations,
+        nodes: out.stats.nodes,
+        status: status_of(&out.result),
+        problem: None,
+        over_optimal: None,
+    }
+}
+
+/// The problem of a scenario line, by merlin's heading rule: the start faces along the shortest
+/// grid path of the robot's inscribed disc (geodesic guidance's path), the goal faces the way that
+/// path arrives. `Err` when the disc has no path (the rule is undefined; the trial fails).
+pub fn scen_problem(planner: &Planner, p: &scen::Problem, cell: f64, pos_tol: f64, yaw_tol: Option<f64>) -> Result<Problem, String> {
+    let (sx, sy) = p.start.centre(p.height, cell);
+    let (gx, gy) = p.goal.centre(p.height, cell);
+    let r = planner.robot().footprint.inner_radius();
+    let guide = Guide::new(planner.checker(), (sx, sy), (gx, gy), r)
+        .ok_or_else(|| format!("no grid path for the robot's {r:.2} m disc from ({sx:.2}, {sy:.2}) to ({gx:.2}, {gy:.2})"))?;
+    let start_heading = guide.point_at(guide.path[0][2]).1;
+    let goal_heading = guide.point_at(0.0).1;
+    Ok(Problem { start: State::new(sx, sy, start_heading, 0.0), goal: Goal { x: gx, y: gy, theta: goal_heading, pos_tol, yaw_tol } })
+}
+
+fn plan_args(a: &BenchArgs, map: &Path, preset: &str, config: Option<&PathBuf>) -> PlanArgs {
+    PlanArgs {
+        map: map.to_path_buf(),
+        start: a.start.clone(),
+        goal: a.goal.clone(),
+        preset: preset.to_string(),
+        config: config.cloned(),
+        robot: a.robot.clone(),
+        seed: a.seed,
+        time_limit: a.time_limit,
+        max_iterations: None,
+        cell_size: a.cell_size,
+        unknown_free: false,
+        pos_tol: a.pos_tol,
+        yaw_tol: a.yaw_tol,
+        json: false,
+        svg: None,
+    }
+}
+
+fn settings_of(planner: &Planner) -> Vec<String> {
+    let text = toml::to_string(planner.config()).unwrap_or_default();
+    let mut table = String::new();
+    let mut out = Vec::new();
+    for l in text.lines().map(str::trim).filter(|l| !l.is_empty()) {
+        if let Some(t) = l.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            table = format!("{t}.");
+        } else {
+            out.push(format!("{table}{l}"));
+        }
+    }
+    out
+}
+
+fn stem(p: &Path) -> String {
+    p.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()
+}
+
+fn progress_bar(total: u64) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    bar.set_style(ProgressStyle::with_template("{prefix:>24} [{bar:30}] {pos}/{len} {msg}").expect("template").progress_chars("=> "));
+    bar
+}
+
+fn finish(name: String, planner: &Planner, setup: String, trials: Vec<TrialRecord>, t0: Instant) -> SceneRecord {
+    let summary = TrialSummary::of(
+        &trials.iter().map(|t| t.metrics.clone()).collect::<Vec<_>>(),
+        &trials.iter().map(|t| t.spent_s).collect::<Vec<_>>(),
+    );
+    let ratios: Vec<f64> = trials.iter().filter_map(|t| t.over_optimal).collect();
+    SceneRecord {
+        scene: name,
+        preset: planner.config().name.clone(),
+        time_limit: planner.config().time_limit,
+        summary,
+        over_optimal_median: (!ratios.is_empty()).then(|| merlin_planner::metrics::median(&ratios)),
+        per_trial: trials,
+        settings: settings_of(planner),
+        setup,
+        total_s: t0.elapsed().as_secs_f64(),
+    }
 }
 
 /// Runs `merlin bench`.
 pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
+    let runs: Vec<(String, Option<PathBuf>)> =
+        a.preset.iter().map(|p| (p.clone(), None)).chain(a.config.iter().map(|c| (c.display().to_string(), Some(c.clone())))).collect();
+    let mut scens = Vec::new();
+    for path in &a.scen {
+        let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let all = scen::parse(path, &bytes)?;
+        let chosen = scen::spread(&all, a.problems);
+        if a.cell_size.is_none() {
+            bail!("{}: a MovingAI scenario needs --cell-size M (its map has no scale)", path.display());
+        }
+        if let Some(p) = chosen.iter().find(|p| p.map != chosen[0].map) {
+            bail!(
+                "{}: line {}: map {:?} differs from the first problem's {:?}; one map per scenario file",
+                path.display(),
+                p.line,
+                p.map,
+                chosen[0].map
+            );
+        }
+        scens.push((path.clone(), chosen));
+    }
+    let total = (runs.len() * (a.scene.len() * a.trials + scens.iter().map(|s| s.1.len()).sum::<usize>())) as u64;
+    let bar = progress_bar(total);
     let mut records = Vec::new();
-    let total = (a.scene.len() * (a.preset.len() + a.config.len()) * a.trials) as u64;
-    let bar = ProgressBar::new(total);
-    bar.set_style(ProgressStyle::with_template("{prefix:>24} [{bar:30}] {pos}/{len} {msg}").expect("template").progress_chars("=> "));
     for path in &a.scene {
-        let runs: Vec<(String, Option<PathBuf>)> =
-            a.preset.iter().map(|p| (p.clone(), None)).chain(a.config.iter().map(|c| (c.display().to_string(), Some(c.clone())))).collect();
         for (preset, config) in &runs {
-            let args = PlanArgs {
-                map: path.clone(),
-                start: a.start.clone(),
-                goal: a.goal.clone(),
-                preset: preset.clone(),
-                config: config.clone(),
-                robot: a.robot.clone(),
-                seed: a.seed,
-                time_limit: a.time_limit,
-                max_iterations: None,
-                cell_size: a.cell_size,
-                unknown_free: false,
-                pos_tol: None,
-                yaw_tol: None,
-                json: false,
-                svg: None,
-            };
-            let s = setup(&args, path).with_context(|| format!("cannot set up {}", path.display()))?;
-            let name = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+            let s =
+                setup(&plan_args(a, path, preset, config.as_ref()), path).with_context(|| format!("cannot set up {}", path.display()))?;
+            let name = stem(path);
             bar.set_prefix(format!("{name}/{preset}"));
-            let mut trials = Vec::with_capacity(a.trials);
-            for i in 0..a.trials {
+            let t0 = Instant::now();
+            let trials = (0..a.trials as u64)
+                .map(|i| {
+                    let t = run_trial(&s.planner, &s.problem, a.seed + i);
+                    bar.inc(1);
+                    t
+                })
+                .collect();
+            let setup =
+                format!("map {}\nstart {:?}\ngoal {:?}\nrobot {:?}", path.display(), s.problem.start, s.problem.goal, s.planner.robot());
+            records.push(finish(name, &s.planner, setup, trials, t0));
+        }
+    }
+    for (path, problems) in &scens {
+        let map = path.parent().unwrap_or(Path::new(".")).join(&problems[0].map);
+        let cell = a.cell_size.unwrap_or(1.0);
+        for (preset, config) in &runs {
+            let (_, planner) = load_planner(&plan_args(a, &map, preset, config.as_ref()), &map)
+                .with_context(|| format!("{}: cannot load its map {}", path.display(), map.display()))?;
+            let name = stem(path);
+            bar.set_prefix(format!("{name}/{preset}"));
+            let t0 = Instant::now();
+            let mut trials = Vec::with_capacity(problems.len());
+            for (i, p) in problems.iter().enumerate() {
                 let seed = a.seed + i as u64;
-                let out = s.planner.plan_with_clock(&s.problem, seed, &clock::thread_cpu_seconds);
-                let (found, reason, metrics) = match &out.result {
-                    Ok(t) => {
-                        let robot = s.planner.robot();
-                        let samples = t.samples(robot, s.planner.config().dt);
-                        let m = plan_metrics(
-                            t,
-                            &samples,
-                            robot,
-                            &crate::report::real_checker(&s.planner),
-                            &s.problem.goal,
-                            &out.stats,
-                            out.stats.clock_total,
-                            out.stats.clock_first.unwrap_or(f64::NAN),
-                        );
-                        (true, "found".to_string(), Some(m))
-                    }
-                    Err(f) => (false, f.to_string(), None),
+                let yaw_tol = match a.yaw_tol {
+                    Some(t) if t < 0.0 => None,
+                    Some(t) => Some(t),
+                    None => Some(std::f64::consts::FRAC_PI_4),
                 };
-                trials.push(TrialRecord { seed, found, reason, metrics, wall_s: out.stats.wall_total });
+                let problem = scen_problem(&planner, p, cell, a.pos_tol.unwrap_or(0.5), yaw_tol);
+                let pose = |s: &State| [s.x, s.y, s.theta];
+                let (start, goal) = match &problem {
+                    Ok(q) => (Some(pose(&q.start)), Some([q.goal.x, q.goal.y, q.goal.theta])),
+                    Err(_) => (None, None),
+                };
+                let mut t = match problem {
+                    Ok(problem) => run_trial(&planner, &problem, seed),
+                    Err(reason) => TrialRecord {
+                        seed,
+                        found: false,
+                        reason,
+                        metrics: None,
+                        wall_s: 0.0,
+                        spent_s: 0.0,
+                        iterations: 0,
+                        nodes: 0,
+                        status: ompl_log::INVALID_GOAL,
+                        problem: None,
+                        over_optimal: None,
+                    },
+                };
+                let optimal = p.optimal * cell;
+                t.over_optimal = t.metrics.as_ref().filter(|_| optimal > 0.0).map(|m| m.length / optimal);
+                t.problem = Some(ScenRef { line: p.line, bucket: p.bucket, optimal, start, goal });
+                trials.push(t);
                 bar.inc(1);
             }
-            let summary = TrialSummary::of(&trials.iter().map(|t| t.metrics.clone()).collect::<Vec<_>>());
-            records.push(SceneRecord {
-                scene: name,
-                preset: s.planner.config().name.clone(),
-                time_limit: s.planner.config().time_limit,
-                summary,
-                per_trial: trials,
-            });
+            let setup = format!(
+                "scenario {} ({} problems), map {}, cell {cell} m\nrobot {:?}",
+                path.display(),
+                problems.len(),
+                map.display(),
+                planner.robot()
+            );
+            records.push(finish(name, &planner, setup, trials, t0));
         }
     }
     bar.finish_and_clear();
@@ -152,18 +380,90 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
     if let Some(p) = &a.json {
         std::fs::write(p, serde_json::to_string_pretty(&records)?).with_context(|| format!("{}: cannot write", p.display()))?;
     }
+    if let Some(dir) = &a.ompl_log {
+        write_ompl_logs(dir, &records, a.seed)?;
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The run properties merlin writes, in order, with their values for one trial.
+fn run_row(t: &TrialRecord) -> Vec<(&'static str, Kind, f64)> {
+    let m = t.metrics.as_ref();
+    let f = |g: fn(&PlanMetrics) -> f64| m.map_or(f64::NAN, g);
+    let mut v = vec![
+        ("time", Kind::Real, t.spent_s),
+        ("solved", Kind::Boolean, f64::from(u8::from(t.found))),
+        ("status", Kind::Enum, t.status as f64),
+        ("approximate solution", Kind::Boolean, 0.0),
+        ("solution length", Kind::Real, f(|m| m.length)),
+        ("first solution time", Kind::Real, f(|m| m.d_s_first)),
+        ("l_t", Kind::Real, f(|m| m.l_t)),
+        ("c_r", Kind::Real, f(|m| m.c_r)),
+        ("a_s", Kind::Real, f(|m| m.a_s)),
+        ("d_p", Kind::Real, f(|m| m.d_p)),
+        ("cusps", Kind::Integer, f(|m| m.cusps as f64)),
+        ("min clearance", Kind::Real, f(|m| m.min_clearance)),
+        ("graph states", Kind::Integer, t.nodes as f64),
+        ("iterations", Kind::Integer, t.iterations as f64),
+        ("seed", Kind::Integer, t.seed as f64),
+    ];
+    if let Some(p) = &t.problem {
+        v.push(("scen line", Kind::Integer, p.line as f64));
+        v.push(("optimal length", Kind::Real, p.optimal));
+        v.push(("length over optimal", Kind::Real, t.over_optimal.unwrap_or(f64::NAN)));
+    }
+    v
+}
+
+/// One log per scene (or scenario file), its presets as planners.
+fn write_ompl_logs(dir: &Path, records: &[SceneRecord], seed: u64) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let (host, cpu) = ompl_log::machine();
+    let mut by_scene: BTreeMap<&str, Vec<&SceneRecord>> = BTreeMap::new();
+    for r in records {
+        by_scene.entry(&r.scene).or_default().push(r);
+    }
+    for (scene, recs) in by_scene {
+        let planners = recs
+            .iter()
+            .map(|r| {
+                let rows: Vec<_> = r.per_trial.iter().map(run_row).collect();
+                PlannerBlock {
+                    name: format!("merlin_{}", r.preset),
+                    settings: r.settings.clone(),
+                    properties: rows.first().map(|row| row.iter().map(|(n, k, _)| (n.to_string(), *k)).collect()).unwrap_or_default(),
+                    runs: rows.iter().map(|row| row.iter().map(|c| c.2).collect()).collect(),
+                    progress: Vec::new(),
+                }
+            })
+            .collect();
+        let e = Experiment {
+            name: scene.to_string(),
+            setup: recs[0].setup.clone(),
+            host: host.clone(),
+            cpu: cpu.clone(),
+            date: ompl_log::now_utc(),
+            seed,
+            time_limit: recs[0].time_limit,
+            runs: recs[0].per_trial.len(),
+            total_time: recs.iter().map(|r| r.total_s).sum(),
+            planners,
+        };
+        let path = dir.join(format!("{scene}.log"));
+        std::fs::write(&path, e.to_log()).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    Ok(())
 }
 
 fn print_table(records: &[SceneRecord]) {
     println!(
-        "| scene | preset | success | N_fail | A_S [m] | C_R | D_P [s] | L_T | D_S median [s] | D_S p90 [s] | first sol. median [s] | cusps |"
+        "| scene | preset | success | N_fail | A_S [m] | C_R | D_P [s] | L_T | D_S median [s] | D_S p90 [s] | first sol. median [s] | cusps | time, all trials [s] | L_T, all trials |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in records {
         let s = &r.summary;
         println!(
-            "| {} | {} | {}/{} | {} | {:.3} | {:.3} | {:.2} | {:.3} | {:.4} | {:.4} | {:.4} | {:.0} |",
+            "| {} | {} | {}/{} | {} | {:.3} | {:.3} | {:.2} | {:.3} | {:.4} | {:.4} | {:.4} | {:.0} | {:.4} | {:.3} |",
             r.scene,
             r.preset,
             s.trials - s.n_fail,
@@ -176,7 +476,23 @@ fn print_table(records: &[SceneRecord]) {
             s.d_s_median,
             s.d_s_p90,
             s.d_s_first_median,
-            s.cusps
+            s.cusps,
+            s.time_all_median,
+            s.l_t_all_median
         );
+    }
+    if records.iter().any(|r| r.over_optimal_median.is_some()) {
+        println!("\n| scenario | preset | solved | length / optimal grid path (median, solved) |");
+        println!("|---|---|---|---|");
+        for r in records.iter().filter(|r| r.over_optimal_median.is_some()) {
+            println!(
+                "| {} | {} | {}/{} | {:.3} |",
+                r.scene,
+                r.preset,
+                r.summary.trials - r.summary.n_fail,
+                r.summary.trials,
+                r.over_optimal_median.unwrap_or(f64::NAN)
+            );
+        }
     }
 }

@@ -16,6 +16,7 @@ mod bench_bus;
 mod bench_track;
 mod clock;
 mod graph;
+mod ompl_log;
 mod problem;
 mod recording;
 mod report;

@@ -91,6 +91,13 @@ pub fn parse_pose(what: &str, s: &str) -> Result<(f64, f64, f64)> {
 
 /// Loads the map and builds the planner and the problem from `a`.
 pub fn setup(a: &PlanArgs, map_path: &Path) -> Result<Setup> {
+    let (map, planner) = load_planner(a, map_path)?;
+    let (start, goal) = problem_of(a, &map)?;
+    Ok(Setup { map, planner, problem: Problem { start, goal } })
+}
+
+/// Loads the map and builds the planner from `a` (preset, robot, budgets), without a problem.
+pub fn load_planner(a: &PlanArgs, map_path: &Path) -> Result<(LoadedMap, Planner)> {
     let map = merlin_maps::load(map_path, LoadOptions { unknown_is_obstacle: !a.unknown_free, cell_size: a.cell_size })?;
     let mut cfg: PlannerConfig = presets::planner(&a.preset, a.config.as_deref())?;
     let base = presets::robot(a.robot.as_deref())?;
@@ -110,10 +117,9 @@ pub fn setup(a: &PlanArgs, map_path: &Path) -> Result<Setup> {
     if let Some(n) = a.max_iterations {
         cfg.max_iterations = n;
     }
-    let (start, goal) = problem_of(a, &map)?;
     let checker = CollisionChecker::new(Arc::new(map.world.clone()), robot.collision_footprint());
     let planner = Planner::new(robot, cfg, checker).map_err(|e| anyhow!("{e}"))?;
-    Ok(Setup { map, planner, problem: Problem { start, goal } })
+    Ok((map, planner))
 }
 
 fn problem_of(a: &PlanArgs, map: &LoadedMap) -> Result<(State, Goal)> {

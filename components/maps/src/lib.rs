@@ -4,12 +4,14 @@
 //! - `.json`: a merlin scene (`merlin-scene/1`: bounds, rectangles, circles, robot, start, goal);
 //! - `.yaml`/`.yml`: a ROS map_server map (YAML + PGM or PNG; `trinary`, `scale` and `raw` modes,
 //!   `negate`, thresholds, `origin`); unknown cells are obstacles unless asked otherwise;
-//! - `.map`: a MovingAI grid, with the cell size given by the caller.
+//! - `.map`: a MovingAI grid, with the cell size given by the caller;
+//! - `.scen`: MovingAI scenario files (problems on those grids), read by [`scen::parse`].
 
 #![warn(missing_docs)]
 
 pub mod map_server;
 pub mod movingai;
+pub mod scen;
 pub mod scene;
 
 use std::path::{Path, PathBuf};

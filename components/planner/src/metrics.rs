@@ -133,6 +133,12 @@ pub struct TrialSummary {
     pub cusps: f64,
     /// Median minimum clearance [m].
     pub min_clearance: f64,
+    /// Median time over every trial, a failure counted at the time it spent (its whole budget)
+    /// [s]: the figure that does not drop failures.
+    pub time_all_median: f64,
+    /// Median L_T over every trial, a failure counted as infinitely long: infinite when half or
+    /// more of the trials failed.
+    pub l_t_all_median: f64,
 }
 
 /// Median (NaN when empty).
@@ -158,8 +164,9 @@ pub fn percentile(v: &[f64], p: f64) -> f64 {
 }
 
 impl TrialSummary {
-    /// Summarises trials: `None` for a failed trial, its metrics otherwise.
-    pub fn of(trials: &[Option<PlanMetrics>]) -> Self {
+    /// Summarises trials: `None` for a failed trial, its metrics otherwise; `spent[i]` is the
+    /// time trial i took, found or not (the clock of D_S).
+    pub fn of(trials: &[Option<PlanMetrics>], spent: &[f64]) -> Self {
         let ok: Vec<&PlanMetrics> = trials.iter().flatten().collect();
         let col = |f: fn(&PlanMetrics) -> f64| ok.iter().map(|m| f(m)).collect::<Vec<f64>>();
         let d_s = col(|m| m.d_s);
@@ -176,6 +183,8 @@ impl TrialSummary {
             d_s_first_median: median(&col(|m| m.d_s_first)),
             cusps: median(&col(|m| m.cusps as f64)),
             min_clearance: median(&col(|m| m.min_clearance)),
+            time_all_median: median(spent),
+            l_t_all_median: median(&trials.iter().map(|t| t.as_ref().map_or(f64::INFINITY, |m| m.l_t)).collect::<Vec<_>>()),
         }
     }
 }
@@ -191,5 +200,30 @@ mod tests {
         let v: Vec<f64> = (1..=20).map(|i| i as f64).collect();
         assert_eq!(percentile(&v, 90.0), 18.0);
         assert!(median(&[]).is_nan());
+    }
+
+    #[test]
+    fn all_trial_figures_keep_failures() {
+        let m = |l_t: f64| PlanMetrics {
+            l_t,
+            c_r: 0.0,
+            a_s: 0.0,
+            a_s_heading: 0.0,
+            d_p: 1.0,
+            d_s: 0.1,
+            d_s_first: 0.1,
+            length: l_t,
+            cusps: 0,
+            min_clearance: 0.1,
+            nodes: 1,
+            iterations: 1,
+        };
+        let s = TrialSummary::of(&[Some(m(1.2)), None, Some(m(1.1))], &[0.1, 5.0, 0.2]);
+        assert_eq!((s.trials, s.n_fail), (3, 1));
+        assert_eq!(s.l_t, 1.15, "successes only");
+        assert_eq!(s.l_t_all_median, 1.2, "the failure counts as infinitely long");
+        assert_eq!(s.time_all_median, 0.2, "the failure counts at the time it spent");
+        let s = TrialSummary::of(&[Some(m(1.2)), None], &[0.1, 5.0]);
+        assert!(s.l_t_all_median.is_infinite(), "half failed: no finite median");
     }
 }
