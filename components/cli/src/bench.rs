@@ -68,6 +68,14 @@ pub struct BenchArgs {
     /// Cell size of MovingAI maps [m].
     #[arg(long)]
     pub cell_size: Option<f64>,
+    /// For anytime presets (RRT*): also report the median L_T at these CPU times [s]
+    /// (comma-separated), from each trial's improvements; a trial without a solution by then
+    /// counts as infinitely long.
+    #[arg(long, value_delimiter = ',')]
+    pub at: Vec<f64>,
+    /// For anytime presets: draw the median L_T over CPU time, one SVG per scene, into this folder.
+    #[arg(long)]
+    pub progress_plot: Option<PathBuf>,
     /// Goal position tolerance [m] for maps and scenario problems (default 0.5).
     #[arg(long)]
     pub pos_tol: Option<f64>,
@@ -111,6 +119,11 @@ pub struct TrialRecord {
     pub iterations: u64,
     /// Tree nodes.
     pub nodes: usize,
+    /// Each improvement of an anytime search: [CPU seconds, length [m]].
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub progress: Vec<[f64; 2]>,
+    /// Straight-line distance from the start to the goal [m] (L_T's denominator).
+    pub airline: f64,
     /// OMPL's status of the run (index into `ompl_log::STATUS`).
     #[serde(skip)]
     pub status: usize,
@@ -136,6 +149,10 @@ pub struct SceneRecord {
     /// The summary (Table 1 columns).
     #[serde(flatten)]
     pub summary: TrialSummary,
+    /// Median L_T over all trials at each `--at` time: [seconds, L_T] (infinite: half or more
+    /// had no solution yet).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub l_t_at: Vec<[f64; 2]>,
     /// Median driven length over the optimal grid path (`--scen`), successes only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub over_optimal_median: Option<f64>,
@@ -183,7 +200,10 @@ pub fn run_trial(planner: &Planner, problem: &Problem, seed: u64) -> TrialRecord
         }
         Err(f) => (false, f.to_string(), None),
     };
+    let airline = (problem.goal.x - problem.start.x).hypot(problem.goal.y - problem.start.y);
     TrialRecord {
+        progress: out.stats.progress.clone(),
+        airline,
         seed,
         found,
         reason,
@@ -256,7 +276,18 @@ fn progress_bar(total: u64) -> ProgressBar {
     bar
 }
 
-fn finish(name: String, planner: &Planner, setup: String, trials: Vec<TrialRecord>, t0: Instant) -> SceneRecord {
+/// The best L_T a trial had at CPU time `t` (infinite before its first solution).
+pub fn l_t_at(t: &TrialRecord, at: f64) -> f64 {
+    t.progress.iter().take_while(|p| p[0] <= at).last().map_or(f64::INFINITY, |p| p[1] / t.airline)
+}
+
+fn finish(name: String, planner: &Planner, setup: String, trials: Vec<TrialRecord>, t0: Instant, at: &[f64]) -> SceneRecord {
+    let anytime = trials.iter().any(|t| !t.progress.is_empty());
+    let l_t_at = if anytime {
+        at.iter().map(|&a| [a, merlin_planner::metrics::median(&trials.iter().map(|t| l_t_at(t, a)).collect::<Vec<_>>())]).collect()
+    } else {
+        Vec::new()
+    };
     let summary = TrialSummary::of(
         &trials.iter().map(|t| t.metrics.clone()).collect::<Vec<_>>(),
         &trials.iter().map(|t| t.spent_s).collect::<Vec<_>>(),
@@ -268,6 +299,7 @@ fn finish(name: String, planner: &Planner, setup: String, trials: Vec<TrialRecor
         time_limit: planner.config().time_limit,
         summary,
         over_optimal_median: (!ratios.is_empty()).then(|| merlin_planner::metrics::median(&ratios)),
+        l_t_at,
         per_trial: trials,
         settings: settings_of(planner),
         setup,
@@ -317,7 +349,7 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
                 .collect();
             let setup =
                 format!("map {}\nstart {:?}\ngoal {:?}\nrobot {:?}", path.display(), s.problem.start, s.problem.goal, s.planner.robot());
-            records.push(finish(name, &s.planner, setup, trials, t0));
+            records.push(finish(name, &s.planner, setup, trials, t0, &a.at));
         }
     }
     for (path, problems) in &scens {
@@ -346,6 +378,8 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
                 let mut t = match problem {
                     Ok(problem) => run_trial(&planner, &problem, seed),
                     Err(reason) => TrialRecord {
+                        progress: Vec::new(),
+                        airline: f64::NAN,
                         seed,
                         found: false,
                         reason,
@@ -372,7 +406,7 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
                 map.display(),
                 planner.robot()
             );
-            records.push(finish(name, &planner, setup, trials, t0));
+            records.push(finish(name, &planner, setup, trials, t0, &a.at));
         }
     }
     bar.finish_and_clear();
@@ -382,6 +416,9 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
     }
     if let Some(dir) = &a.ompl_log {
         write_ompl_logs(dir, &records, a.seed)?;
+    }
+    if let Some(dir) = &a.progress_plot {
+        write_progress_plots(dir, &records)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -433,7 +470,7 @@ fn write_ompl_logs(dir: &Path, records: &[SceneRecord], seed: u64) -> Result<()>
                     settings: r.settings.clone(),
                     properties: rows.first().map(|row| row.iter().map(|(n, k, _)| (n.to_string(), *k)).collect()).unwrap_or_default(),
                     runs: rows.iter().map(|row| row.iter().map(|c| c.2).collect()).collect(),
-                    progress: Vec::new(),
+                    progress: r.per_trial.iter().map(|t| t.progress.iter().map(|p| (p[0], p[1])).collect()).collect(),
                 }
             })
             .collect();
@@ -481,6 +518,20 @@ fn print_table(records: &[SceneRecord]) {
             s.l_t_all_median
         );
     }
+    if records.iter().any(|r| !r.l_t_at.is_empty()) {
+        let times: Vec<f64> =
+            records.iter().find(|r| !r.l_t_at.is_empty()).map(|r| r.l_t_at.iter().map(|p| p[0]).collect()).unwrap_or_default();
+        println!("\n| scene | preset | {} |", times.iter().map(|t| format!("L_T at {t} s")).collect::<Vec<_>>().join(" | "));
+        println!("|---|---|{}", "---|".repeat(times.len()));
+        for r in records.iter().filter(|r| !r.l_t_at.is_empty()) {
+            println!(
+                "| {} | {} | {} |",
+                r.scene,
+                r.preset,
+                r.l_t_at.iter().map(|p| format!("{:.3}", p[1])).collect::<Vec<_>>().join(" | ")
+            );
+        }
+    }
     if records.iter().any(|r| r.over_optimal_median.is_some()) {
         println!("\n| scenario | preset | solved | length / optimal grid path (median, solved) |");
         println!("|---|---|---|---|");
@@ -495,4 +546,41 @@ fn print_table(records: &[SceneRecord]) {
             );
         }
     }
+}
+
+/// One SVG per scene: the median L_T over every trial against CPU time, a line per anytime preset
+/// (a trial without a solution yet counts as infinitely long, so a line starts where half the
+/// trials have one).
+fn write_progress_plots(dir: &Path, records: &[SceneRecord]) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let colors = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e"];
+    let mut by_scene: BTreeMap<&str, Vec<&SceneRecord>> = BTreeMap::new();
+    for r in records.iter().filter(|r| r.per_trial.iter().any(|t| !t.progress.is_empty())) {
+        by_scene.entry(&r.scene).or_default().push(r);
+    }
+    for (scene, recs) in by_scene {
+        let series: Vec<crate::svg::Series> = recs
+            .iter()
+            .zip(colors.iter().cycle())
+            .map(|(r, color)| {
+                let (lo, hi) = (0.01f64, r.time_limit.max(0.02));
+                let points = (0..=60)
+                    .map(|i| {
+                        let t = lo * (hi / lo).powf(i as f64 / 60.0);
+                        (t.log10(), merlin_planner::metrics::median(&r.per_trial.iter().map(|tr| l_t_at(tr, t)).collect::<Vec<_>>()))
+                    })
+                    .collect();
+                crate::svg::Series { name: r.preset.as_str(), color, points }
+            })
+            .collect();
+        let chart = crate::svg::line_chart(
+            &format!("{scene}: median L_T over {} trials", recs[0].per_trial.len()),
+            "log10 CPU time [s]",
+            "L_T",
+            &series,
+        );
+        let path = dir.join(format!("{scene}-progress.svg"));
+        std::fs::write(&path, chart).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    Ok(())
 }

@@ -2,6 +2,7 @@
 //!
 //! - `merlin plan`: plan one trajectory on a scene or map and print it (or JSON with `--json`).
 //! - `merlin bench`: the paper's Table 1 columns over many seeded trials per scene.
+//! - `merlin tune`: a genetic algorithm over the planner's parameters; writes the tuned preset.
 //! - `merlin bench-bus`: transport latency against the raw libraries; tracking-loop timing.
 //! - `merlin run`: the whole process graph with the simulated rover; exits 0 at the goal.
 //! - `merlin launch GRAPH`: start and supervise a graph from a file.
@@ -23,6 +24,7 @@ mod report;
 mod run;
 mod supervisor;
 mod svg;
+mod tune;
 
 use std::process::ExitCode;
 
@@ -43,6 +45,8 @@ enum Command {
     Plan(problem::PlanArgs),
     /// Run seeded trials on scenes and report the paper's criteria.
     Bench(bench::BenchArgs),
+    /// Tune the planner's parameters with a genetic algorithm on scenes; write the tuned preset.
+    Tune(tune::TuneArgs),
     /// The three-stage tracker against open loop, pure pursuit and Stanley with the sim's model mismatch.
     BenchTrack(bench_track::BenchTrackArgs),
     /// Latency of merlin's transports against raw iceoryx2 and Zenoh; the tracking loop's timing.
@@ -74,6 +78,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Plan(a) => problem::run_plan(&a),
         Command::Bench(a) => bench::run_bench(&a),
+        Command::Tune(a) => tune::run_tune(&a),
         Command::BenchTrack(a) => bench_track::run_bench_track(&a),
         Command::BenchBus(a) => bench_bus::run_bench_bus(&a),
         Command::Run(a) => run::run_run(&a),

@@ -18,7 +18,15 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("paper-connect", include_str!("../../../config/planner/paper-connect.toml")),
     ("paper-shortcut", include_str!("../../../config/planner/paper-shortcut.toml")),
     ("paper-guided", include_str!("../../../config/planner/paper-guided.toml")),
+    ("rrt-star", include_str!("../../../config/planner/rrt-star.toml")),
+    // made by `merlin tune` from `paper`, one per scene of the paper (README, "Table 1")
+    ("tuned-office", include_str!("../../../config/planner/tuned-office.toml")),
+    ("tuned-urban", include_str!("../../../config/planner/tuned-urban.toml")),
+    ("tuned-landscape", include_str!("../../../config/planner/tuned-landscape.toml")),
 ];
+
+/// The shipped settings of `merlin tune` (`config/tune.toml`).
+pub const TUNE: &str = include_str!("../../../config/tune.toml");
 
 /// The shipped robot.
 const MERLIN: &str = include_str!("../../../config/robot/merlin.toml");

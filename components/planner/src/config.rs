@@ -100,6 +100,21 @@ pub struct Guidance {
     pub steer: f64,
 }
 
+/// RRT* instead of the paper's RRT ([`crate::star`]): Reeds-Shepp/Dubins edges, choose-parent
+/// and rewiring, anytime until the budget is spent. The paper's sampling and control settings
+/// (k, the expansion interval, η's weights, Δθ_max) do not apply; the goal bias does.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Star {
+    /// Longest curve an extension drives toward its sample [m] (OMPL's `range`); none: a fifth
+    /// of the map's diagonal, as OMPL's default (a fifth of the space's extent).
+    #[serde(default)]
+    pub range: Option<f64>,
+    /// Scale of the neighbour count k = ⌈rewire_factor · e · (1 + 1/3) · ln n⌉ (OMPL's
+    /// `rewire_factor`, 1.1 there).
+    pub rewire_factor: f64,
+}
+
 /// Largest wall-clock budget accepted [s] (a week).
 pub const MAX_TIME_LIMIT: f64 = 7.0 * 24.0 * 3600.0;
 
@@ -146,6 +161,9 @@ pub struct PlannerConfig {
     /// Geodesic guidance of the sampling, if on.
     #[serde(default)]
     pub guidance: Option<Guidance>,
+    /// RRT* instead of RRT, if set.
+    #[serde(default)]
+    pub star: Option<Star>,
 }
 
 impl PlannerConfig {
@@ -212,6 +230,12 @@ impl PlannerConfig {
             if !(0.0..=1.0).contains(&st) {
                 return Err(ConfigError::new("planner.guidance.steer", format!("must lie in [0, 1], got {st}")));
             }
+        }
+        if let Some(st) = self.star {
+            if let Some(r) = st.range {
+                positive("planner.star.range", r)?;
+            }
+            positive("planner.star.rewire_factor", st.rewire_factor)?;
         }
         if let Some(s) = self.shortcut {
             let p = finite("planner.shortcut.cusp_penalty", s.cusp_penalty)?;

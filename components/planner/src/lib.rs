@@ -14,6 +14,7 @@
 //! - [`rrt`]: Algorithm 1 with k-best control sampling and ExtendWhileValid;
 //! - [`steer`]: Reeds-Shepp and Dubins curves, for the analytic goal connection and [`shortcut`];
 //! - [`trajectory`]: the backtracked trajectory (controls, dense timed states, cusps);
+//! - [`star`]: RRT* with Reeds-Shepp/Dubins edges, anytime (the paper's future work);
 //! - [`metrics`]: L_T, C_R, A_S, D_P, D_S and the rest.
 
 #![warn(missing_docs)]
@@ -29,6 +30,7 @@ pub mod robot;
 pub mod rrt;
 pub mod sampling;
 pub mod shortcut;
+pub mod star;
 pub mod state;
 pub mod steer;
 pub mod trajectory;

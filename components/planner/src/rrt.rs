@@ -100,6 +100,8 @@ pub struct PlanStats {
     pub clock_first: Option<f64>,
     /// Seconds of the whole call on the caller's clock.
     pub clock_total: f64,
+    /// Each improvement of an anytime search (RRT*): [seconds on the caller's clock, length [m]].
+    pub progress: Vec<[f64; 2]>,
 }
 
 /// One edge added to the search tree, as [`Planner::plan_observed`] reports it.
@@ -228,6 +230,15 @@ impl Planner {
             return PlanOutcome { result: Err(f), first: None, stats };
         }
         let mut rng = StdRng::seed_from_u64(seed);
+        if let Some(star) = self.config.star {
+            let result = self.search_star(problem, star, &mut rng, deadline, clock, c0, &mut stats);
+            stats.wall_total = t0.elapsed().as_secs_f64();
+            stats.clock_total = clock() - c0;
+            return match result {
+                Ok((first, best)) => PlanOutcome { result: Ok(best), first: Some(first), stats },
+                Err(f) => PlanOutcome { result: Err(f), first: None, stats },
+            };
+        }
         let found = self.search(problem, &mut rng, deadline, &mut stats, on_edge);
         let result = match found {
             Ok(traj) => {

@@ -150,3 +150,44 @@ fn goal_in_collision_and_outside_are_named() {
     let e = planner.plan(&problem, 1).result.unwrap_err().to_string();
     assert!(e.contains("goal.x"), "{e}");
 }
+
+/// RRT* on a scene, budgeted by iterations (machine-independent).
+fn star(scene: &str, iterations: u64) -> (Planner, Problem) {
+    let mut cfg = preset("rrt-star");
+    cfg.time_limit = 600.0;
+    cfg.max_iterations = iterations;
+    scene_planner(scene, cfg)
+}
+
+#[test]
+fn rrt_star_keeps_improving_and_returns_a_drivable_trajectory() {
+    let (short, problem) = star("urban", 1_500);
+    let a = short.plan(&problem, 3);
+    let (long, _) = star("urban", 6_000);
+    let b = long.plan(&problem, 3);
+    let (ta, tb) = (a.result.clone().expect("RRT* finds the goal in 1500 iterations"), b.result.clone().expect("and in 6000"));
+    for (planner, out, t) in [(&short, &a, &ta), (&long, &b, &tb)] {
+        let p = &out.stats.progress;
+        assert!(!p.is_empty());
+        assert!(p.windows(2).all(|w| w[1][1] < w[0][1] && w[1][0] >= w[0][0]), "each improvement is shorter and later: {p:?}");
+        // the returned trajectory is the last improvement, re-checked at every dt state
+        let samples = t.samples(planner.robot(), planner.config().dt);
+        let length: f64 = samples.windows(2).map(|w| (w[1].t - w[0].t) * w[1].v.abs()).sum();
+        assert!((length - p.last().unwrap()[1]).abs() < 1e-6, "{length} vs {:?}", p.last());
+        let mut stats = Default::default();
+        assert!(planner.edges_valid(&problem.start, &t.edges, &mut stats).is_some(), "every state free");
+        assert!(problem.goal.contains(&t.end_state(planner.robot(), planner.config().dt)), "ends in the goal region");
+        // forward only (the scene's robot), steering continuous: changes at standstill, within the rate
+        assert!(samples.iter().all(|s| s.v >= 0.0));
+        for w in samples.windows(2) {
+            let rate = (w[1].phi - w[0].phi).abs() / (w[1].t - w[0].t).max(1e-12);
+            assert!(rate <= planner.robot().max_steer_rate + 1e-6, "steering rate {rate}");
+        }
+    }
+    // the same seed: the longer search passes through the shorter one's improvements (lengths;
+    // their times are the machine's), then improves on them
+    let lengths = |o: &merlin_planner::PlanOutcome| o.stats.progress.iter().map(|p| p[1]).collect::<Vec<f64>>();
+    let (la, lb) = (lengths(&a), lengths(&b));
+    assert_eq!(la[..], lb[..la.len()]);
+    assert!(lb.last() <= la.last());
+}
