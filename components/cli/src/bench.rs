@@ -1,7 +1,6 @@
 //! `merlin bench`: seeded trials per scene (or per MovingAI scenario problem), the paper's Table 1
 //! columns, a progress bar, JSON, and OMPL's benchmark log format for Planner Arena.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -30,7 +29,8 @@ pub struct BenchArgs {
     /// path for the robot's disc, the goal faces the way that path arrives).
     #[arg(long, num_args = 1..)]
     pub scen: Vec<PathBuf>,
-    /// Problems taken from each scenario file, spread evenly over it (all buckets).
+    /// Problems taken from each scenario file, spread evenly over it (the file is sorted by
+    /// length, so short and long problems alike).
     #[arg(long, default_value_t = 20)]
     pub problems: usize,
     /// Trials per scene; trial i uses seed SEED + i. A scenario problem runs once, with seed
@@ -76,11 +76,11 @@ pub struct BenchArgs {
     /// For anytime presets: draw the median L_T over CPU time, one SVG per scene, into this folder.
     #[arg(long)]
     pub progress_plot: Option<PathBuf>,
-    /// Goal position tolerance [m] for maps and scenario problems (default 0.5).
+    /// Goal position tolerance [m] (default: a scene's own, else 0.5).
     #[arg(long)]
     pub pos_tol: Option<f64>,
-    /// Goal heading tolerance [rad] for maps and scenario problems (default 0.785; negative:
-    /// ignore heading).
+    /// Goal heading tolerance [rad] (default: a scene's own, else 0.785; negative: ignore
+    /// heading).
     #[arg(long, allow_hyphen_values = true)]
     pub yaw_tol: Option<f64>,
 }
@@ -140,8 +140,10 @@ pub struct TrialRecord {
 /// One scene and preset in the JSON output.
 #[derive(Debug, Serialize)]
 pub struct SceneRecord {
-    /// Scene file.
+    /// Scene name (the file's stem).
     pub scene: String,
+    /// The scene or scenario file.
+    pub file: String,
     /// Preset.
     pub preset: String,
     /// Wall-clock budget per trial [s].
@@ -175,6 +177,7 @@ fn status_of(r: &Result<merlin_planner::Trajectory, Failure>) -> usize {
         Ok(_) => ompl_log::EXACT,
         Err(Failure::BudgetExhausted { .. }) => ompl_log::TIMEOUT,
         Err(Failure::GoalOutsideMap(..) | Failure::GoalInCollision(..)) => ompl_log::INVALID_GOAL,
+        Err(Failure::InvalidProblem(why)) if why.starts_with("goal") => ompl_log::INVALID_GOAL,
         Err(_) => ompl_log::INVALID_START,
     }
 }
@@ -281,7 +284,7 @@ pub fn l_t_at(t: &TrialRecord, at: f64) -> f64 {
     t.progress.iter().take_while(|p| p[0] <= at).last().map_or(f64::INFINITY, |p| p[1] / t.airline)
 }
 
-fn finish(name: String, planner: &Planner, setup: String, trials: Vec<TrialRecord>, t0: Instant, at: &[f64]) -> SceneRecord {
+fn finish(file: &Path, planner: &Planner, setup: String, trials: Vec<TrialRecord>, t0: Instant, at: &[f64]) -> SceneRecord {
     let anytime = trials.iter().any(|t| !t.progress.is_empty());
     let l_t_at = if anytime {
         at.iter().map(|&a| [a, merlin_planner::metrics::median(&trials.iter().map(|t| l_t_at(t, a)).collect::<Vec<_>>())]).collect()
@@ -294,7 +297,8 @@ fn finish(name: String, planner: &Planner, setup: String, trials: Vec<TrialRecor
     );
     let ratios: Vec<f64> = trials.iter().filter_map(|t| t.over_optimal).collect();
     SceneRecord {
-        scene: name,
+        scene: stem(file),
+        file: file.display().to_string(),
         preset: planner.config().name.clone(),
         time_limit: planner.config().time_limit,
         summary,
@@ -311,6 +315,9 @@ fn finish(name: String, planner: &Planner, setup: String, trials: Vec<TrialRecor
 pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
     let runs: Vec<(String, Option<PathBuf>)> =
         a.preset.iter().map(|p| (p.clone(), None)).chain(a.config.iter().map(|c| (c.display().to_string(), Some(c.clone())))).collect();
+    if !a.scen.is_empty() && a.problems == 0 {
+        bail!("--problems: must be at least 1");
+    }
     let mut scens = Vec::new();
     for path in &a.scen {
         let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
@@ -342,28 +349,42 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
             let t0 = Instant::now();
             let trials = (0..a.trials as u64)
                 .map(|i| {
-                    let t = run_trial(&s.planner, &s.problem, a.seed + i);
+                    let t = run_trial(&s.planner, &s.problem, a.seed.wrapping_add(i));
                     bar.inc(1);
                     t
                 })
                 .collect();
             let setup =
                 format!("map {}\nstart {:?}\ngoal {:?}\nrobot {:?}", path.display(), s.problem.start, s.problem.goal, s.planner.robot());
-            records.push(finish(name, &s.planner, setup, trials, t0, &a.at));
+            records.push(finish(path, &s.planner, setup, trials, t0, &a.at));
         }
     }
     for (path, problems) in &scens {
         let map = path.parent().unwrap_or(Path::new(".")).join(&problems[0].map);
         let cell = a.cell_size.unwrap_or(1.0);
         for (preset, config) in &runs {
-            let (_, planner) = load_planner(&plan_args(a, &map, preset, config.as_ref()), &map)
+            let (loaded, planner) = load_planner(&plan_args(a, &map, preset, config.as_ref()), &map)
                 .with_context(|| format!("{}: cannot load its map {}", path.display(), map.display()))?;
+            if let merlin_world::world::Geometry::Grid { grid, .. } = &loaded.world.geometry
+                && let Some(p) = problems.iter().find(|p| (p.width, p.height) != (grid.width, grid.height))
+            {
+                bail!(
+                    "{}: line {}: the problem is for a {} x {} map, {} is {} x {}",
+                    path.display(),
+                    p.line,
+                    p.width,
+                    p.height,
+                    map.display(),
+                    grid.width,
+                    grid.height
+                );
+            }
             let name = stem(path);
             bar.set_prefix(format!("{name}/{preset}"));
             let t0 = Instant::now();
             let mut trials = Vec::with_capacity(problems.len());
             for (i, p) in problems.iter().enumerate() {
-                let seed = a.seed + i as u64;
+                let seed = a.seed.wrapping_add(i as u64);
                 let yaw_tol = match a.yaw_tol {
                     Some(t) if t < 0.0 => None,
                     Some(t) => Some(t),
@@ -406,7 +427,7 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
                 map.display(),
                 planner.robot()
             );
-            records.push(finish(name, &planner, setup, trials, t0, &a.at));
+            records.push(finish(path, &planner, setup, trials, t0, &a.at));
         }
     }
     bar.finish_and_clear();
@@ -452,15 +473,30 @@ fn run_row(t: &TrialRecord) -> Vec<(&'static str, Kind, f64)> {
     v
 }
 
+/// The records grouped by their file, in order, each group with a name unique among them (the
+/// file's stem; `-2`, `-3`, … after it when two files share one).
+fn by_file(records: &[SceneRecord]) -> Vec<(String, Vec<&SceneRecord>)> {
+    let mut groups: Vec<(String, Vec<&SceneRecord>)> = Vec::new();
+    let mut files: Vec<&str> = Vec::new();
+    for r in records {
+        match files.iter().position(|f| *f == r.file) {
+            Some(i) => groups[i].1.push(r),
+            None => {
+                let taken = groups.iter().filter(|g| g.1[0].scene == r.scene).count();
+                let name = if taken == 0 { r.scene.clone() } else { format!("{}-{}", r.scene, taken + 1) };
+                files.push(&r.file);
+                groups.push((name, vec![r]));
+            }
+        }
+    }
+    groups
+}
+
 /// One log per scene (or scenario file), its presets as planners.
 fn write_ompl_logs(dir: &Path, records: &[SceneRecord], seed: u64) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let (host, cpu) = ompl_log::machine();
-    let mut by_scene: BTreeMap<&str, Vec<&SceneRecord>> = BTreeMap::new();
-    for r in records {
-        by_scene.entry(&r.scene).or_default().push(r);
-    }
-    for (scene, recs) in by_scene {
+    for (scene, recs) in by_file(records) {
         let planners = recs
             .iter()
             .map(|r| {
@@ -475,14 +511,14 @@ fn write_ompl_logs(dir: &Path, records: &[SceneRecord], seed: u64) -> Result<()>
             })
             .collect();
         let e = Experiment {
-            name: scene.to_string(),
+            name: scene.clone(),
             setup: recs[0].setup.clone(),
             host: host.clone(),
             cpu: cpu.clone(),
             date: ompl_log::now_utc(),
             seed,
             time_limit: recs[0].time_limit,
-            runs: recs[0].per_trial.len(),
+            runs: recs.iter().map(|r| r.per_trial.len()).max().unwrap_or(0),
             total_time: recs.iter().map(|r| r.total_s).sum(),
             planners,
         };
@@ -554,11 +590,11 @@ fn print_table(records: &[SceneRecord]) {
 fn write_progress_plots(dir: &Path, records: &[SceneRecord]) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let colors = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e"];
-    let mut by_scene: BTreeMap<&str, Vec<&SceneRecord>> = BTreeMap::new();
-    for r in records.iter().filter(|r| r.per_trial.iter().any(|t| !t.progress.is_empty())) {
-        by_scene.entry(&r.scene).or_default().push(r);
-    }
-    for (scene, recs) in by_scene {
+    for (scene, recs) in by_file(records) {
+        let recs: Vec<&SceneRecord> = recs.into_iter().filter(|r| r.per_trial.iter().any(|t| !t.progress.is_empty())).collect();
+        if recs.is_empty() {
+            continue;
+        }
         let series: Vec<crate::svg::Series> = recs
             .iter()
             .zip(colors.iter().cycle())

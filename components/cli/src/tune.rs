@@ -161,7 +161,7 @@ pub fn run_tune(a: &TuneArgs) -> Result<ExitCode> {
     let evaluate = |c: &PlannerConfig, case: usize, seed: u64| {
         let s = &cases[case];
         match Planner::new(s.planner.robot().clone(), c.clone(), s.planner.checker().clone()) {
-            Ok(p) => plan_trial(&p, &s.problem, seed, &clock::thread_cpu_seconds),
+            Ok(p) => plan_trial(&p, &s.problem, seed, settings.effort_checks, &clock::thread_cpu_seconds),
             // the genes decode to valid presets (a property test holds it); a failure to build is
             // scored as a failed trial rather than ending the run
             Err(_) => {

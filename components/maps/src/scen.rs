@@ -18,9 +18,10 @@ pub struct Cell {
 }
 
 impl Cell {
-    /// The cell's centre [m] for a map `height` rows high with cells of `cell_size` metres.
+    /// The cell's centre [m] for a map `height` rows high with cells of `cell_size` metres (a
+    /// row at or past `height` lies below the map, at negative y).
     pub fn centre(&self, height: usize, cell_size: f64) -> (f64, f64) {
-        ((self.col as f64 + 0.5) * cell_size, ((height - 1 - self.row) as f64 + 0.5) * cell_size)
+        ((self.col as f64 + 0.5) * cell_size, (height as f64 - self.row as f64 - 0.5) * cell_size)
     }
 }
 
@@ -105,8 +106,8 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Vec<Problem>, MapError> {
     Ok(out)
 }
 
-/// `n` problems spread evenly over `all` (first and last included), so that every bucket of a
-/// file sorted by length is represented; all of them when `n` is at least their number.
+/// `n` problems spread evenly over `all` (first and last included), so that a file sorted by
+/// length gives short and long problems alike; all of them when `n` is at least their number.
 pub fn spread(all: &[Problem], n: usize) -> Vec<Problem> {
     if n >= all.len() {
         return all.to_vec();

@@ -231,6 +231,21 @@ impl PlannerConfig {
                 return Err(ConfigError::new("planner.guidance.steer", format!("must lie in [0, 1], got {st}")));
             }
         }
+        if self.star.is_some() {
+            for (field, on) in [
+                ("planner.connect", self.connect.is_some()),
+                ("planner.shortcut", self.shortcut.is_some()),
+                ("planner.guidance", self.guidance.is_some()),
+                ("planner.adaptive_interval", self.adaptive_interval.is_some()),
+            ] {
+                if on {
+                    return Err(ConfigError::new(
+                        field,
+                        "is an option of the RRT; RRT* (planner.star) does not use it: remove one of them",
+                    ));
+                }
+            }
+        }
         if let Some(st) = self.star {
             if let Some(r) = st.range {
                 positive("planner.star.range", r)?;

@@ -133,8 +133,9 @@ pub struct TrialSummary {
     pub cusps: f64,
     /// Median minimum clearance [m].
     pub min_clearance: f64,
-    /// Median time over every trial, a failure counted at the time it spent (its whole budget)
-    /// [s]: the figure that does not drop failures.
+    /// Median time over every trial, a failure counted at the time it spent (a search that ran
+    /// out: its whole budget; a refused problem: the moment it took to refuse) [s]: the figure
+    /// that does not drop failures.
     pub time_all_median: f64,
     /// Median L_T over every trial, a failure counted as infinitely long: infinite when half or
     /// more of the trials failed.

@@ -231,7 +231,8 @@ impl Planner {
         }
         let mut rng = StdRng::seed_from_u64(seed);
         if let Some(star) = self.config.star {
-            let result = self.search_star(problem, star, &mut rng, deadline, clock, c0, &mut stats);
+            let elapsed = || clock() - c0;
+            let result = self.search_star(problem, star, &mut rng, crate::star::Clock { deadline, elapsed: &elapsed }, &mut stats, on_edge);
             stats.wall_total = t0.elapsed().as_secs_f64();
             stats.clock_total = clock() - c0;
             return match result {

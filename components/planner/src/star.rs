@@ -20,12 +20,20 @@ use rand::rngs::StdRng;
 use crate::config::Star;
 use crate::metric::Metric;
 use crate::nn::NearestNeighbors;
-use crate::rrt::{Failure, PlanStats, Planner, Problem};
+use crate::rrt::{Failure, PlanStats, Planner, Problem, TreeGrowth};
 use crate::state::State;
 use crate::steer::{self, Curve, Turn};
-use crate::trajectory::{Edge, EdgeOrigin, Trajectory};
+use crate::trajectory::{Edge, EdgeOrigin, Trajectory, run_edge};
 
 const NO_PARENT: usize = usize::MAX;
+
+/// When an RRT* search ends, and how its progress is timed.
+pub(crate) struct Clock<'a> {
+    /// The wall-clock deadline.
+    pub deadline: Instant,
+    /// Seconds since the call began, on the caller's clock.
+    pub elapsed: &'a dyn Fn() -> f64,
+}
 
 struct Node {
     pose: (f64, f64, f64),
@@ -85,17 +93,17 @@ impl Planner {
         steer::curves(self.robot(), from, to).into_iter().next()
     }
 
-    /// The RRT* search ([`crate::star`]): runs until `deadline` or the iteration budget and
-    /// returns the first and the best trajectory; `clock` times the progress.
+    /// The RRT* search ([`crate::star`]): runs until the clock's deadline or the iteration budget and
+    /// returns the first and the best trajectory; `clock` ends it and times the progress; `on_edge` hears each edge of a node's curve as the node
+    /// is added (rewiring later changes parents, which it does not hear).
     pub(crate) fn search_star(
         &self,
         problem: &Problem,
         star: Star,
         rng: &mut StdRng,
-        deadline: Instant,
-        clock: &dyn Fn() -> f64,
-        c0: f64,
+        clock: Clock,
         stats: &mut PlanStats,
+        on_edge: &mut dyn FnMut(&TreeGrowth),
     ) -> Result<(Trajectory, Trajectory), Failure> {
         let cfg = self.config();
         let goal = &problem.goal;
@@ -103,7 +111,7 @@ impl Planner {
         let start = steer::pose(&problem.start);
         if goal.contains(&problem.start) {
             let t = Trajectory { start: problem.start, edges: Vec::new() };
-            stats.clock_first = Some(clock() - c0);
+            stats.clock_first = Some((clock.elapsed)());
             return Ok((t.clone(), t));
         }
         let rho = self.robot().min_turning_radius();
@@ -119,7 +127,7 @@ impl Planner {
         let t0 = Instant::now();
         let mut iter = 0u64;
         while iter < cfg.max_iterations {
-            if iter.is_multiple_of(16) && Instant::now() >= deadline {
+            if iter.is_multiple_of(16) && Instant::now() >= clock.deadline {
                 break;
             }
             iter += 1;
@@ -167,6 +175,14 @@ impl Planner {
             nodes.push(Node { pose: new_pose, parent, curve: Some(c), cost, children: Vec::new() });
             nodes[parent].children.push(id);
             nn.add(state(new_pose));
+            if let Some(c) = &nodes[id].curve {
+                let (sample, mut at) = (state(q), state(nodes[parent].pose));
+                for edge in self.curve_edges_of(c, 0.0) {
+                    let end = run_edge(at, &edge, self.robot(), cfg.dt);
+                    on_edge(&TreeGrowth { iteration: iter, sample: &sample, parent: &at, edge: &edge, child: &end });
+                    at = end;
+                }
+            }
             // rewire: a neighbour reached more cheaply through the new node changes parent
             let mut rewired = false;
             for &i in &neighbours {
@@ -214,7 +230,7 @@ impl Planner {
                 && len + 1e-9 < best_len
             {
                 best = Some((len, li));
-                let now = clock() - c0;
+                let now = (clock.elapsed)();
                 stats.progress.push([now, len]);
                 if first.is_none() {
                     stats.clock_first = Some(now);

@@ -49,6 +49,9 @@ impl Operators {
         if self.generations < 1 {
             return err("generations", "must be at least 1".into());
         }
+        if self.elite == 0 {
+            return err("elite", "must be at least 1: the best individual is kept, so the best cost never rises".into());
+        }
         if self.elite >= self.population {
             return err("elite", format!("{} leaves no room for children in a population of {}", self.elite, self.population));
         }
@@ -158,7 +161,7 @@ fn evaluate_all(t: &Tuning, genomes: &[Genome], evaluate: &Evaluate, on_trial: &
                     let (i, k) = (j / per, j % per);
                     let (case, seed) = (k / t.seeds.len(), t.seeds[k % t.seeds.len()]);
                     let trial = evaluate(&configs[i], case, seed);
-                    // a poisoned lock only means another job panicked; its slot stays empty
+                    // a poisoned lock means another job panicked, which the scope re-raises
                     if let Ok(mut r) = results.lock() {
                         r[j] = Some(trial);
                     }
@@ -173,19 +176,8 @@ fn evaluate_all(t: &Tuning, genomes: &[Genome], evaluate: &Evaluate, on_trial: &
         .zip(configs)
         .enumerate()
         .map(|(i, (g, config))| {
-            let trials: Vec<Trial> = (0..per)
-                .map(|k| {
-                    results[i * per + k].unwrap_or(Trial {
-                        found: false,
-                        l_t: f64::NAN,
-                        c_r: f64::NAN,
-                        a_s: f64::NAN,
-                        d_p: f64::NAN,
-                        effort: 1.0,
-                        seconds: 0.0,
-                    })
-                })
-                .collect();
+            // every job ran: a worker that panicked made the scope above panic
+            let trials: Vec<Trial> = (0..per).map(|k| results[i * per + k].expect("every job ran")).collect();
             let cost = trials.iter().map(|tr| tr.cost(&t.weights)).sum::<f64>() / per.max(1) as f64;
             Scored { genome: *g, config, cost, trials }
         })

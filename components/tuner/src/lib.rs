@@ -25,8 +25,10 @@ pub use objective::{Trial, Weights};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TuneConfig {
-    /// Iteration budget of one trial (the search effort the D_S term counts against).
+    /// Iteration budget of one trial.
     pub iterations: u64,
+    /// Collision checks that make an effort of 1 in the D_S term (about a second of search).
+    pub effort_checks: u64,
     /// Wall-clock safety budget of one trial [s]; a trial cut by it is no longer reproducible,
     /// so it should be well above what `iterations` take.
     pub time_limit: f64,
@@ -42,6 +44,9 @@ impl TuneConfig {
         if self.iterations == 0 {
             return Err(ConfigError::new("tune.iterations", "must be at least 1"));
         }
+        if self.effort_checks == 0 {
+            return Err(ConfigError::new("tune.effort_checks", "must be at least 1"));
+        }
         if !(self.time_limit.is_finite() && self.time_limit > 0.0) {
             return Err(ConfigError::new("tune.time_limit", format!("must be a finite number > 0, got {}", self.time_limit)));
         }
@@ -50,16 +55,16 @@ impl TuneConfig {
     }
 }
 
-/// One trial of `planner` on `problem` with `seed`, timed on `clock`, as the objective sees it.
-/// The planner's iteration budget is the effort's denominator.
-pub fn plan_trial(planner: &Planner, problem: &Problem, seed: u64, clock: &dyn Fn() -> f64) -> Trial {
+/// One trial of `planner` on `problem` with `seed`, timed on `clock`, as the objective sees it;
+/// `effort_checks` collision checks make an effort of 1.
+pub fn plan_trial(planner: &Planner, problem: &Problem, seed: u64, effort_checks: u64, clock: &dyn Fn() -> f64) -> Trial {
     let out = planner.plan_with_clock(problem, seed, clock);
     let robot = planner.robot();
     let metrics = out.result.as_ref().ok().map(|t| {
         let samples = t.samples(robot, planner.config().dt);
         plan_metrics(t, &samples, robot, planner.checker(), &problem.goal, &out.stats, out.stats.clock_total, out.stats.clock_total)
     });
-    Trial::of(metrics.as_ref(), problem, robot, out.stats.iterations, planner.config().max_iterations, out.stats.clock_total)
+    Trial::of(metrics.as_ref(), problem, robot, out.stats.collision_checks, effort_checks, out.stats.clock_total)
 }
 
 #[cfg(test)]

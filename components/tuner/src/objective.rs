@@ -2,11 +2,13 @@
 //! per trial, lower is better, averaged over every scene and seed an individual is tried on.
 //!
 //! A solved trial costs
-//! `l_t·(L_T − 1) + c_r·C_R + a_s·A_S/tol + d_p·(D_P·v_max/L_d − 1) + d_s·n/n_max`, capped at
-//! `fail`; a failed trial costs `fail`, so no solution is ever cheaper than a failure. Every term
-//! is dimensionless: L_T and D_P against the straight line at top speed, A_S against the goal's
-//! position tolerance, and the search effort D_S as iterations over the iteration budget, which
-//! (unlike seconds) is the same on every run, so a tuning run is reproducible from its seed.
+//! `l_t·(L_T − 1) + c_r·C_R + a_s·A_S/tol + d_p·(D_P·v_max/L_d − 1) + d_s·checks/effort_checks`,
+//! capped at `fail`; a failed trial costs `fail`, so no solution ever costs more than a failure.
+//! Every term is dimensionless: L_T and D_P against the straight line at top speed, A_S against
+//! the goal's position tolerance, and the search effort D_S as footprint collision checks (the
+//! work that dominates the search time, so k controls per iteration count k times) over a
+//! reference count. Unlike seconds, the count is the same on every run, so a tuning run is
+//! reproducible from its seed.
 
 use merlin_planner::metrics::PlanMetrics;
 use merlin_planner::{ConfigError, Problem, Robot};
@@ -26,7 +28,7 @@ pub struct Weights {
     pub a_s: f64,
     /// Of D_P over the straight line's time at top speed, minus 1.
     pub d_p: f64,
-    /// Of D_S, as iterations over the iteration budget.
+    /// Of D_S, as collision checks over the reference count.
     pub d_s: f64,
 }
 
@@ -60,18 +62,18 @@ pub struct Trial {
     pub a_s: f64,
     /// D_P·v_max/L_d.
     pub d_p: f64,
-    /// Iterations over the budget.
+    /// Collision checks over the reference count.
     pub effort: f64,
     /// CPU seconds spent (reported, not part of the cost).
     pub seconds: f64,
 }
 
 impl Trial {
-    /// The trial of a planning call on `problem`: `metrics` when solved, and the iterations run
-    /// out of `budget`.
-    pub fn of(metrics: Option<&PlanMetrics>, problem: &Problem, robot: &Robot, iterations: u64, budget: u64, seconds: f64) -> Self {
+    /// The trial of a planning call on `problem`: `metrics` when solved, and the collision
+    /// `checks` it made against the reference count `effort_checks`.
+    pub fn of(metrics: Option<&PlanMetrics>, problem: &Problem, robot: &Robot, checks: u64, effort_checks: u64, seconds: f64) -> Self {
         let airline = (problem.goal.x - problem.start.x).hypot(problem.goal.y - problem.start.y).max(1e-9);
-        let effort = iterations as f64 / budget.max(1) as f64;
+        let effort = checks as f64 / effort_checks.max(1) as f64;
         match metrics {
             Some(m) => Self {
                 found: true,

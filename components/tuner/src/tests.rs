@@ -118,15 +118,17 @@ fn settings_errors_name_the_field() {
     let mut op = operators(4, 2);
     op.elite = 4;
     assert_eq!(op.validate("tune.ga").unwrap_err().field, "tune.ga.elite");
+    op.elite = 0;
+    assert_eq!(op.validate("tune.ga").unwrap_err().field, "tune.ga.elite", "no elite could lose the best");
     let mut w = weights();
     w.c_r = f64::NAN;
     assert_eq!(w.validate("tune.objective").unwrap_err().field, "tune.objective.c_r");
 }
 
 #[test]
-fn tunes_the_real_planner_on_the_office() {
+fn tunes_the_real_planner_on_the_landscape() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let map = merlin_maps::load(&root.join("config/scenes/office.json"), Default::default()).unwrap();
+    let map = merlin_maps::load(&root.join("config/scenes/landscape.json"), Default::default()).unwrap();
     let scene = map.scene.clone().unwrap();
     let robot = scene.robot.unwrap().to_robot(&merlin_presets::robot(None).unwrap());
     let checker = merlin_world::CollisionChecker::new(Arc::new(map.world.clone()), robot.collision_footprint());
@@ -135,19 +137,21 @@ fn tunes_the_real_planner_on_the_office() {
         goal: Goal { x: scene.goal.x, y: scene.goal.y, theta: scene.goal.theta, pos_tol: scene.goal.pos_tol, yaw_tol: scene.goal.yaw_tol },
     };
     let mut base = paper();
-    base.max_iterations = 4000;
+    base.max_iterations = 3000;
     base.time_limit = 60.0;
     let evaluate = |c: &PlannerConfig, _case: usize, seed: u64| {
         let planner = Planner::new(robot.clone(), c.clone(), checker.clone()).unwrap();
-        plan_trial(&planner, &problem, seed, &|| 0.0)
+        plan_trial(&planner, &problem, seed, 2_000_000, &|| 0.0)
     };
-    let t = Tuning { base, cases: 1, seeds: vec![1], ..tuning(6, 3, 2) };
+    let t = Tuning { base, cases: 1, seeds: vec![1, 2], ..tuning(6, 3, 2) };
     let a = ga::run(&t, &evaluate, &|| {}, &mut |_| {});
-    assert!(a.best.cost <= a.base.cost);
+    // seeded and budgeted by iterations, so these are facts of this seed, not luck: the GA finds
+    // a preset that solves more or better than `paper` does within 3000 iterations
+    assert!(a.best.success_rate() > 0.0, "the best individual solves something");
+    assert!(a.best.cost < a.base.cost, "the GA improved on the base: {} vs {}", a.best.cost, a.base.cost);
     assert!(a.best.config.validate().is_ok());
-    assert_eq!(a.best.config.max_iterations, 4000, "the budget is not a gene");
-    // the planner is seeded and budgeted by iterations: the same run again
+    assert_eq!(a.best.config.max_iterations, 3000, "the budget is not a gene");
     let b = ga::run(&t, &evaluate, &|| {}, &mut |_| {});
-    assert_eq!(a.best.genome, b.best.genome);
+    assert_eq!(a.best.genome, b.best.genome, "the same run again");
     assert_eq!(a.history.iter().map(|g| g.best).collect::<Vec<_>>(), b.history.iter().map(|g| g.best).collect::<Vec<_>>());
 }
