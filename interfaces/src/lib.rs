@@ -14,6 +14,7 @@
 
 #![warn(missing_docs)]
 
+pub mod fuzz;
 pub mod messages;
 pub mod schema;
 pub mod topics;

@@ -9,6 +9,7 @@
 
 #![warn(missing_docs)]
 
+pub mod fuzz;
 pub mod map_server;
 pub mod movingai;
 pub mod scen;

@@ -1,0 +1,4 @@
+//! libFuzzer target: arbitrary bytes into `merlin_maps::fuzz::scene_json`.
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| merlin_maps::fuzz::scene_json(data));
