@@ -164,9 +164,7 @@ pub fn run_tune(a: &TuneArgs) -> Result<ExitCode> {
             Ok(p) => plan_trial(&p, &s.problem, seed, settings.effort_checks, &clock::thread_cpu_seconds),
             // the genes decode to valid presets (a property test holds it); a failure to build is
             // scored as a failed trial rather than ending the run
-            Err(_) => {
-                merlin_tuner::Trial { found: false, l_t: f64::NAN, c_r: f64::NAN, a_s: f64::NAN, d_p: f64::NAN, effort: 1.0, seconds: 0.0 }
-            }
+            Err(_) => merlin_tuner::Trial::failed(1.0, 0.0),
         }
     };
     let outcome = ga::run(&t, &evaluate, &|| bar.inc(1), &mut |g| {

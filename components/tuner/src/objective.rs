@@ -69,6 +69,11 @@ pub struct Trial {
 }
 
 impl Trial {
+    /// A trial that found nothing, after `effort` of search and `seconds`.
+    pub fn failed(effort: f64, seconds: f64) -> Self {
+        Self { found: false, l_t: f64::NAN, c_r: f64::NAN, a_s: f64::NAN, d_p: f64::NAN, effort, seconds }
+    }
+
     /// The trial of a planning call on `problem`: `metrics` when solved, and the collision
     /// `checks` it made against the reference count `effort_checks`.
     pub fn of(metrics: Option<&PlanMetrics>, problem: &Problem, robot: &Robot, checks: u64, effort_checks: u64, seconds: f64) -> Self {
@@ -84,7 +89,7 @@ impl Trial {
                 effort,
                 seconds,
             },
-            None => Self { found: false, l_t: f64::NAN, c_r: f64::NAN, a_s: f64::NAN, d_p: f64::NAN, effort, seconds },
+            None => Self::failed(effort, seconds),
         }
     }
 

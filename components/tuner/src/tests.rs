@@ -107,7 +107,7 @@ fn a_seed_gives_one_run_whatever_the_threads() {
 fn a_failure_costs_more_than_any_solution() {
     let w = weights();
     let bad = Trial { found: true, l_t: 50.0, c_r: 1.0, a_s: 1.0, d_p: 60.0, effort: 1.0, seconds: 1.0 };
-    let fail = Trial { found: false, l_t: f64::NAN, c_r: f64::NAN, a_s: f64::NAN, d_p: f64::NAN, effort: 1.0, seconds: 1.0 };
+    let fail = Trial::failed(1.0, 1.0);
     assert!(bad.cost(&w) <= fail.cost(&w));
     let good = Trial { found: true, l_t: 1.2, c_r: 0.1, a_s: 0.5, d_p: 1.3, effort: 0.1, seconds: 0.1 };
     assert!((good.cost(&w) - (0.2 + 0.1 + 0.5 + 0.1)).abs() < 1e-12);
