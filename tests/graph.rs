@@ -56,6 +56,19 @@ fn run(test: &str, args: &[&str]) -> (i32, Value, String) {
     (out.status.code().unwrap_or(-1), v, stderr)
 }
 
+/// Starts `merlin run ARGS --json` from the repository root, its outcome and log piped.
+fn spawn_run(args: &[&str]) -> Guard {
+    let child = Command::new(common::merlin_bin())
+        .current_dir(common::root())
+        .args(["run", "--json"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    Guard(Some(child))
+}
+
 fn assert_reached(test: &str, code: i32, v: &Value, stderr: &str) {
     println!(
         "{test}: A_S = {} m, heading error = {} rad, {} s, {} plans, {} replans",
@@ -156,15 +169,7 @@ fn killing_tracking_stops_the_robot_within_the_command_timeout() {
     let p = prefix("kill");
     let logs = tempfile::tempdir().unwrap();
     let topic = common::bin("merlin-bus", "merlin-topic");
-    let mut robot = Guard(Some(
-        Command::new(common::merlin_bin())
-            .current_dir(common::root())
-            .args(["run", "--json", "--prefix", &p, "--log-dir", logs.path().to_str().unwrap(), "--time-limit", "150"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    ));
+    let mut robot = spawn_run(&["--prefix", &p, "--log-dir", logs.path().to_str().unwrap(), "--time-limit", "150"]);
     // watch the drive commands and the true state
     let (drive, drives) = spawn_lines(Command::new(&topic).args(["--prefix", &p, "echo", "drive", "--timeout", "120"]));
     let (truth, truths) = spawn_lines(Command::new(&topic).args(["--prefix", &p, "echo", "truth", "--timeout", "120"]));
@@ -303,18 +308,9 @@ fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
             .unwrap(),
     ));
     // every node of the file says it lives
-    let topic = common::bin("merlin-bus", "merlin-topic");
-    let mut seen: std::collections::BTreeMap<String, i64> = Default::default();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while seen.len() < 5 {
-        assert!(Instant::now() < deadline, "heartbeats seen: {seen:?}");
-        let hb = Command::new(&topic).args(["--prefix", &p, "echo", "heartbeat", "--count", "50", "--timeout", "5"]).output().unwrap();
-        for l in String::from_utf8_lossy(&hb.stdout).lines() {
-            let h: Value = serde_json::from_str(l).unwrap();
-            seen.insert(h["node"].as_str().unwrap().to_string(), h["pid"].as_i64().unwrap());
-        }
-    }
-    assert_eq!(seen.keys().cloned().collect::<Vec<_>>(), ["bridge", "gateway", "mapping", "planning", "tracking"]);
+    let seen = heartbeat_pids(&p, 6);
+    // the five nodes of the file, and the supervisor's own node (it hears the heartbeats)
+    assert_eq!(seen.keys().cloned().collect::<Vec<_>>(), ["bridge", "gateway", "launch", "mapping", "planning", "tracking"]);
     // Ctrl-C: every node stops, the supervisor exits 0
     let child = launch.take();
     // SAFETY: kill(2) with SIGINT on the launch process this test started.
@@ -336,4 +332,315 @@ fn planning_placed_on_zenoh_by_its_arguments_alone_still_drives_the_robot() {
     let (code, v, stderr) = run("zenoh-planning", &["--zenoh-listen", &format!("tcp/127.0.0.1:{port}"), "--planning-over-zenoh"]);
     assert!(stderr.contains("importing trajectory,status,heartbeat"), "{stderr}");
     assert_reached("planning over Zenoh", code, &v, &stderr);
+}
+
+#[test]
+fn every_node_killed_or_hung_in_turn_the_graph_resumes_and_the_robot_reaches_the_goal() {
+    // one run, five faults: SIGKILL of mapping, planning, the bridge (whose simulated rover a
+    // restarted bridge resumes from its state file) and the Zenoh gateway, then tracking hung
+    // (SIGSTOP: alive, silent), which only its missing heartbeat gives away
+    let port = free_port();
+    let faults = ["--kill", "mapping@1", "--kill", "planning@3", "--kill", "bridge@6", "--kill", "gateway@9", "--hang", "tracking@11"];
+    let mut args = vec!["--zenoh-listen".to_string(), format!("tcp/127.0.0.1:{port}"), "--time-limit".into(), "170".into()];
+    args.extend(faults.iter().map(|s| s.to_string()));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let (code, v, stderr) = run("faults", &args);
+    let reports = v["faults"].as_array().expect("fault reports");
+    for r in reports {
+        println!("fault: {r}");
+    }
+    assert_reached("after five faults", code, &v, &stderr);
+    let by_node = |n: &str| reports.iter().find(|r| r["node"] == n).unwrap_or_else(|| panic!("no report of {n}: {v}"));
+    for node in ["mapping", "planning", "bridge", "gateway", "tracking"] {
+        let r = by_node(node);
+        assert!(r["pid"].as_u64().unwrap() > 0, "{node}: the fault was injected: {r}");
+        let resumed = r["resumed_s"].as_f64().unwrap_or_else(|| panic!("{node} never sent a heartbeat again: {r}\n{stderr}"));
+        assert!(resumed > 0.0, "{r}");
+        assert!(r["shm_files"].as_u64().unwrap() > 0, "{node} had mapped the bus's shared memory: {r}");
+        assert_eq!(r["stale_shm"], serde_json::json!([]), "{node}: nothing stale in /dev/shm once it resumed: {r}");
+    }
+    assert!(v["shm_files_checked"].as_u64().unwrap() > 0);
+    assert_eq!(v["stale_shm_at_end"], serde_json::json!([]), "nothing stale in /dev/shm after the graph stopped: {v}");
+    // the bridge's resumed rover drove on
+    assert!(by_node("bridge")["moving_again_s"].as_f64().is_some(), "{}", by_node("bridge"));
+    // the hang: found by its silence (heartbeat timeout 2 s), said with its name, killed, restarted
+    let hang = by_node("tracking");
+    assert_eq!(hang["kind"], "hang");
+    let detected = hang["detected_s"].as_f64().unwrap_or_else(|| panic!("the hang was not detected: {hang}\n{stderr}"));
+    // 2 s of silence since its last heartbeat, which came up to one period (0.1 s) before the stop
+    assert!((1.85..5.0).contains(&detected), "found {detected:.2} s after the stop");
+    assert!(stderr.contains("node tracking hung: no heartbeat from pid"), "{stderr}");
+    // a hung tracker sends nothing: the bridge's watchdog stopped the robot within cmd_timeout
+    // + one cycle (and 20 ms for the scheduler of a loaded 2-core machine)
+    assert_eq!(hang["commands_stopped"], true, "{hang}");
+    let stop = hang["stop_after_last_command_s"].as_f64().unwrap_or_else(|| panic!("no standstill seen: {hang}"));
+    assert!(stop <= 0.2 + 0.01 + 0.02, "stopped {stop:.3} s after the last command");
+    assert!(hang["moving_again_s"].as_f64().is_some(), "drove on after the restart: {hang}");
+    // planning, mapping and the gateway dying never stopped the commands: tracking drove on
+    for node in ["mapping", "planning", "gateway"] {
+        assert_eq!(by_node(node)["commands_stopped"], false, "{}", by_node(node));
+    }
+}
+
+#[test]
+fn bad_messages_are_refused_with_a_status_and_the_nodes_keep_running() {
+    let p = prefix("bad-messages");
+    let logs = tempfile::tempdir().unwrap();
+    let mut robot = spawn_run(&["--remote-goal", "--prefix", &p, "--log-dir", logs.path().to_str().unwrap(), "--time-limit", "150"]);
+    let topic = common::bin("merlin-bus", "merlin-topic");
+    let (echo, statuses) = spawn_lines(Command::new(&topic).args(["--prefix", &p, "echo", "status", "--timeout", "140"]));
+    let _echo = Guard(Some(echo));
+    // the graph is up when planning waits for a goal
+    let wait_for = |what: &str, pred: &dyn Fn(&Value) -> bool| -> Value {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let line = statuses.recv_timeout(left).unwrap_or_else(|_| panic!("no status: {what}"));
+            let s: Value = serde_json::from_str(&line).unwrap();
+            if pred(&s) {
+                println!("{what}: {}: {}", s["node"], s["reason"]);
+                return s;
+            }
+        }
+    };
+    wait_for("tracking idle", &|s| s["node"] == "tracking" && s["code"] == 0);
+    let publish = |t: &str, json: String| {
+        let out = Command::new(&topic).args(["--prefix", &p, "pub", t, &json, "--count", "2"]).output().unwrap();
+        assert!(out.status.success(), "merlin-topic pub {t}: {}", String::from_utf8_lossy(&out.stderr));
+    };
+    let header = r#"{"stamp_ns":0,"seq":0,"frame":"map"}"#;
+    let goal = |x: f64, y: f64| {
+        format!(r#"{{"header":{header},"pose":{{"x":{x},"y":{y},"theta":0.0}},"pos_tol":0.5,"yaw_tol":0.785,"heading_free":false}}"#)
+    };
+    // a goal on the office's wall at y = 7.4, and one outside its 14 x 17 m
+    publish("goal", goal(5.9, 7.4));
+    let s = wait_for("goal in an obstacle", &|s| s["node"] == "planning" && s["code"] == 20);
+    assert!(s["reason"].as_str().unwrap().contains("collision"), "{s}");
+    publish("goal", goal(20.0, 5.0));
+    let s = wait_for("goal outside the map", &|s| {
+        s["node"] == "planning" && s["code"] == 20 && s["reason"].as_str().unwrap().contains("outside")
+    });
+    assert!(s["reason"].as_str().unwrap().contains("20"), "names the position: {s}");
+    // a goal tolerance out of range: refused at the door
+    publish("goal", goal(11.2, 15.2).replace(r#""pos_tol":0.5"#, r#""pos_tol":-1.0"#));
+    let s = wait_for("negative tolerance", &|s| {
+        s["node"] == "planning" && s["code"] == 20 && s["reason"].as_str().unwrap().contains("pos_tol")
+    });
+    assert_eq!(s["level"], "error");
+    // a trajectory at 5 m/s, beyond MERLIN's limit
+    let point = |t: f64, x: f64| format!(r#"{{"t":{t},"x":{x},"y":2.2,"theta":0.0,"phi":0.0,"v":5.0,"vs":0.0,"cusp":false}}"#);
+    let traj = format!(
+        r#"{{"info":{{"header":{header},"plan_id":77,"goal":{{"x":3.0,"y":2.2,"theta":0.0}},"seed":1}},"points":[{},{}]}}"#,
+        point(0.0, 1.5),
+        point(0.1, 2.0)
+    );
+    publish("trajectory", traj);
+    let s = wait_for("trajectory over the speed limit", &|s| s["node"] == "tracking" && s["code"] == 20);
+    let reason = s["reason"].as_str().unwrap();
+    assert!(reason.contains("trajectory 77 rejected") && reason.contains("points[0].v"), "{s}");
+    // a map whose header promises 10 x 10 cells and carries 7
+    let grid = format!(
+        r#"{{"info":{{"header":{header},"width":10,"height":10,"resolution":0.1,"origin":{{"x":0.0,"y":0.0,"theta":0.0}}}},"cells":[0,0,0,0,0,0,0]}}"#
+    );
+    publish("map", grid);
+    let s = wait_for("grid size mismatch", &|s| s["node"] == "planning" && s["reason"].as_str().unwrap().contains("map rejected"));
+    assert!(s["reason"].as_str().unwrap().contains("needs 100 cells, got 7"), "{s}");
+    wait_for("grid size mismatch at tracking", &|s| s["node"] == "tracking" && s["reason"].as_str().unwrap().contains("map rejected"));
+    // every node still runs: a valid goal is planned and driven to
+    publish("goal", goal(11.2, 15.2));
+    let out = robot.take().wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let v: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap_or_else(|e| panic!("{e}\n{stderr}"));
+    assert_reached("after the bad messages", out.status.code().unwrap_or(-1), &v, &stderr);
+    assert!(!stderr.contains("restarted"), "no node died of a bad message: {stderr}");
+}
+
+#[test]
+fn the_zenoh_link_drops_and_returns_and_a_stalled_laptop_never_holds_the_robot() {
+    // the laptop listens, the robot's gateway connects to it: when the laptop goes, the gateway
+    // must find it again by itself
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let p = prefix("link");
+    let topic = common::bin("merlin-bus", "merlin-topic");
+    let laptop = ["--transport", "zenoh", "--zenoh-mode", "peer", "--zenoh-listen", &endpoint];
+    let (first, remote_states) = spawn_lines(Command::new(&topic).args(laptop).args(["echo", "state", "--timeout", "150"]));
+    let mut first = Guard(Some(first));
+    let logs = tempfile::tempdir().unwrap();
+    let mut robot =
+        spawn_run(&["--zenoh-connect", &endpoint, "--prefix", &p, "--log-dir", logs.path().to_str().unwrap(), "--time-limit", "170"]);
+    // the local control loop, watched on the robot's own bus
+    let (drive, drives) = spawn_lines(Command::new(&topic).args(["--prefix", &p, "echo", "drive", "--timeout", "160"]));
+    let _drive = Guard(Some(drive));
+    let moving = |line: &str| serde_json::from_str::<Value>(line).unwrap()["v"].as_f64().unwrap().abs() > 0.1;
+    let deadline = Instant::now() + Duration::from_secs(90);
+    while !moving(&remote_states.recv_timeout(Duration::from_secs(90)).expect("the laptop hears the robot's state")) {
+        assert!(Instant::now() < deadline, "the robot never drove");
+    }
+    // the laptop stalls (SIGSTOP: its socket stays open, nobody reads it) for 5 s
+    let pid = first.0.as_ref().unwrap().id() as libc::pid_t;
+    let stalled_from = now_ns();
+    // SAFETY: kill(2) on the laptop process this test started.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
+    std::thread::sleep(Duration::from_secs(5));
+    // ... then dies: the link drops
+    let mut dead = first.take();
+    let _ = dead.kill();
+    let _ = dead.wait();
+    while remote_states.try_recv().is_ok() {}
+    // a new laptop session on the same endpoint: the gateway reconnects, monitoring resumes
+    let t_back = Instant::now();
+    let (second, states_again) = spawn_lines(Command::new(&topic).args(laptop).args(["echo", "state", "--timeout", "60"]));
+    let _second = Guard(Some(second));
+    let s: Value = serde_json::from_str(&states_again.recv_timeout(Duration::from_secs(40)).expect("monitoring resumed")).unwrap();
+    let resumed_at = now_ns();
+    println!("zenoh link: the laptop heard the robot again {:.2} s after it came back", t_back.elapsed().as_secs_f64());
+    assert_eq!(s["header"]["frame"], "map");
+    let out = robot.take().wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let v: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap_or_else(|e| panic!("{e}\n{stderr}"));
+    assert_reached("through a stalled and a dropped link", out.status.code().unwrap_or(-1), &v, &stderr);
+    // the robot side was never restarted, and its loop never waited on the network: no gap in
+    // the drive commands reached the bridge's 0.2 s watchdog while the laptop stalled or was gone
+    assert!(!stderr.contains("restarted") && !stderr.contains("HUNG"), "{stderr}");
+    let mut stamps: Vec<u64> = Vec::new();
+    while let Ok(l) = drives.try_recv() {
+        let t = serde_json::from_str::<Value>(&l).unwrap()["header"]["stamp_ns"].as_u64().unwrap();
+        if (stalled_from..=resumed_at).contains(&t) {
+            stamps.push(t);
+        }
+    }
+    // 50 Hz for the 5 s of the stall and the time until the laptop was back
+    assert!(stamps.len() > 200, "drive commands seen while the laptop stalled or was gone: {}", stamps.len());
+    let worst = stamps.windows(2).map(|w| w[1].saturating_sub(w[0])).max().unwrap() as f64 * 1e-9;
+    println!("zenoh link: longest gap between drive commands {worst:.3} s ({} commands)", stamps.len());
+    assert!(worst < 0.2, "a drive command gap of {worst:.3} s: the bridge's watchdog would have stopped the robot");
+}
+
+#[test]
+fn over_tls_a_monitor_sees_the_robot_only_the_operator_steers_it_and_strangers_get_nothing() {
+    let port = free_port();
+    let endpoint = format!("tls/127.0.0.1:{port}");
+    let certs = tempfile::tempdir().unwrap();
+    let dir = certs.path().join("fleet");
+    let made = common::merlin(&["certs", "--out", dir.to_str().unwrap(), "--endpoint", &endpoint, "--extra", "stranger"]);
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    // an intruder: a certificate from an authority the robot does not trust
+    let other = certs.path().join("other");
+    assert!(common::merlin(&["certs", "--out", other.to_str().unwrap(), "--endpoint", &endpoint]).status.success());
+    let p = prefix("tls");
+    let logs = tempfile::tempdir().unwrap();
+    let robot_config = dir.join("robot.json5");
+    let mut robot = spawn_run(&[
+        "--remote-goal",
+        "--gateway-zenoh-config",
+        robot_config.to_str().unwrap(),
+        "--prefix",
+        &p,
+        "--log-dir",
+        logs.path().to_str().unwrap(),
+        "--time-limit",
+        "150",
+    ]);
+    let topic = common::bin("merlin-bus", "merlin-topic");
+    let as_peer =
+        |config: &std::path::Path| ["--transport".to_string(), "zenoh".into(), "--zenoh-config".into(), config.display().to_string()];
+    let echo_state = |config: &std::path::Path, timeout: &str| {
+        Command::new(&topic).args(as_peer(config)).args(["echo", "state", "--count", "2", "--timeout", timeout]).output().unwrap()
+    };
+    // the monitor sees the robot's state
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let out = echo_state(&dir.join("monitor.json5"), "10");
+        if out.status.success() {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the monitor never saw the state: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    // ... but its goal never reaches the robot: denied by the robot's access control
+    let goal = |config: &std::path::Path, pose: &str| {
+        Command::new(common::merlin_bin()).args(["goal", pose, "--wait", "6"]).args(as_peer(config)).output().unwrap()
+    };
+    let denied = goal(&dir.join("monitor.json5"), "5.0,3.0,0");
+    assert!(!denied.status.success(), "a monitor's goal was acknowledged: {}", String::from_utf8_lossy(&denied.stdout));
+    // a stranger with a certificate of the same authority, but no rights: neither sees nor steers
+    assert!(!echo_state(&dir.join("stranger.json5"), "6").status.success(), "a stranger saw the robot's state");
+    assert!(!goal(&dir.join("stranger.json5"), "5.0,3.0,0").status.success(), "a stranger's goal was acknowledged");
+    // an intruder whose certificate the robot's authority did not sign does not even connect
+    let intruder = Command::new(&topic)
+        .args(as_peer(&other.join("operator.json5")))
+        .args(["echo", "state", "--count", "1", "--timeout", "6"])
+        .output()
+        .unwrap();
+    assert!(!intruder.status.success(), "an untrusted operator certificate saw the robot's state");
+    // the operator's goal is accepted and driven to
+    let accepted = goal(&dir.join("operator.json5"), "11.2,15.2,0");
+    assert!(accepted.status.success(), "the operator's goal: {}", String::from_utf8_lossy(&accepted.stderr));
+    let out = robot.take().wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let v: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap_or_else(|e| panic!("{e}\n{stderr}"));
+    assert_reached("the operator's goal over TLS", out.status.code().unwrap_or(-1), &v, &stderr);
+    assert!(!stderr.contains("(5.00, 3.00"), "a denied goal reached the robot: {stderr}");
+}
+
+/// The pid of every node of graph `prefix` by its heartbeats, once `nodes` of them were heard.
+fn heartbeat_pids(prefix: &str, nodes: usize) -> std::collections::BTreeMap<String, u32> {
+    let topic = common::bin("merlin-bus", "merlin-topic");
+    let mut seen = std::collections::BTreeMap::new();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while seen.len() < nodes {
+        assert!(Instant::now() < deadline, "heartbeats seen: {seen:?}");
+        let hb = Command::new(&topic).args(["--prefix", prefix, "echo", "heartbeat", "--count", "50", "--timeout", "5"]).output().unwrap();
+        for l in String::from_utf8_lossy(&hb.stdout).lines() {
+            let h: Value = serde_json::from_str(l).unwrap();
+            seen.insert(h["node"].as_str().unwrap().to_string(), h["pid"].as_u64().unwrap() as u32);
+        }
+    }
+    seen
+}
+
+/// The shared-memory files a process maps, with their mode and owner.
+fn shm_of(pid: u32) -> Vec<(String, u32, u32)> {
+    use std::os::unix::fs::MetadataExt;
+    let maps = std::fs::read_to_string(format!("/proc/{pid}/maps")).unwrap_or_default();
+    let mut files: Vec<String> =
+        maps.lines().filter_map(|l| l.split_whitespace().nth(5)).filter(|p| p.starts_with("/dev/shm/")).map(String::from).collect();
+    files.sort();
+    files.dedup();
+    files.into_iter().filter_map(|f| std::fs::metadata(&f).ok().map(|m| (f, m.mode() & 0o777, m.uid()))).collect()
+}
+
+#[test]
+fn the_local_bus_is_private_to_the_user_that_runs_the_graph() {
+    let p = prefix("private");
+    let logs = tempfile::tempdir().unwrap();
+    let _robot = Guard(Some(
+        Command::new(common::merlin_bin())
+            .current_dir(common::root())
+            .args(["run", "--remote-goal", "--prefix", &p, "--log-dir", logs.path().to_str().unwrap(), "--time-limit", "60"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    ));
+    let mut pids = heartbeat_pids(&p, 5);
+    pids.remove("run");
+    // SAFETY: getuid(2) cannot fail.
+    let me = unsafe { libc::getuid() };
+    let mut checked = 0;
+    for (node, pid) in &pids {
+        let files = shm_of(*pid);
+        assert!(!files.is_empty(), "{node} maps the bus's shared memory");
+        for (f, mode, uid) in files {
+            assert_eq!(uid, me, "{f} of {node} belongs to the user running the graph");
+            // iceoryx2's global management segment (16 bytes, a node counter) is the one file
+            // every user may open; no data passes through it
+            if !f.ends_with(".global_mgmt") {
+                assert_eq!(mode & 0o077, 0, "{f} of {node}: mode {mode:o} lets others in");
+                checked += 1;
+            }
+        }
+    }
+    println!("local bus: {checked} shared-memory segments of {} nodes, every one owner-only", pids.len());
+    assert!(checked >= 8, "{checked}");
 }

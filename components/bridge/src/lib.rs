@@ -8,7 +8,7 @@ pub mod serial;
 pub mod sim;
 pub mod watchdog;
 
-pub use sim::{Push, SimConfig, SimVehicle};
+pub use sim::{Push, SimConfig, SimSnapshot, SimVehicle};
 pub use watchdog::Watchdog;
 
 /// A drive command after the limits: what the actuators are asked for.

@@ -129,6 +129,34 @@ impl Push {
     }
 }
 
+/// What the simulated rover physically is at one instant: its true state and its odometry's
+/// estimate, `[x, y, theta, phi]` each. A bridge saves it every step (`--state-file`), so a
+/// bridge that was killed and restarted drives on the same rover from where it stood, as a real
+/// bridge would find the real robot where its motor controller stopped it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimSnapshot {
+    /// The true state.
+    pub truth: [f64; 4],
+    /// The odometry estimate.
+    pub odom: [f64; 4],
+}
+
+impl SimSnapshot {
+    /// Refuses non-finite numbers (a snapshot is read from a file).
+    pub fn validate(&self) -> Result<(), String> {
+        if self.truth.iter().chain(&self.odom).all(|v| v.is_finite()) { Ok(()) } else { Err("a state is not finite".into()) }
+    }
+}
+
+fn state_of(v: [f64; 4]) -> State {
+    State::new(v[0], v[1], v[2], v[3])
+}
+
+fn array_of(s: State) -> [f64; 4] {
+    [s.x, s.y, s.theta, s.phi]
+}
+
 /// The simulated rover.
 #[derive(Debug)]
 pub struct SimVehicle {
@@ -148,6 +176,16 @@ impl SimVehicle {
     /// A rover at `start` (truth and odometry agree at the start).
     pub fn new(robot: Robot, cfg: SimConfig, start: State) -> Self {
         Self { rng: StdRng::seed_from_u64(cfg.seed), cfg, robot, truth: start, odom: start, speed: 0.0 }
+    }
+
+    /// The rover of `snapshot`, standing (its motors stopped while no bridge drove them).
+    pub fn resume(robot: Robot, cfg: SimConfig, snapshot: SimSnapshot) -> Self {
+        Self { odom: state_of(snapshot.odom), ..Self::new(robot, cfg, state_of(snapshot.truth)) }
+    }
+
+    /// The rover's physical state now, for [`SimVehicle::resume`].
+    pub fn snapshot(&self) -> SimSnapshot {
+        SimSnapshot { truth: array_of(self.truth), odom: array_of(self.odom) }
     }
 
     /// The integration step [s].
@@ -307,6 +345,23 @@ mod tests {
         assert!((o.x - 1.0).abs() < 1e-9, "odometry counts wheel turns: {}", o.x);
         assert!(t.x < 0.96 && t.x > 0.9, "slip: ground {} m for 1 m of wheel", t.x);
         assert!(t.y > 0.01, "the 2° bias turns the truth left: {}", t.y);
+    }
+
+    #[test]
+    fn a_resumed_rover_stands_where_the_snapshot_left_it() {
+        let mut v = SimVehicle::new(Robot::merlin(), SimConfig::default(), State::default());
+        for _ in 0..150 {
+            v.step(Actuation { speed: 0.8, steer: 0.2 });
+        }
+        let snap = v.snapshot();
+        let text = serde_json::to_string(&snap).unwrap();
+        let back: SimSnapshot = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, snap, "a snapshot reads back to the last bit");
+        let r = SimVehicle::resume(Robot::merlin(), SimConfig::default(), back);
+        assert_eq!((r.truth(), r.odometry().0), (v.truth(), v.odometry().0));
+        assert_ne!(r.truth(), v.odometry().0, "truth and odometry stay apart (slip, bias)");
+        assert_eq!(r.wheel_speed(), 0.0, "its motors stopped meanwhile");
+        assert!(SimSnapshot { truth: [f64::NAN, 0.0, 0.0, 0.0], ..snap }.validate().is_err());
     }
 
     #[test]

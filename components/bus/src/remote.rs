@@ -35,7 +35,8 @@ pub struct ZenohOptions {
 }
 
 impl ZenohOptions {
-    /// The Zenoh configuration these options describe, multicast scouting off.
+    /// The Zenoh configuration these options describe, multicast scouting off, a blocked link
+    /// closed after 1 s.
     pub fn to_config(&self) -> Result<zenoh::Config, BusError> {
         let what = self.config.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "zenoh config".into());
         let mut c = match &self.config {
@@ -46,6 +47,9 @@ impl ZenohOptions {
             c.insert_json5(key, &value).map_err(|e| BusError { topic: what.clone(), what: "config field", detail: format!("{key}: {e}") })
         };
         set(&mut c, "scouting/multicast/enabled", "false".into())?;
+        // a link whose reliable messages have been blocked 1 s (Zenoh's default: 5 s) is closed:
+        // a stalled peer is cut loose before it holds a node's loop past its heartbeat timeout
+        set(&mut c, "transport/link/tx/queue/congestion_control/block/wait_before_close", "1000000".into())?;
         if let Some(m) = &self.mode {
             if !matches!(m.as_str(), "peer" | "client" | "router") {
                 return Err(BusError { topic: what, what: "config field", detail: format!("mode: {m:?} is not peer, client or router") });

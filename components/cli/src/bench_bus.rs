@@ -383,6 +383,7 @@ fn graph_timing(seconds: f64, load: usize) -> Result<(Row, Row, usize)> {
     let watcher = Node::start("bench-bus", &args)?;
     let mut drives = watcher.bus.subscriber::<DriveCommand>(&topics::DRIVE)?;
     let mut states = watcher.bus.subscriber::<VehicleState>(&topics::STATE)?;
+    let mut heartbeats = watcher.bus.subscriber::<merlin_interfaces::Heartbeat>(&topics::HEARTBEAT)?;
     let goals = watcher.bus.publisher::<Goal>(&topics::GOAL)?;
     let (mut sup, _) = crate::supervisor::Supervisor::start(graph, "robot", &dir.join("logs"))?;
     std::thread::sleep(Duration::from_secs(2));
@@ -408,6 +409,11 @@ fn graph_timing(seconds: f64, load: usize) -> Result<(Row, Row, usize)> {
     let mut last_state = 0u64;
     let t0 = Instant::now();
     while t0.elapsed().as_secs_f64() < seconds {
+        // the supervisor hears every node live (a silent one would count as hung)
+        for hb in heartbeats.drain().0 {
+            sup.heartbeat(hb.pid);
+        }
+        sup.poll();
         // states first: a command is compared with the newest state stamped before it
         let (ss, _) = states.drain();
         let (ds, _) = drives.drain();

@@ -41,6 +41,14 @@ pub struct NodeSpec {
     /// First restart delay [s], doubled per restart up to 8 s.
     #[serde(default = "half")]
     pub backoff: f64,
+    /// A node silent this long [s] (no heartbeat from its process) is hung: the supervisor says
+    /// so, kills it and restarts it by its policy. 0: not watched.
+    #[serde(default = "two")]
+    pub heartbeat_timeout: f64,
+    /// The time [s] a started process has for its first heartbeat (loading maps, opening a
+    /// Zenoh session) before it counts as hung.
+    #[serde(default = "thirty")]
+    pub startup_timeout: f64,
 }
 
 fn robot_role() -> String {
@@ -71,6 +79,9 @@ pub struct GraphSettings {
 
 fn two() -> f64 {
     2.0
+}
+fn thirty() -> f64 {
+    30.0
 }
 
 /// A process graph.
@@ -108,6 +119,15 @@ impl Graph {
             if !(n.backoff.is_finite() && n.backoff >= 0.0) {
                 bail!("node[{i}].backoff: must be >= 0, got {}", n.backoff);
             }
+            if !(n.heartbeat_timeout.is_finite() && n.heartbeat_timeout >= 0.0) {
+                bail!("node[{i}].heartbeat_timeout: must be >= 0 (0: not watched), got {}", n.heartbeat_timeout);
+            }
+            if n.heartbeat_timeout > 0.0 && n.heartbeat_timeout < 0.3 {
+                bail!("node[{i}].heartbeat_timeout: {} s is shorter than three heartbeats (0.1 s each)", n.heartbeat_timeout);
+            }
+            if !(n.startup_timeout.is_finite() && n.startup_timeout > 0.0) {
+                bail!("node[{i}].startup_timeout: must be > 0, got {}", n.startup_timeout);
+            }
         }
         Ok(())
     }
@@ -126,5 +146,7 @@ mod tests {
         let g: Graph =
             toml::from_str("[graph]\nprefix='a'\nrobot='b'\n[[node]]\nname='x'\nbinary='y'\n[[node]]\nname='x'\nbinary='z'\n").unwrap();
         assert!(g.validate().unwrap_err().to_string().contains("node[1].name"));
+        let g: Graph = toml::from_str("[graph]\nprefix='a'\nrobot='b'\n[[node]]\nname='x'\nbinary='y'\nheartbeat_timeout=0.1\n").unwrap();
+        assert!(g.validate().unwrap_err().to_string().contains("node[0].heartbeat_timeout"));
     }
 }

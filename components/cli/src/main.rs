@@ -4,8 +4,12 @@
 //! - `merlin bench`: the paper's Table 1 columns over many seeded trials per scene.
 //! - `merlin tune`: a genetic algorithm over the planner's parameters; writes the tuned preset.
 //! - `merlin bench-bus`: transport latency against the raw libraries; tracking-loop timing.
-//! - `merlin run`: the whole process graph with the simulated rover; exits 0 at the goal.
+//! - `merlin bench-load`: a minute under load with recorder and viewer: loss, peak memory, jitter.
+//! - `merlin bench-link`: tracking-loop jitter with the Zenoh link fine, stalled, gone and back.
+//! - `merlin run`: the whole process graph with the simulated rover; exits 0 at the goal
+//!   (`--kill NODE@T`, `--hang NODE@T`: fault injection, measured in the outcome).
 //! - `merlin launch GRAPH`: start and supervise a graph from a file.
+//! - `merlin certs`: test certificates and Zenoh configurations for TLS with access control.
 //! - `merlin goal X,Y,THETA`: send a goal to a running graph, locally or over Zenoh.
 //! - `merlin record FILE`: every bus message to MCAP; `merlin replay FILE`: back onto the bus.
 //! - `merlin viz FILE --save OUT.rrd`: a recording as a Rerun file.
@@ -14,8 +18,12 @@
 
 mod bench;
 mod bench_bus;
+mod bench_link;
+mod bench_load;
 mod bench_track;
+mod certs;
 mod clock;
+mod faults;
 mod graph;
 mod ompl_log;
 mod problem;
@@ -51,8 +59,14 @@ enum Command {
     BenchTrack(bench_track::BenchTrackArgs),
     /// Latency of merlin's transports against raw iceoryx2 and Zenoh; the tracking loop's timing.
     BenchBus(bench_bus::BenchBusArgs),
+    /// A minute of the graph at high rates with the recorder and viewer attached: messages lost, peak memory, jitter.
+    BenchLoad(bench_load::BenchLoadArgs),
+    /// The tracking loop's jitter while the Zenoh link to a laptop is fine, stalled, gone and back.
+    BenchLink(bench_link::BenchLinkArgs),
+    /// Make a test certificate authority, certificates and Zenoh TLS configurations (robot, operator, monitor).
+    Certs(certs::CertsArgs),
     /// Run the whole graph with the simulated rover and drive to the goal.
-    Run(run::RunArgs),
+    Run(Box<run::RunArgs>),
     /// Start and supervise a process graph from a file.
     Launch(run::LaunchArgs),
     /// Send a goal to a running graph.
@@ -81,6 +95,9 @@ fn main() -> ExitCode {
         Command::Tune(a) => tune::run_tune(&a),
         Command::BenchTrack(a) => bench_track::run_bench_track(&a),
         Command::BenchBus(a) => bench_bus::run_bench_bus(&a),
+        Command::BenchLoad(a) => bench_load::run_bench_load(&a),
+        Command::BenchLink(a) => bench_link::run_bench_link(&a),
+        Command::Certs(a) => certs::run_certs(&a),
         Command::Run(a) => run::run_run(&a),
         Command::Launch(a) => run::run_launch(&a),
         Command::Goal(a) => run::run_goal(&a),

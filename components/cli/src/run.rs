@@ -14,12 +14,13 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{Frame, Goal, Heartbeat, Level, Pose2, Status, Trajectory, VehicleState, topics};
+use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Level, Pose2, Status, Trajectory, VehicleState, topics};
 use merlin_maps::LoadOptions;
 use merlin_world::CollisionChecker;
 
 use merlin_viz::sinks::SinkArgs;
 
+use crate::faults::{FaultKind, FaultReport, FaultSpec, Faults};
 use crate::graph::{Graph, GraphSettings, NodeSpec, Restart};
 use crate::problem::parse_pose;
 use crate::supervisor::{Event, Supervisor};
@@ -83,6 +84,14 @@ pub struct RunArgs {
     /// Also start the Zenoh gateway, listening here (e.g. tcp/127.0.0.1:7447), for remote monitoring and goals.
     #[arg(long)]
     pub zenoh_listen: Vec<String>,
+    /// Also start the Zenoh gateway, connecting to this endpoint (a router, or a laptop that
+    /// listens); it reconnects whenever the link comes back.
+    #[arg(long)]
+    pub zenoh_connect: Vec<String>,
+    /// Also start the Zenoh gateway with this configuration file (e.g. TLS and access control
+    /// from `merlin certs`).
+    #[arg(long)]
+    pub gateway_zenoh_config: Option<PathBuf>,
     /// Run planning as if on another machine: it talks Zenoh only, through the gateway (needs
     /// --zenoh-listen), which forwards its inputs and imports its trajectories.
     #[arg(long)]
@@ -100,6 +109,14 @@ pub struct RunArgs {
     /// Record every message of the run to this MCAP file (a `recorder` node).
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Fault injection: SIGKILL node NODE's process T s after the robot first moved (repeatable);
+    /// the outcome reports the time to stop and to resume.
+    #[arg(long, value_name = "NODE@T")]
+    pub kill: Vec<String>,
+    /// Fault injection: SIGSTOP node NODE's process T s after the robot first moved (a hang:
+    /// alive but silent), which the supervisor must find by its heartbeat (repeatable).
+    #[arg(long, value_name = "NODE@T")]
+    pub hang: Vec<String>,
 }
 
 /// Options of `merlin launch`.
@@ -132,12 +149,13 @@ fn observers(viz: &SinkArgs, record: Option<&Path>, recording_id: &str, meta_fil
             args.extend(["--meta-file".to_string(), m.clone()]);
         }
         // never restarted: a new recorder would start the file again
-        nodes.push(node("recorder", "merlin-record", args, Restart::Never));
+        // observers get 5 s of silence: a recorder writing out, a viewer sink catching up
+        nodes.push(NodeSpec { heartbeat_timeout: 5.0, ..node("recorder", "merlin-record", args, Restart::Never) });
     }
     if viz.any() {
         let mut v = viz.clone();
         v.recording_id.get_or_insert_with(|| recording_id.to_string());
-        nodes.push(node("viz", "merlin-viz", v.to_args(), Restart::OnFailure));
+        nodes.push(NodeSpec { heartbeat_timeout: 5.0, ..node("viz", "merlin-viz", v.to_args(), Restart::OnFailure) });
     }
     nodes
 }
@@ -188,6 +206,30 @@ fn print_events(events: &[Event], t0: Instant) {
             Event::Exited { node, status, restarting } => {
                 eprintln!("[{t:7.2} s] {node}: {status}{}", if *restarting { "; restarting" } else { "" })
             }
+            Event::Hung { node, pid, silent_s } => {
+                eprintln!("[{t:7.2} s] {node}: HUNG: no heartbeat from pid {pid} for {silent_s:.2} s; killing it")
+            }
+        }
+    }
+}
+
+/// Tells the graph what the supervisor saw (status of node `watcher`): a hang (code 30), a node
+/// that exited and is restarted (31) or given up (32).
+fn announce(watcher: &mut Node, events: &[Event]) {
+    for e in events {
+        match e {
+            Event::Hung { node, pid, silent_s } => watcher.status_always(
+                Level::Error,
+                30,
+                &format!("node {node} hung: no heartbeat from pid {pid} for {silent_s:.2} s; killed, restarted by its policy"),
+            ),
+            Event::Exited { node, status, restarting: true } => {
+                watcher.status_always(Level::Warn, 31, &format!("node {node}: {status}; restarting"))
+            }
+            Event::Exited { node, status, restarting: false } => {
+                watcher.status_always(Level::Error, 32, &format!("node {node}: {status}; not restarted"))
+            }
+            Event::Started { .. } => {}
         }
     }
 }
@@ -201,11 +243,20 @@ pub fn run_launch(a: &LaunchArgs) -> Result<ExitCode> {
     graph.validate()?;
     stop_flag();
     let t0 = Instant::now();
+    // the supervisor's own node: it hears every heartbeat and tells the graph what it saw
+    let mut watcher = Node::start("launch", &NodeArgs::local(&graph.graph.prefix, &graph.graph.robot))?;
+    let mut heartbeats = watcher.bus.subscriber::<Heartbeat>(&topics::HEARTBEAT)?;
     let (mut sup, events) = Supervisor::start(graph, &a.host, &a.log_dir)?;
     print_events(&events, t0);
     eprintln!("merlin launch: running; logs in {}; Ctrl-C stops the graph", a.log_dir.display());
     while !stopped() {
-        print_events(&sup.poll(), t0);
+        watcher.tick();
+        for hb in heartbeats.drain().0 {
+            sup.heartbeat(hb.pid);
+        }
+        let events = sup.poll();
+        print_events(&events, t0);
+        announce(&mut watcher, &events);
         std::thread::sleep(Duration::from_millis(20));
     }
     eprintln!("merlin launch: stopping");
@@ -214,7 +265,17 @@ pub fn run_launch(a: &LaunchArgs) -> Result<ExitCode> {
 }
 
 pub(crate) fn node(name: &str, binary: &str, args: Vec<String>, restart: Restart) -> NodeSpec {
-    NodeSpec { name: name.into(), binary: binary.into(), args, host: "robot".into(), restart, max_restarts: 5, backoff: 0.2 }
+    NodeSpec {
+        name: name.into(),
+        binary: binary.into(),
+        args,
+        host: "robot".into(),
+        restart,
+        max_restarts: 5,
+        backoff: 0.2,
+        heartbeat_timeout: 2.0,
+        startup_timeout: 30.0,
+    }
 }
 
 fn path_arg(p: &Path) -> String {
@@ -236,6 +297,12 @@ struct Outcome {
     tracker_replans: u64,
     collisions: u64,
     reason: String,
+    /// The faults injected (`--kill`, `--hang`), measured.
+    faults: Vec<FaultReport>,
+    /// Shared-memory files the faults' processes had mapped, checked again after the graph stopped.
+    shm_files_checked: usize,
+    /// Of those, the ones left behind (there, but mapped by no living process).
+    stale_shm_at_end: Vec<String>,
 }
 
 /// Runs `merlin run`.
@@ -275,7 +342,21 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
 
     let prefix = a.prefix.clone().unwrap_or_else(|| format!("merlin-run-{}", std::process::id()));
     let start_arg = format!("{},{},{}", start.0, start.1, start.2);
-    let mut bridge = vec!["--backend".into(), "sim".into(), "--world".into(), path_arg(&world_path), "--start".into(), start_arg];
+    // the simulated rover outlives a killed bridge: a restarted one resumes it from this file
+    let state_file = a.log_dir.join("bridge-state.json");
+    if state_file.exists() {
+        std::fs::remove_file(&state_file).with_context(|| format!("{}: cannot remove the last run's rover state", state_file.display()))?;
+    }
+    let mut bridge = vec![
+        "--backend".into(),
+        "sim".into(),
+        "--world".into(),
+        path_arg(&world_path),
+        "--start".into(),
+        start_arg,
+        "--state-file".into(),
+        path_arg(&state_file),
+    ];
     for p in &a.push {
         bridge.extend(["--push".into(), p.clone()]);
     }
@@ -293,6 +374,10 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         planning.extend(["--time-limit".into(), t.to_string()]);
     }
     let mut gateway: Vec<String> = a.zenoh_listen.iter().flat_map(|l| ["--zenoh-listen".to_string(), l.clone()]).collect();
+    gateway.extend(a.zenoh_connect.iter().flat_map(|l| ["--zenoh-connect".to_string(), l.clone()]));
+    if let Some(c) = &a.gateway_zenoh_config {
+        gateway.extend(["--zenoh-config".to_string(), path_arg(c)]);
+    }
     if a.planning_over_zenoh {
         let endpoint = a.zenoh_listen.first().ok_or_else(|| anyhow!("--planning-over-zenoh needs --zenoh-listen ENDPOINT"))?;
         planning.extend(["--transport", "zenoh", "--zenoh-mode", "client", "--zenoh-connect"].map(String::from));
@@ -316,25 +401,40 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
     nodes.extend([
         node("bridge", "merlin-bridge", bridge, Restart::OnFailure),
         node("mapping", "merlin-mapping", mapping, Restart::OnFailure),
-        node("planning", "merlin-planning", planning, Restart::OnFailure),
+        // a planner on Zenoh is heard through the gateway: its silence may be the gateway's
+        NodeSpec {
+            heartbeat_timeout: if a.planning_over_zenoh { 0.0 } else { 2.0 },
+            ..node("planning", "merlin-planning", planning, Restart::OnFailure)
+        },
         // restarted after 1 s: longer than cmd_timeout, so a stop after a crash is the bridge's watchdog
         NodeSpec { backoff: 1.0, ..node("tracking", "merlin-tracking", tracking, Restart::Always) },
     ]);
-    if !a.zenoh_listen.is_empty() {
+    if !a.zenoh_listen.is_empty() || !a.zenoh_connect.is_empty() || a.gateway_zenoh_config.is_some() {
         nodes.push(node("gateway", "merlin-gateway", gateway, Restart::Always));
     }
     let graph = Graph { graph: GraphSettings { prefix: prefix.clone(), robot: a.robot_id.clone(), stop_timeout: 2.0 }, nodes };
     graph.validate()?;
     let names: Vec<String> = graph.nodes.iter().map(|n| n.name.clone()).collect();
+    let specs = a
+        .kill
+        .iter()
+        .map(|k| FaultSpec::parse(FaultKind::Kill, k))
+        .chain(a.hang.iter().map(|h| FaultSpec::parse(FaultKind::Hang, h)))
+        .collect::<Result<Vec<_>>>()?;
+    if let Some(f) = specs.iter().find(|f| !names.contains(&f.node)) {
+        bail!("--kill/--hang {}@{}: no node {:?} in the graph (nodes: {})", f.node, f.at, f.node, names.join(", "));
+    }
+    let mut faults = Faults::new(specs, 0.2);
 
     stop_flag();
     let t0 = Instant::now();
     let args = NodeArgs::local(&prefix, &a.robot_id);
-    let watcher = Node::start("run", &args)?;
+    let mut watcher = Node::start("run", &args)?;
     let mut status = watcher.bus.subscriber::<Status>(&topics::STATUS)?;
     let mut heartbeats = watcher.bus.subscriber::<Heartbeat>(&topics::HEARTBEAT)?;
     let mut truth = watcher.bus.subscriber::<VehicleState>(&topics::TRUTH)?;
     let mut trajectories = watcher.bus.subscriber::<Trajectory>(&topics::TRAJECTORY)?;
+    let mut drives = watcher.bus.subscriber::<DriveCommand>(&topics::DRIVE)?;
     let goal_pub = watcher.bus.publisher::<Goal>(&topics::GOAL)?;
     let mut goals = watcher.bus.subscriber::<Goal>(&topics::GOAL)?;
     let (mut sup, events) = Supervisor::start(graph, "robot", &a.log_dir)?;
@@ -363,8 +463,12 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         tracker_replans: 0,
         collisions: 0,
         reason: String::new(),
+        faults: Vec::new(),
+        shm_files_checked: 0,
+        stale_shm_at_end: Vec::new(),
     };
     let mut next_progress = Instant::now() + Duration::from_secs(2);
+    let mut moving_since: Option<Instant> = None;
     let deadline = t0 + Duration::from_secs_f64(a.time_limit);
     eprintln!(
         "merlin run: {} from ({:.2}, {:.2}, {:.2}) to ({:.2}, {:.2}, {:.2}), logs in {}",
@@ -384,7 +488,23 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         if Instant::now() > deadline {
             break format!("time limit of {} s passed", a.time_limit);
         }
-        print_events(&sup.poll(), t0);
+        watcher.tick();
+        let events = sup.poll();
+        print_events(&events, t0);
+        announce(&mut watcher, &events);
+        for e in &events {
+            if let Event::Hung { pid, .. } = e {
+                faults.on_hung(*pid);
+            }
+        }
+        for line in faults.inject_due(moving_since.map(|t| t.elapsed().as_secs_f64()), &sup, merlin_bus::node::now_ns())? {
+            eprintln!("[{:7.2} s] run: {line}", t0.elapsed().as_secs_f64());
+        }
+        // commands first: the stream counts as stopped only after what waited was read
+        for d in drives.drain().0 {
+            faults.on_drive(d.header.stamp_ns);
+        }
+        faults.tick(merlin_bus::node::now_ns());
         // a late subscriber (a restarted planner) gets the goal from the topic's history
         if let Err(e) = goal_pub.serve() {
             eprintln!("run: goal: {e}");
@@ -395,6 +515,8 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         }
         for hb in heartbeats.drain().0 {
             let n = hb.node.to_string();
+            sup.heartbeat(hb.pid);
+            faults.on_heartbeat(&n, hb.pid);
             if !alive.contains(&n) {
                 alive.push(n);
             }
@@ -427,7 +549,8 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
                 ("tracking", _, 2) => reached_status = true,
                 ("tracking", _, 6) => out.corrections += 1,
                 ("tracking", _, 4) => out.tracker_replans += 1,
-                ("planning", Level::Error, _) => failed = Some(format!("planning: {}", s.reason)),
+                // a goal from elsewhere that planning refused: wait for the next one
+                ("planning", Level::Error, _) if !a.remote_goal => failed = Some(format!("planning: {}", s.reason)),
                 ("planning", _, 3) | ("planning", _, 4) => out.replans += 1,
                 _ => {}
             }
@@ -438,6 +561,10 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
             }
         }
         for s in truth.drain().0 {
+            faults.on_truth(s.header.stamp_ns, s.v);
+            if moving_since.is_none() && s.v.abs() > 0.05 {
+                moving_since = Some(Instant::now());
+            }
             let hit = !truth_checker.is_valid(s.pose.x, s.pose.y, s.pose.theta);
             if hit && !in_collision {
                 out.collisions += 1;
@@ -489,8 +616,24 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
     };
     out.time = t0.elapsed().as_secs_f64();
     out.reason = finished;
+    // the last fault's measuring ends (its node resumed, its shared memory checked)
+    let settle = Instant::now() + Duration::from_secs(5);
+    while !faults.settled() && Instant::now() < settle {
+        sup.poll();
+        for hb in heartbeats.drain().0 {
+            sup.heartbeat(hb.pid);
+            faults.on_heartbeat(&hb.node.to_string(), hb.pid);
+        }
+        faults.tick(merlin_bus::node::now_ns());
+        std::thread::sleep(Duration::from_millis(10));
+    }
     sup.stop();
+    drop((heartbeats, status, truth, trajectories, drives, goal_pub, goals));
     drop(watcher);
+    out.faults = faults.reports();
+    let files = faults.shm_files();
+    out.shm_files_checked = files.len();
+    out.stale_shm_at_end = crate::faults::stale_shm(&files).iter().map(|p| p.display().to_string()).collect();
     if a.json {
         println!("{}", serde_json::to_string(&out)?);
     } else {

@@ -1,6 +1,12 @@
 //! The supervisor of `merlin launch` and `merlin run`: starts each node as a child process with
 //! its output in a log file, restarts it by its policy (exponential backoff, a restart limit),
 //! and stops the graph cleanly: SIGTERM, then SIGKILL after the stop timeout.
+//!
+//! It also watches for faults that do not end a process: fed every node's heartbeat, it kills a
+//! node whose process has been silent longer than its `heartbeat_timeout` (a hang: a deadlock,
+//! a loop stuck in a call, a stopped process), which its restart policy then restarts. After a
+//! node died it reclaims the shared-memory resources the dead process could not release itself
+//! (iceoryx2's dead-node cleanup), so nothing stale stays in /dev/shm.
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -23,6 +29,15 @@ pub enum Event {
         /// Restarts so far.
         restarts: u32,
     },
+    /// Silent longer than its heartbeat timeout: killed, and restarted by its policy.
+    Hung {
+        /// Node name.
+        node: String,
+        /// The pid of the hung process.
+        pid: u32,
+        /// Seconds since its last heartbeat (since its start, if it never sent one).
+        silent_s: f64,
+    },
     /// Exited; `status` in words.
     Exited {
         /// Node name.
@@ -40,6 +55,12 @@ struct Managed {
     restarts: u32,
     restart_at: Option<Instant>,
     given_up: bool,
+    /// When the running process was started.
+    started_at: Instant,
+    /// The running process's last heartbeat.
+    last_heartbeat: Option<Instant>,
+    /// Why the supervisor killed the running process, if it did (a hang).
+    killed_for: Option<String>,
 }
 
 /// A running graph.
@@ -64,7 +85,16 @@ impl Supervisor {
             .nodes
             .iter()
             .filter(|n| n.host == host)
-            .map(|n| Managed { spec: n.clone(), child: None, restarts: 0, restart_at: None, given_up: false })
+            .map(|n| Managed {
+                spec: n.clone(),
+                child: None,
+                restarts: 0,
+                restart_at: None,
+                given_up: false,
+                started_at: Instant::now(),
+                last_heartbeat: None,
+                killed_for: None,
+            })
             .collect();
         let mut s = Self { graph, nodes, bin_dir: bin_dir(), log_dir: log_dir.to_path_buf() };
         let mut events = Vec::new();
@@ -97,19 +127,76 @@ impl Supervisor {
         let pid = child.id();
         m.child = Some(child);
         m.restart_at = None;
+        m.started_at = Instant::now();
+        m.last_heartbeat = None;
+        m.killed_for = None;
         Ok(Event::Started { node: m.spec.name.clone(), pid, restarts: m.restarts })
     }
 
-    /// Checks every node: reaps the ones that exited, restarts those due. Call often.
+    /// Notes a heartbeat sent by process `pid`. Heartbeats are matched by pid, not by the name
+    /// a node gives itself: one of an earlier process of a node (still in the topic's queue) or
+    /// of a process this supervisor did not start is ignored.
+    pub fn heartbeat(&mut self, pid: u32) {
+        if let Some(m) = self.nodes.iter_mut().find(|m| m.child.as_ref().is_some_and(|c| c.id() == pid)) {
+            m.last_heartbeat = Some(Instant::now());
+        }
+    }
+
+    /// The pid of node `name`'s running process.
+    pub fn pid(&self, name: &str) -> Option<u32> {
+        self.nodes.iter().find(|m| m.spec.name == name).and_then(|m| m.child.as_ref()).map(Child::id)
+    }
+
+    /// Sends `signal` to node `name`'s running process (fault injection: SIGKILL, SIGSTOP);
+    /// returns its pid.
+    pub fn signal(&self, name: &str, signal: libc::c_int) -> Result<u32> {
+        let pid = self.pid(name).ok_or_else(|| anyhow::anyhow!("node {name}: no running process to signal"))?;
+        // SAFETY: kill(2) on the pid of our own child, which has not been reaped yet.
+        if unsafe { libc::kill(pid as libc::pid_t, signal) } != 0 {
+            anyhow::bail!("node {name}: kill({pid}, {signal}): {}", std::io::Error::last_os_error());
+        }
+        Ok(pid)
+    }
+
+    /// Kills the nodes silent longer than their heartbeat timeout.
+    fn kill_hung(&mut self, events: &mut Vec<Event>) {
+        let now = Instant::now();
+        for m in &mut self.nodes {
+            let Some(child) = &m.child else { continue };
+            if m.spec.heartbeat_timeout <= 0.0 || m.killed_for.is_some() {
+                continue;
+            }
+            let (since, limit) = match m.last_heartbeat {
+                Some(t) => (t, m.spec.heartbeat_timeout),
+                None => (m.started_at, m.spec.startup_timeout),
+            };
+            let silent_s = now.duration_since(since).as_secs_f64();
+            if silent_s > limit {
+                let pid = child.id();
+                // SAFETY: kill(2) on the pid of our own child, which has not been reaped yet.
+                unsafe {
+                    libc::kill(pid as libc::pid_t, libc::SIGKILL);
+                }
+                let what = if m.last_heartbeat.is_some() { "no heartbeat" } else { "no first heartbeat" };
+                m.killed_for = Some(format!("hung ({what} for {silent_s:.2} s, timeout {limit} s): killed"));
+                events.push(Event::Hung { node: m.spec.name.clone(), pid, silent_s });
+            }
+        }
+    }
+
+    /// Checks every node: kills the hung ones, reaps the ones that exited (reclaiming what
+    /// they left in shared memory), restarts those due. Call often.
     pub fn poll(&mut self) -> Vec<Event> {
         let mut events = Vec::new();
+        self.kill_hung(&mut events);
         for i in 0..self.nodes.len() {
             let m = &mut self.nodes[i];
             if let Some(child) = m.child.as_mut()
                 && let Ok(Some(status)) = child.try_wait()
             {
                 m.child = None;
-                let failed = !status.success();
+                let reclaimed = merlin_bus::local::remove_dead_nodes();
+                let failed = !status.success() || m.killed_for.is_some();
                 let wanted = match m.spec.restart {
                     Restart::Never => false,
                     Restart::OnFailure => failed,
@@ -122,7 +209,11 @@ impl Supervisor {
                 } else if wanted {
                     m.given_up = true;
                 }
-                events.push(Event::Exited { node: m.spec.name.clone(), status: describe(status), restarting });
+                let mut said = m.killed_for.take().unwrap_or_else(|| describe(status));
+                if reclaimed > 0 {
+                    said += &format!(" (shared memory of {reclaimed} dead iceoryx2 node(s) reclaimed)");
+                }
+                events.push(Event::Exited { node: m.spec.name.clone(), status: said, restarting });
             }
             if m.restart_at.is_some_and(|t| Instant::now() >= t) {
                 m.restarts += 1;

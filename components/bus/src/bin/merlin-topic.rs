@@ -1,12 +1,13 @@
 //! `merlin-topic`: publish or echo merlin topics from the command line, like `ros2 topic
 //! pub/echo`, on the local bus or (with `--transport zenoh`) over the network. `echo TOPIC` prints
-//! every message as one JSON line; the grid commands move occupancy grids of any size through
+//! every message as one JSON line, `pub TOPIC JSON` publishes one; the grid commands move occupancy grids of any size through
 //! shared memory and print a checksum per message, computed on the sample in place.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
+use merlin_bus::any::AnyMessage;
 use merlin_bus::node::Stamper;
 use merlin_bus::{LocalBus, Message, Node, NodeArgs, serialized_bytes};
 use merlin_interfaces::{
@@ -35,6 +36,20 @@ enum Command {
         /// Give up after this long [s] (exit status 1 if fewer than --count arrived).
         #[arg(long)]
         timeout: Option<f64>,
+    },
+    /// Publish MESSAGE, JSON as `echo` prints it, on TOPIC: any message, also one the nodes must
+    /// refuse (what their input checks are tested with). Its header is stamped now and numbered.
+    Pub {
+        /// The topic.
+        topic: String,
+        /// The message as JSON.
+        message: String,
+        /// How many times.
+        #[arg(long, default_value_t = 1)]
+        count: u64,
+        /// Pause between them [ms] (the first waits as long, for subscribers to connect).
+        #[arg(long, default_value_t = 200)]
+        interval_ms: u64,
     },
     /// Publish drive commands at a fixed rate; prints the stamp of the last one.
     PubDrive {
@@ -107,6 +122,25 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 "Heartbeat" => echo::<Heartbeat>(&node, t, count, timeout),
                 other => Err(anyhow::anyhow!("topic {} carries {other}, which echo cannot print", t.name)),
             }
+        }
+        Command::Pub { topic, message, count, interval_ms } => {
+            let t = topics::by_name(&topic).ok_or_else(|| anyhow::anyhow!("unknown topic {topic:?}"))?;
+            let mut value: serde_json::Value = serde_json::from_str(&message).map_err(|e| anyhow::anyhow!("message: not JSON: {e}"))?;
+            let node = Node::start("merlin-topic-pub", &cli.node)?;
+            let publ = merlin_bus::any::TopicPublisher::new(&node.bus, t)?;
+            for seq in 1..=count {
+                node.sleep_until(Instant::now() + Duration::from_millis(interval_ms));
+                let header = if value.get("header").is_some() { value.get_mut("header") } else { value.pointer_mut("/info/header") };
+                if let Some(h) = header {
+                    h["stamp_ns"] = merlin_bus::node::now_ns().into();
+                    h["seq"] = seq.into();
+                }
+                let m = AnyMessage::from_json(t.payload, value.to_string().as_bytes())
+                    .map_err(|e| anyhow::anyhow!("message: not a {} of topic {}: {e}", t.payload, t.name))?;
+                publ.publish(&m)?;
+            }
+            println!("{}", serde_json::json!({ "sent": count, "topic": t.name }));
+            Ok(ExitCode::SUCCESS)
         }
         Command::PubDrive { speed, steer, rate, count } => {
             if !(rate.is_finite() && rate > 0.0) {

@@ -9,7 +9,8 @@
 //! `scan` (sim), `truth` (sim: the true state, for evaluation only) and its status.
 //!
 //! Status codes: 0 driving, 1 stopped by the watchdog, 2 command clamped to the limits,
-//! 3 controller error, 4 sim: pushed (`--push`), 900 bad message.
+//! 3 controller error, 4 sim: pushed (`--push`), 5 sim: the state file cannot be written,
+//! 900 bad message.
 
 mod serial_port;
 
@@ -20,7 +21,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
 use merlin_bridge::serial::{DeadReckoning, FromController, ToController};
-use merlin_bridge::{Actuation, Limits, SimConfig, SimVehicle, Watchdog};
+use merlin_bridge::{Actuation, Limits, SimConfig, SimSnapshot, SimVehicle, Watchdog};
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs, Pub};
 use merlin_interfaces::{DriveCommand, Frame, Header, Level, Pose2, Scan, ScanHeader, VehicleState, topics};
@@ -49,6 +50,10 @@ struct Args {
     /// (map frame) and DTHETA [rad]: a forced deviation for tests (repeatable).
     #[arg(long, value_name = "T,DX,DY,DTHETA", allow_hyphen_values = true)]
     push: Vec<String>,
+    /// Sim backend: save the rover's physical state here every step, and resume from it when the
+    /// file exists at the start (a restarted bridge drives on the same rover from where it stood).
+    #[arg(long)]
+    state_file: Option<PathBuf>,
     /// Simulator settings (TOML with a [sim] table); default config/nodes/sim.toml.
     #[arg(long)]
     sim_config: Option<PathBuf>,
@@ -172,7 +177,14 @@ fn run_sim(a: &Args) -> Result<()> {
     };
     let mut pushes = a.push.iter().map(|p| merlin_bridge::Push::parse(p)).collect::<Result<Vec<_>, String>>().map_err(|e| anyhow!(e))?;
     let mut moving_since: Option<Instant> = None;
-    let mut sim = SimVehicle::new(robot.clone(), cfg, State::new(start.0, start.1, start.2, 0.0));
+    let resumed = match &a.state_file {
+        Some(p) if p.exists() => Some(read_snapshot(p)?),
+        _ => None,
+    };
+    let mut sim = match resumed {
+        Some(snap) => SimVehicle::resume(robot.clone(), cfg, snap),
+        None => SimVehicle::new(robot.clone(), cfg, State::new(start.0, start.1, start.2, 0.0)),
+    };
     let mut node = Node::start("bridge", &a.node)?;
     let mut commands = Commands::new(&node, Limits::of(&robot), a.cmd_timeout)?;
     let state_pub: Pub<VehicleState> = node.bus.publisher(&topics::STATE)?;
@@ -189,7 +201,9 @@ fn run_sim(a: &Args) -> Result<()> {
         range_min: 0.02,
         range_max: cfg.range_max as f32,
     };
-    node.status(Level::Warn, 1, &format!("sim rover at ({:.2}, {:.2}, {:.2}), waiting for drive commands", start.0, start.1, start.2));
+    let at = sim.truth();
+    let whence = if resumed.is_some() { "resumed from the state file" } else { "at its start" };
+    node.status(Level::Warn, 1, &format!("sim rover {whence} ({:.2}, {:.2}, {:.2}), waiting for drive commands", at.x, at.y, at.theta));
     let mut next = Instant::now();
     let mut step = 0u64;
     while node.running() {
@@ -209,6 +223,11 @@ fn run_sim(a: &Args) -> Result<()> {
         }
         sim.step(out);
         step += 1;
+        if let Some(p) = &a.state_file
+            && let Err(e) = write_snapshot(p, sim.snapshot())
+        {
+            node.status(Level::Warn, 5, &format!("{}: cannot save the rover's state: {e}", p.display()));
+        }
         let truth = sim.truth();
         let state = state_msg(&mut state_stamp, Frame::Map, sim.localised(), sim.wheel_speed());
         report(&mut node, state_pub.publish(&state));
@@ -225,6 +244,23 @@ fn run_sim(a: &Args) -> Result<()> {
         node.sleep_until(next);
     }
     Ok(())
+}
+
+/// Reads the rover's state saved by an earlier bridge; a malformed file is an error naming it.
+fn read_snapshot(path: &std::path::Path) -> Result<SimSnapshot> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read the state file", path.display()))?;
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    let snap: SimSnapshot = serde_path_to_error::deserialize(de).map_err(|e| anyhow!("{}: {}: {}", path.display(), e.path(), e.inner()))?;
+    snap.validate().map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(snap)
+}
+
+/// Saves the rover's state whole or not at all: written beside, then renamed over the file.
+fn write_snapshot(path: &std::path::Path, snap: SimSnapshot) -> std::io::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    std::fs::write(&tmp, serde_json::to_vec(&snap)?)?;
+    std::fs::rename(&tmp, path)
 }
 
 fn run_serial(a: &Args) -> Result<()> {
