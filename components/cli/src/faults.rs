@@ -276,11 +276,8 @@ pub fn stale_shm(files: &[PathBuf]) -> Vec<PathBuf> {
     }
     let mut mapped = std::collections::BTreeSet::new();
     for entry in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let name = entry.file_name();
-        if name.to_str().is_some_and(|n| n.bytes().all(|b| b.is_ascii_digit())) {
-            let text = std::fs::read_to_string(entry.path().join("maps")).unwrap_or_default();
-            mapped
-                .extend(text.lines().filter_map(|l| l.split_whitespace().nth(5)).filter(|p| p.starts_with("/dev/shm/")).map(PathBuf::from));
+        if let Some(pid) = entry.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) {
+            mapped.extend(mapped_shm(pid));
         }
     }
     existing.into_iter().filter(|p| !mapped.contains(*p)).cloned().collect()
