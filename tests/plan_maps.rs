@@ -73,3 +73,9 @@ fn plans_on_movingai_berlin() {
     // from the top), i.e. cell centres (46.5, 128.5) -> (243.5, 183.5) at 1 m cells; heading free
     check_map_plan("config/maps/movingai/Berlin_0_256.map", "46.5,128.5,0", "243.5,183.5,0", &["--cell-size", "1.0", "--yaw-tol", "-1"]);
 }
+
+#[test]
+fn plans_through_a_large_building_with_thin_walls_and_one_metre_doors() {
+    // 120 m x 80 m at 5 cm (3.8 M cells), 15 cm walls, 1 m doors: config/maps/generated
+    check_map_plan("config/maps/generated/building.yaml", "5,5,0", "115,75,0", &[]);
+}

@@ -147,3 +147,95 @@ fn same_seed_same_trajectory_bit_for_bit() {
     assert_eq!(c["found"], true, "{}", c["reason"]);
     assert_ne!(a["edges"], c["edges"], "another seed gives another tree");
 }
+
+/// `merlin plan` on a hard scene (MERLIN's rectangle, reverse allowed), checked from the outside:
+/// the footprint (the JSON's polygon, margin included) sampled every centimetre at every state
+/// and between states every 2 cm against the obstacles of FORMAT.md and the bounds; speed,
+/// steering and its rate within MERLIN's limits; the end inside the goal region, heading too.
+fn check_hard_scene(name: &str, preset: &str) -> Value {
+    let path = format!("config/scenes/hard/{name}.json");
+    let (code, rep) =
+        common::plan_json(&["--map", &path, "--preset", preset, "--seed", "5", "--time-limit", "900", "--max-iterations", "300000"]);
+    assert_eq!(code, 0, "{name}/{preset}: {}", rep["reason"]);
+    let (scene, shapes) = load_scene(&format!("hard/{name}"));
+    let poly: Vec<(f64, f64)> =
+        rep["robot"]["footprint"].as_array().unwrap().iter().map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap())).collect();
+    let (xs, ys): (Vec<f64>, Vec<f64>) = poly.iter().copied().unzip();
+    let lo = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let (fx0, fx1, fy0, fy1) = (lo(&xs), hi(&xs), lo(&ys), hi(&ys));
+    let mut pts = Vec::new();
+    let (nx, ny) = (((fx1 - fx0) / 0.01).ceil() as usize, ((fy1 - fy0) / 0.01).ceil() as usize);
+    for i in 0..=nx {
+        for j in 0..=ny {
+            pts.push((fx0 + (fx1 - fx0) * i as f64 / nx as f64, fy0 + (fy1 - fy0) * j as f64 / ny as f64));
+        }
+    }
+    let b = &scene["bounds"];
+    let (x0, x1, y0, y1) =
+        (b["xmin"].as_f64().unwrap(), b["xmax"].as_f64().unwrap(), b["ymin"].as_f64().unwrap(), b["ymax"].as_f64().unwrap());
+    let f = |p: &Value, k: &str| p[k].as_f64().unwrap();
+    let robot = &rep["robot"];
+    let traj = rep["trajectory"].as_array().unwrap();
+    let wrap = |a: f64| (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let mut checked = 0;
+    for w in traj.windows(2) {
+        let (a, c) = (&w[0], &w[1]);
+        let step = f(c, "t") - f(a, "t");
+        assert!(
+            f(c, "v") <= f(robot, "v_max") + 1e-9 && -f(c, "v") <= f(robot, "v_reverse_max") + 1e-9,
+            "{name}/{preset}: speed {}",
+            f(c, "v")
+        );
+        assert!(f(c, "phi").abs() <= f(robot, "max_steer") + 1e-9, "{name}/{preset}: steering {}", f(c, "phi"));
+        if f(c, "v") != 0.0 {
+            let dphi = (f(c, "phi") - f(a, "phi")).abs();
+            assert!(dphi <= f(robot, "max_steer_rate") * step + 1e-9, "{name}/{preset}: steering jumps {dphi} rad while moving");
+        }
+        let dth = wrap(f(c, "theta") - f(a, "theta"));
+        let len = (f(c, "x") - f(a, "x")).hypot(f(c, "y") - f(a, "y"));
+        let n = ((len / 0.02).ceil() as usize).max(1);
+        for i in 0..=n {
+            let u = i as f64 / n as f64;
+            let (sx, sy, th) = (f(a, "x") + u * (f(c, "x") - f(a, "x")), f(a, "y") + u * (f(c, "y") - f(a, "y")), f(a, "theta") + u * dth);
+            let (sn, cs) = th.sin_cos();
+            for &(px, py) in &pts {
+                let (x, y) = (sx + cs * px - sn * py, sy + sn * px + cs * py);
+                assert!(
+                    x >= x0 - 1e-9 && x <= x1 + 1e-9 && y >= y0 - 1e-9 && y <= y1 + 1e-9,
+                    "{name}/{preset}: footprint leaves the bounds at ({x}, {y})"
+                );
+                // dist is 0 inside an obstacle; the planner keeps its margin (5 cm) around the real
+                // footprint, far more than the chord between two states cuts off an arc
+                let clear = shapes.iter().map(|o| dist(o, x, y)).fold(f64::INFINITY, f64::min);
+                assert!(clear > 0.0, "{name}/{preset}: footprint point ({x:.3}, {y:.3}) inside an obstacle");
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked > traj.len(), "{name}/{preset}: the re-check ran");
+    let last = traj.last().unwrap();
+    let g = &scene["goal"];
+    assert!((f(last, "x") - f(g, "x")).hypot(f(last, "y") - f(g, "y")) <= f(g, "pos_tol") + 1e-9, "{name}/{preset}: misses the goal");
+    assert!(wrap(f(last, "theta") - f(g, "theta")).abs() <= f(g, "yaw_tol") + 1e-9, "{name}/{preset}: misses the goal heading");
+    rep
+}
+
+#[test]
+fn hard_scenes_are_solved_by_the_default_rrt_and_hybrid_astar() {
+    // parallel parking into twice the car's length, a K-turn in a corridor narrower than the
+    // turning circle, a dead end to reverse out of, 0.85 m aisles, a zig-zag the guide's disc
+    // passes more easily than the car
+    for name in ["parking", "k-turn", "dead-end", "aisles", "guide-trap"] {
+        for preset in ["default", "hybrid-astar"] {
+            let rep = check_hard_scene(name, preset);
+            if name == "k-turn" || name == "parking" {
+                assert!(rep["metrics"]["cusps"].as_u64().unwrap() >= 1, "{name}/{preset}: no cusp: {}", rep["metrics"]);
+            }
+            // the stage times of a plan
+            for k in ["load_seconds", "distance_field_seconds", "guide_seconds", "search_seconds", "shortcut_seconds"] {
+                assert!(rep["stats"][k].as_f64().is_some_and(|v| v >= 0.0), "{name}/{preset}: stats.{k}: {}", rep["stats"]);
+            }
+        }
+    }
+}

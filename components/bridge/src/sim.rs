@@ -6,7 +6,7 @@ use merlin_planner::model::advance;
 use merlin_planner::{Robot, State};
 use merlin_world::World;
 use rand::SeedableRng;
-use rand::rngs::StdRng;
+use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
@@ -165,7 +165,7 @@ pub struct SimVehicle {
     truth: State,
     odom: State,
     speed: f64,
-    rng: StdRng,
+    rng: ChaCha8Rng,
 }
 
 fn quantise(v: f64, q: f64) -> f64 {
@@ -175,7 +175,7 @@ fn quantise(v: f64, q: f64) -> f64 {
 impl SimVehicle {
     /// A rover at `start` (truth and odometry agree at the start).
     pub fn new(robot: Robot, cfg: SimConfig, start: State) -> Self {
-        Self { rng: StdRng::seed_from_u64(cfg.seed), cfg, robot, truth: start, odom: start, speed: 0.0 }
+        Self { rng: ChaCha8Rng::seed_from_u64(cfg.seed), cfg, robot, truth: start, odom: start, speed: 0.0 }
     }
 
     /// The rover of `snapshot`, standing (its motors stopped while no bridge drove them).

@@ -26,7 +26,8 @@ pub struct BenchArgs {
     pub scene: Vec<PathBuf>,
     /// MovingAI scenario files (`.scen`); each names its `.map`, found beside it; needs --cell-size.
     /// Headings: see `merlin_maps::scen` and the README (the start faces along the grid's shortest
-    /// path for the robot's disc, the goal faces the way that path arrives).
+    /// path for the inscribed disc of the checked footprint, margin included; the goal faces the
+    /// way that path arrives).
     #[arg(long, num_args = 1..)]
     pub scen: Vec<PathBuf>,
     /// Problems taken from each scenario file, spread evenly over it (the file is sorted by
@@ -176,6 +177,7 @@ fn status_of(r: &Result<merlin_planner::Trajectory, Failure>) -> usize {
     match r {
         Ok(_) => ompl_log::EXACT,
         Err(Failure::BudgetExhausted { .. }) => ompl_log::TIMEOUT,
+        Err(Failure::SearchExhausted { .. }) => ompl_log::INFEASIBLE,
         Err(Failure::GoalOutsideMap(..) | Failure::GoalInCollision(..)) => ompl_log::INVALID_GOAL,
         Err(Failure::InvalidProblem(why)) if why.starts_with("goal") => ompl_log::INVALID_GOAL,
         Err(_) => ompl_log::INVALID_START,
@@ -222,12 +224,12 @@ pub fn run_trial(planner: &Planner, problem: &Problem, seed: u64) -> TrialRecord
 }
 
 /// The problem of a scenario line, by merlin's heading rule: the start faces along the shortest
-/// grid path of the robot's inscribed disc (geodesic guidance's path), the goal faces the way that
-/// path arrives. `Err` when the disc has no path (the rule is undefined; the trial fails).
+/// grid path of the inscribed disc of the footprint the checker uses, margin included (geodesic
+/// guidance's path), the goal faces the way that path arrives. `Err` when the disc has no path (the rule is undefined; the trial fails).
 pub fn scen_problem(planner: &Planner, p: &scen::Problem, cell: f64, pos_tol: f64, yaw_tol: Option<f64>) -> Result<Problem, String> {
     let (sx, sy) = p.start.centre(p.height, cell);
     let (gx, gy) = p.goal.centre(p.height, cell);
-    let r = planner.robot().footprint.inner_radius();
+    let r = planner.checker().footprint().inner_radius();
     let guide = Guide::new(planner.checker(), (sx, sy), (gx, gy), r)
         .ok_or_else(|| format!("no grid path for the robot's {r:.2} m disc from ({sx:.2}, {sy:.2}) to ({gx:.2}, {gy:.2})"))?;
     let start_heading = guide.point_at(guide.path[0][2]).1;

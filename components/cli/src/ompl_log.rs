@@ -31,6 +31,8 @@ pub const TIMEOUT: usize = 4;
 pub const INVALID_START: usize = 1;
 /// Index of "Invalid goal" in [`STATUS`].
 pub const INVALID_GOAL: usize = 2;
+/// Index of "Infeasible" in [`STATUS`]: a complete search that ran out of states.
+pub const INFEASIBLE: usize = 9;
 
 /// SQL type of a run property.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

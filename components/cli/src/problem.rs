@@ -71,6 +71,10 @@ pub struct Setup {
     pub planner: Planner,
     /// The problem.
     pub problem: Problem,
+    /// Stage time: wall-clock seconds to load the map and build the planner, the distance field excluded.
+    pub load_seconds: f64,
+    /// Stage time: wall-clock seconds of the map's distance field.
+    pub field_seconds: f64,
 }
 
 /// Parses `X,Y,THETA`.
@@ -91,9 +95,12 @@ pub fn parse_pose(what: &str, s: &str) -> Result<(f64, f64, f64)> {
 
 /// Loads the map and builds the planner and the problem from `a`.
 pub fn setup(a: &PlanArgs, map_path: &Path) -> Result<Setup> {
+    let t0 = std::time::Instant::now();
     let (map, planner) = load_planner(a, map_path)?;
+    let field_seconds = map.world.field.seconds;
+    let load_seconds = t0.elapsed().as_secs_f64() - field_seconds;
     let (start, goal) = problem_of(a, &map)?;
-    Ok(Setup { map, planner, problem: Problem { start, goal } })
+    Ok(Setup { map, planner, problem: Problem { start, goal }, load_seconds, field_seconds })
 }
 
 /// Loads the map and builds the planner from `a` (preset, robot, budgets), without a problem.
@@ -153,13 +160,15 @@ fn problem_of(a: &PlanArgs, map: &LoadedMap) -> Result<(State, Goal)> {
 pub fn run_plan(a: &PlanArgs) -> Result<ExitCode> {
     let s = setup(a, &a.map).with_context(|| "cannot set up the plan".to_string())?;
     let mut tree = Vec::new();
-    let out = if a.svg.is_some() {
+    let mut out = if a.svg.is_some() {
         s.planner.plan_observed(&s.problem, a.seed, &clock::thread_cpu_seconds, &mut |g| {
             tree.push([g.parent.x, g.parent.y, g.child.x, g.child.y])
         })
     } else {
         s.planner.plan_with_clock(&s.problem, a.seed, &clock::thread_cpu_seconds)
     };
+    out.stats.load_seconds = Some(s.load_seconds);
+    out.stats.distance_field_seconds = Some(s.field_seconds);
     let rep = report::PlanReport::new(&s.planner, &s.problem, &out, a.seed, &a.map);
     if a.json {
         println!("{}", serde_json::to_string(&rep)?);

@@ -20,6 +20,12 @@ pub struct RobotReport {
     pub wheelbase: f64,
     /// Largest steering angle [rad].
     pub max_steer: f64,
+    /// Largest steering rate [rad/s].
+    pub max_steer_rate: f64,
+    /// Fastest forward speed [m/s].
+    pub v_max: f64,
+    /// Fastest reverse speed magnitude [m/s] (0: no reverse gear).
+    pub v_reverse_max: f64,
     /// Footprint polygon in base_link [[x, y], ...] [m] (a disc as a 32-gon around it).
     pub footprint: Vec<[f64; 2]>,
     /// Margin the planner keeps around the footprint [m].
@@ -62,6 +68,9 @@ impl PlanReport {
         let dt = planner.config().dt;
         let rr = RobotReport {
             wheelbase: robot.wheelbase,
+            max_steer_rate: robot.max_steer_rate,
+            v_max: robot.v_max,
+            v_reverse_max: if robot.reverse { robot.reverse_speed() } else { 0.0 },
             max_steer: robot.max_steer,
             footprint: robot.footprint.polygon(),
             safety_margin: robot.safety_margin,

@@ -19,6 +19,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("paper-shortcut", include_str!("../../../config/planner/paper-shortcut.toml")),
     ("paper-guided", include_str!("../../../config/planner/paper-guided.toml")),
     ("rrt-star", include_str!("../../../config/planner/rrt-star.toml")),
+    ("hybrid-astar", include_str!("../../../config/planner/hybrid-astar.toml")),
     // made by `merlin tune` from `paper`, one per scene of the paper (README, "Table 1")
     ("tuned-office", include_str!("../../../config/planner/tuned-office.toml")),
     ("tuned-urban", include_str!("../../../config/planner/tuned-urban.toml")),

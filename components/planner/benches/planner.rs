@@ -12,10 +12,10 @@ use merlin_planner::control::Control;
 use merlin_planner::nn::{NearestNeighbors, brute_force_nearest};
 use merlin_planner::{Goal, Metric, Planner, PlannerConfig, Robot, State};
 use merlin_world::{CollisionChecker, Footprint};
-use rand::rngs::StdRng;
+use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 
-fn random_state(rng: &mut StdRng) -> State {
+fn random_state(rng: &mut ChaCha8Rng) -> State {
     State::new(
         rng.random_range(0.0..100.0),
         rng.random_range(0.0..100.0),
@@ -28,7 +28,7 @@ fn nearest(c: &mut Criterion) {
     let mut g = c.benchmark_group("nearest");
     let metric = Metric::default();
     for n in [1_000usize, 10_000, 50_000] {
-        let mut rng = StdRng::seed_from_u64(1);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
         let states: Vec<State> = (0..n).map(|_| random_state(&mut rng)).collect();
         let mut nn = NearestNeighbors::new(metric);
         for s in &states {
@@ -49,6 +49,41 @@ fn nearest(c: &mut Criterion) {
             })
         });
     }
+    g.finish();
+}
+
+/// The tree piled into a 3 × 3 m pocket of a 100 m map, queried from everywhere: the case where
+/// the single embedding-nearest node bounds the exact ball badly.
+fn nearest_pocket(c: &mut Criterion) {
+    let mut g = c.benchmark_group("nearest_pocket");
+    let metric = Metric::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let states: Vec<State> = (0..5_000)
+        .map(|_| {
+            let s = random_state(&mut rng);
+            State { x: 40.0 + s.x * 0.03, y: 40.0 + s.y * 0.03, ..s }
+        })
+        .collect();
+    let mut nn = NearestNeighbors::new(metric);
+    for s in &states {
+        nn.add(*s);
+    }
+    let queries: Vec<State> = (0..256).map(|_| random_state(&mut rng)).collect();
+    let mut i = 0;
+    for start in [1usize, 4, 16] {
+        g.bench_with_input(BenchmarkId::new("kd_tree_start", start), &start, |b, &start| {
+            b.iter(|| {
+                i = (i + 1) % queries.len();
+                black_box(nn.nearest_from(&queries[i], start))
+            })
+        });
+    }
+    g.bench_function("brute_force", |b| {
+        b.iter(|| {
+            i = (i + 1) % queries.len();
+            black_box(brute_force_nearest(&states, &metric, &queries[i]))
+        })
+    });
     g.finish();
 }
 
@@ -78,5 +113,5 @@ fn extension(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, nearest, extension);
+criterion_group!(benches, nearest, nearest_pocket, extension);
 criterion_main!(benches);

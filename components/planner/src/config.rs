@@ -98,6 +98,12 @@ pub struct Guidance {
     /// space, kept up to its last valid state) instead of k sampled controls.
     #[serde(default)]
     pub steer: f64,
+    /// Iterations without progress along the guide after which the guided share has halved (and
+    /// after twice as many, fallen to a third, ...), so that a tree stuck where the guide is wrong
+    /// for the car (a turn too tight) explores uniformly until it makes progress again; none:
+    /// the share stays fixed.
+    #[serde(default)]
+    pub patience: Option<f64>,
 }
 
 /// RRT* instead of the paper's RRT ([`crate::star`]): Reeds-Shepp/Dubins edges, choose-parent
@@ -113,6 +119,32 @@ pub struct Star {
     /// Scale of the neighbour count k = ⌈rewire_factor · e · (1 + 1/3) · ln n⌉ (OMPL's
     /// `rewire_factor`, 1.1 there).
     pub rewire_factor: f64,
+}
+
+/// Hybrid-A* instead of the RRT ([`crate::hybrid`]): a search over position and heading bins with
+/// forward and reverse primitives of the model, closed by an analytic Reeds-Shepp/Dubins
+/// expansion. The RRT's sampling options do not apply; `max_iterations` counts expansions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Hybrid {
+    /// Edge of a position bin [m].
+    pub cell: f64,
+    /// Heading bins over a full turn (72: 5° each).
+    pub heading_bins: u32,
+    /// Cost factor of a metre in reverse (at least 1; Smac's `reverse_penalty`).
+    pub reverse_penalty: f64,
+    /// Cost factor of a metre on an arc over one straight (at least 1; Smac's `non_straight_penalty`).
+    pub turn_penalty: f64,
+    /// Cost [m] added at each change of driving direction (a cusp).
+    pub gear_change_penalty: f64,
+    /// Cost [m] added at each change of steering between primitives.
+    pub steering_change_penalty: f64,
+    /// Longest reverse stretch [m] between two forward ones; none: no cap.
+    #[serde(default)]
+    pub max_reverse_length: Option<f64>,
+    /// The analytic expansion is tried every this many expansions, and at every expansion within
+    /// ten turning radii of the goal.
+    pub analytic_every: u32,
 }
 
 /// Largest wall-clock budget accepted [s] (a week).
@@ -164,6 +196,9 @@ pub struct PlannerConfig {
     /// RRT* instead of RRT, if set.
     #[serde(default)]
     pub star: Option<Star>,
+    /// Hybrid-A* instead of RRT, if set.
+    #[serde(default)]
+    pub hybrid: Option<Hybrid>,
 }
 
 impl PlannerConfig {
@@ -226,6 +261,9 @@ impl PlannerConfig {
             positive("planner.guidance.lookahead", g.lookahead)?;
             positive("planner.guidance.sigma", g.sigma)?;
             positive("planner.guidance.sigma_heading", g.sigma_heading)?;
+            if let Some(p) = g.patience {
+                positive("planner.guidance.patience", p)?;
+            }
             let st = finite("planner.guidance.steer", g.steer)?;
             if !(0.0..=1.0).contains(&st) {
                 return Err(ConfigError::new("planner.guidance.steer", format!("must lie in [0, 1], got {st}")));
@@ -244,6 +282,46 @@ impl PlannerConfig {
                         "is an option of the RRT; RRT* (planner.star) does not use it: remove one of them",
                     ));
                 }
+            }
+        }
+        if let Some(h) = self.hybrid {
+            if self.star.is_some() {
+                return Err(ConfigError::new("planner.hybrid", "and planner.star are two searches: choose one"));
+            }
+            for (field, on) in [
+                ("planner.connect", self.connect.is_some()),
+                ("planner.guidance", self.guidance.is_some()),
+                ("planner.adaptive_interval", self.adaptive_interval.is_some()),
+            ] {
+                if on {
+                    return Err(ConfigError::new(
+                        field,
+                        "is an option of the RRT; Hybrid-A* (planner.hybrid) does not use it: remove one of them",
+                    ));
+                }
+            }
+            positive("planner.hybrid.cell", h.cell)?;
+            if !(8..=720).contains(&h.heading_bins) {
+                return Err(ConfigError::new("planner.hybrid.heading_bins", format!("must lie in [8, 720], got {}", h.heading_bins)));
+            }
+            for (field, v) in [("planner.hybrid.reverse_penalty", h.reverse_penalty), ("planner.hybrid.turn_penalty", h.turn_penalty)] {
+                if finite(field, v)? < 1.0 {
+                    return Err(ConfigError::new(field, format!("must be >= 1, got {v}")));
+                }
+            }
+            for (field, v) in [
+                ("planner.hybrid.gear_change_penalty", h.gear_change_penalty),
+                ("planner.hybrid.steering_change_penalty", h.steering_change_penalty),
+            ] {
+                if finite(field, v)? < 0.0 {
+                    return Err(ConfigError::new(field, format!("must be >= 0, got {v}")));
+                }
+            }
+            if let Some(m) = h.max_reverse_length {
+                positive("planner.hybrid.max_reverse_length", m)?;
+            }
+            if h.analytic_every == 0 {
+                return Err(ConfigError::new("planner.hybrid.analytic_every", "must be at least 1"));
             }
         }
         if let Some(st) = self.star {

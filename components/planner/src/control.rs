@@ -129,14 +129,14 @@ impl ControlSampler {
 mod tests {
     use super::*;
     use rand::SeedableRng;
-    use rand::rngs::StdRng;
+    use rand::rngs::ChaCha8Rng;
 
     #[test]
     fn sampled_controls_respect_the_circle_limit() {
         let robot = Robot::merlin();
         for space in [ControlSpaceKind::Rc, ControlSpaceKind::Rcr] {
             let s = ControlSampler::new(&robot, space, Some(0.785));
-            let mut rng = StdRng::seed_from_u64(7);
+            let mut rng = ChaCha8Rng::seed_from_u64(7);
             let mut n = 0;
             for i in 0..2000 {
                 let phi0 = (i as f64 / 2000.0 - 0.5) * 2.0 * robot.max_steer;

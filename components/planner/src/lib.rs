@@ -15,6 +15,7 @@
 //! - [`steer`]: Reeds-Shepp and Dubins curves, for the analytic goal connection and [`shortcut`];
 //! - [`trajectory`]: the backtracked trajectory (controls, dense timed states, cusps);
 //! - [`star`]: RRT* with Reeds-Shepp/Dubins edges, anytime (the paper's future work);
+//! - [`hybrid`]: Hybrid-A* over position and heading bins (Dolgov et al. 2010, as Nav2's Smac);
 //! - [`metrics`]: L_T, C_R, A_S, D_P, D_S and the rest.
 
 #![warn(missing_docs)]
@@ -22,6 +23,7 @@
 pub mod config;
 pub mod control;
 pub mod guide;
+pub mod hybrid;
 pub mod metric;
 pub mod metrics;
 pub mod model;

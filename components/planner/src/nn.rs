@@ -3,9 +3,9 @@
 //! States are embedded in five dimensions as p = (w1·x, w1·y, w2·cos θ, w2·sin θ, w3·φ), so the
 //! heading wraps around by construction. With the chord c = 2 sin(r/2) ≤ r of the heading
 //! difference r, the Euclidean distance E of the embedding satisfies E ≤ w1·d + w2·c + w3·p ≤ η.
-//! So the E-nearest node `c` bounds the answer, every node with η ≤ η(c) lies within E-radius
-//! η(c), and an exact re-rank of that ball by η gives the η-nearest node. Ties go to the smallest
-//! index, as in the brute-force scan.
+//! So the best node `c` under η among the [`START_CANDIDATES`] E-nearest ones bounds the answer,
+//! every node with η ≤ η(c) lies within E-radius η(c), and an exact re-rank of that ball by η
+//! gives the η-nearest node. Ties go to the smallest index, as in the brute-force scan.
 //!
 //! kiddo cannot split a full bucket whose points share the split coordinate (a zero weight, or
 //! R_CR's quantised steering angles, make that common), so every stored coordinate carries a
@@ -15,6 +15,9 @@ use kiddo::{MutableKdTree, SquaredEuclidean};
 
 use crate::metric::Metric;
 use crate::state::State;
+
+/// How many embedding-nearest nodes bound the exact query's ball.
+pub const START_CANDIDATES: usize = 4;
 
 /// Largest jitter added to a stored coordinate.
 pub const JITTER: f64 = 1e-8;
@@ -75,17 +78,32 @@ impl NearestNeighbors {
 
     /// Index of the state nearest to `q` under η; `None` when empty.
     pub fn nearest(&self, q: &State) -> Option<usize> {
+        self.nearest_from(q, START_CANDIDATES)
+    }
+
+    /// [`NearestNeighbors::nearest`] with the ball bounded by the best of `start` embedding-nearest
+    /// nodes (1: the single embedding-nearest node; for the benchmark of the two schemes).
+    pub fn nearest_from(&self, q: &State, start: usize) -> Option<usize> {
         if self.states.is_empty() {
             return None;
         }
         let p = self.embed(q);
-        let c = self.tree.query(&p).nearest_one::<SquaredEuclidean<f64>>().execute().item as usize;
-        let eta_c = self.metric.distance(&self.states[c], q);
+        // the best under η of the few embedding-nearest nodes bounds the answer far tighter than
+        // the single embedding-nearest one (on a tree piled into a pocket the embedding
+        // undershoots η by up to a metre)
+        let n = std::num::NonZeroUsize::new(start.clamp(1, self.states.len())).expect("not empty");
+        let mut best = (f64::INFINITY, usize::MAX);
+        for r in self.tree.query(&p).nearest_n::<SquaredEuclidean<f64>>(n).execute() {
+            let i = r.item as usize;
+            let d = self.metric.distance(&self.states[i], q);
+            if d < best.0 || (d == best.0 && i < best.1) {
+                best = (d, i);
+            }
+        }
         let slack = 3.0 * JITTER + 1e-9;
         // jitter moves a stored point by at most sqrt(5)·JITTER
-        let r = eta_c * (1.0 + 1e-12) + slack;
+        let r = best.0 * (1.0 + 1e-12) + slack;
         let ball = self.tree.query(&p).within::<SquaredEuclidean<f64>>(r * r).unsorted().execute();
-        let mut best = (eta_c, c);
         for r in ball {
             let i = r.item as usize;
             let d = self.metric.distance(&self.states[i], q);
@@ -145,6 +163,7 @@ mod tests {
             let mut nn = NearestNeighbors::new(m);
             for s in &states { nn.add(*s); }
             for q in &queries {
+                prop_assert_eq!(nn.nearest_from(q, 1), nn.nearest(q));
                 let a = nn.nearest(q).unwrap();
                 let b = brute_force_nearest(&states, &m, q).unwrap();
                 // same node, or a node at exactly the same distance (duplicates)

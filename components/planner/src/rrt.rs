@@ -4,7 +4,7 @@
 use std::time::{Duration, Instant};
 
 use merlin_world::CollisionChecker;
-use rand::rngs::StdRng;
+use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
@@ -65,13 +65,21 @@ pub enum Failure {
         /// Which budget ended the search: `time` or `iterations`.
         limit: &'static str,
     },
+    /// A complete search (Hybrid-A*) ran out of states to expand: no path at its resolution.
+    #[error("no path: the search space was exhausted after {iterations} expansions in {seconds:.3} s")]
+    SearchExhausted {
+        /// Expansions run.
+        iterations: u64,
+        /// Wall-clock seconds used.
+        seconds: f64,
+    },
 }
 
 impl Failure {
     /// Whether the problem itself was unusable (bad numbers, start or goal outside the map or in
     /// collision), as opposed to a search that ran out of budget.
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, Failure::BudgetExhausted { .. })
+        !matches!(self, Failure::BudgetExhausted { .. } | Failure::SearchExhausted { .. })
     }
 }
 
@@ -90,8 +98,18 @@ pub struct PlanStats {
     pub shortcuts_accepted: u64,
     /// Whether geodesic guidance was in use.
     pub guided: bool,
-    /// Wall-clock seconds spent computing the guide.
+    /// Stage time: wall-clock seconds spent loading the map, set by the caller that loaded it
+    /// (`None`: not measured, e.g. a map already in memory).
+    pub load_seconds: Option<f64>,
+    /// Stage time: wall-clock seconds of the map's distance field, set by the caller.
+    pub distance_field_seconds: Option<f64>,
+    /// Stage time: wall-clock seconds spent computing the guide.
     pub guide_seconds: f64,
+    /// Stage time: wall-clock seconds of the search (to the first solution, or to the end of the
+    /// budget), the guide excluded.
+    pub search_seconds: f64,
+    /// Stage time: wall-clock seconds spent shortcutting the first solution.
+    pub shortcut_seconds: f64,
     /// Wall-clock seconds to the first solution.
     pub wall_first: Option<f64>,
     /// Wall-clock seconds of the whole call.
@@ -229,10 +247,11 @@ impl Planner {
             stats.clock_total = clock() - c0;
             return PlanOutcome { result: Err(f), first: None, stats };
         }
-        let mut rng = StdRng::seed_from_u64(seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         if let Some(star) = self.config.star {
             let elapsed = || clock() - c0;
             let result = self.search_star(problem, star, &mut rng, crate::star::Clock { deadline, elapsed: &elapsed }, &mut stats, on_edge);
+            stats.search_seconds = t0.elapsed().as_secs_f64();
             stats.wall_total = t0.elapsed().as_secs_f64();
             stats.clock_total = clock() - c0;
             return match result {
@@ -240,15 +259,22 @@ impl Planner {
                 Err(f) => PlanOutcome { result: Err(f), first: None, stats },
             };
         }
-        let found = self.search(problem, &mut rng, deadline, &mut stats, on_edge);
+        let ts = Instant::now();
+        let found = match self.config.hybrid {
+            Some(h) => self.search_hybrid(problem, h, deadline, &mut stats),
+            None => self.search(problem, &mut rng, deadline, &mut stats, on_edge),
+        };
+        stats.search_seconds = ts.elapsed().as_secs_f64() - stats.guide_seconds;
         let result = match found {
             Ok(traj) => {
                 stats.wall_first = Some(t0.elapsed().as_secs_f64());
                 stats.clock_first = Some(clock() - c0);
+                let tc = Instant::now();
                 let best = match self.config.shortcut {
                     Some(cfg) => shortcut::run(self, &problem.goal, traj.clone(), cfg, &mut rng, deadline, &mut stats),
                     None => traj.clone(),
                 };
+                stats.shortcut_seconds = tc.elapsed().as_secs_f64();
                 stats.wall_total = t0.elapsed().as_secs_f64();
                 stats.clock_total = clock() - c0;
                 return PlanOutcome { result: Ok(best), first: Some(traj), stats };
@@ -263,7 +289,7 @@ impl Planner {
     fn search(
         &self,
         problem: &Problem,
-        rng: &mut StdRng,
+        rng: &mut ChaCha8Rng,
         deadline: Instant,
         stats: &mut PlanStats,
         on_edge: &mut dyn FnMut(&TreeGrowth),
@@ -282,12 +308,13 @@ impl Planner {
         }
         let tg = Instant::now();
         let guide = cfg.guidance.and_then(|g| {
-            let r = self.robot.footprint.inner_radius();
+            let r = self.checker.footprint().inner_radius();
             Guide::new(&self.checker, (problem.start.x, problem.start.y), (goal.x, goal.y), r).map(|guide| (g, guide))
         });
         stats.guided = guide.is_some();
         stats.guide_seconds = tg.elapsed().as_secs_f64();
-        let mut best_h = guide.as_ref().map_or(f64::INFINITY, |(_, g)| g.cost_to_go(problem.start.x, problem.start.y));
+        // the start's cost-to-go is that of its way onto the guide grid
+        let mut best_h = guide.as_ref().map_or(f64::INFINITY, |(_, g)| g.path[0][2]);
         let mut best_connect = f64::INFINITY;
         let mut stall = 0u64;
         // after a steering chain, the connection is retried when its end is this much closer to
@@ -311,14 +338,15 @@ impl Planner {
             iter += 1;
             stall += 1;
             let (qs, guided) = match &guide {
-                Some((g, guide)) if rng.random_bool(g.probability) => {
+                // the guided share falls while progress along the guide has stalled
+                Some((g, guide)) if rng.random_bool(g.probability / (1.0 + g.patience.map_or(0.0, |p| stall as f64 / p))) => {
                     // the window reaches ahead of the best progress by the lookahead, scaled by
                     // the room there (short in doors, long in the open), and further back the
                     // longer progress has stalled, so that other branches can take over
                     let h0 = if best_h.is_finite() { best_h } else { guide.path[0][2] };
                     let (here, _) = guide.point_at(h0);
                     let ahead = g.lookahead * (guide.room_at(here[0], here[1]) / LOOKAHEAD_ROOM).clamp(0.5, 3.0);
-                    let back = (stall as f64 * STALL_WIDENING).min(guide.path[0][2] - h0);
+                    let back = (stall as f64 * STALL_WIDENING).min(guide.path[0][2] - h0).max(0.0);
                     let h = (h0 - rng.random_range(-back..ahead)).max(0.0);
                     let (p, dir) = guide.point_at(h);
                     (sampler.around(rng, p, dir, g.sigma, g.sigma_heading), Some((*g, ahead)))

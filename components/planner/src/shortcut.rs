@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use rand::RngExt;
-use rand::rngs::StdRng;
+use rand::rngs::ChaCha8Rng;
 
 use crate::config::Shortcut;
 use crate::control::Control;
@@ -42,7 +42,7 @@ pub fn run(
     goal: &Goal,
     traj: Trajectory,
     cfg: Shortcut,
-    rng: &mut StdRng,
+    rng: &mut ChaCha8Rng,
     deadline: Instant,
     stats: &mut PlanStats,
 ) -> Trajectory {

@@ -15,7 +15,7 @@
 use std::time::Instant;
 
 use rand::RngExt;
-use rand::rngs::StdRng;
+use rand::rngs::ChaCha8Rng;
 
 use crate::config::Star;
 use crate::metric::Metric;
@@ -100,7 +100,7 @@ impl Planner {
         &self,
         problem: &Problem,
         star: Star,
-        rng: &mut StdRng,
+        rng: &mut ChaCha8Rng,
         clock: Clock,
         stats: &mut PlanStats,
         on_edge: &mut dyn FnMut(&TreeGrowth),

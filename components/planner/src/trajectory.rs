@@ -174,6 +174,8 @@ pub enum EdgeOrigin {
     Connection,
     /// A shortcut that replaced part of the path.
     Shortcut,
+    /// A stretch of a Hybrid-A* path (its primitives and analytic expansion).
+    Search,
 }
 
 /// One edge: a control held for a duration.

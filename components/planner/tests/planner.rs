@@ -22,7 +22,7 @@ fn scene_planner(name: &str, cfg: PlannerConfig) -> (Planner, Problem) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../config/scenes/{name}.json"));
     let map = merlin_maps::load(&path, merlin_maps::LoadOptions::default()).unwrap();
     let sc = map.scene.clone().unwrap();
-    let robot = sc.robot.unwrap().to_robot(&Robot::merlin());
+    let robot = sc.robot.map_or_else(Robot::merlin, |r| r.to_robot(&Robot::merlin()));
     let checker = CollisionChecker::new(Arc::new(map.world), robot.collision_footprint());
     let problem = Problem {
         start: State::new(sc.start.x, sc.start.y, sc.start.theta, sc.start.phi),
@@ -190,4 +190,267 @@ fn rrt_star_keeps_improving_and_returns_a_drivable_trajectory() {
     let (la, lb) = (lengths(&a), lengths(&b));
     assert_eq!(la[..], lb[..la.len()]);
     assert!(lb.last() <= la.last());
+}
+
+/// Whether the segment a-b meets an occupied cell of `grid` (each blocked cell tested exactly as
+/// a closed square; written here apart from the guide's own check).
+fn crosses_occupied(grid: &merlin_world::OccupancyGrid, a: [f64; 2], b: [f64; 2]) -> Option<(usize, usize)> {
+    let res = grid.resolution;
+    let lo = |v: f64, o: f64| ((v - o) / res).floor() as isize - 1;
+    let hi = |v: f64, o: f64| ((v - o) / res).floor() as isize + 1;
+    for r in lo(a[1].min(b[1]), grid.origin[1]).max(0)..=hi(a[1].max(b[1]), grid.origin[1]).min(grid.height as isize - 1) {
+        for c in lo(a[0].min(b[0]), grid.origin[0]).max(0)..=hi(a[0].max(b[0]), grid.origin[0]).min(grid.width as isize - 1) {
+            let (c, r) = (c as usize, r as usize);
+            if grid.get(c, r) != merlin_world::Cell::Occupied {
+                continue;
+            }
+            let x0 = grid.origin[0] + c as f64 * res;
+            let y0 = grid.origin[1] + r as f64 * res;
+            // the segment's points a + t (b - a), t in [0, 1], inside [x0, x0+res] x [y0, y0+res]
+            let (mut t0, mut t1) = (0.0f64, 1.0f64);
+            let mut meets = true;
+            for (p, d, lo, hi) in [(a[0], b[0] - a[0], x0, x0 + res), (a[1], b[1] - a[1], y0, y0 + res)] {
+                if d == 0.0 {
+                    meets &= p >= lo && p <= hi;
+                } else {
+                    let (u, v) = ((lo - p) / d, (hi - p) / d);
+                    t0 = t0.max(u.min(v));
+                    t1 = t1.min(u.max(v));
+                }
+            }
+            if meets && t0 <= t1 {
+                return Some((c, r));
+            }
+        }
+    }
+    None
+}
+
+fn guide_length(g: &merlin_planner::guide::Guide) -> f64 {
+    g.path.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])).sum()
+}
+
+/// Every segment of the guide between `start` and `goal` stays off the grid's occupied cells.
+fn assert_guide_off_walls(checker: &CollisionChecker, start: (f64, f64), goal: (f64, f64), what: &str) -> Option<f64> {
+    let r = checker.footprint().inner_radius();
+    let guide = merlin_planner::guide::Guide::new(checker, start, goal, r)?;
+    let grid = checker.world().to_grid(0.1).unwrap();
+    for w in guide.path.windows(2) {
+        let (a, b) = ([w[0][0], w[0][1]], [w[1][0], w[1][1]]);
+        assert!(
+            crosses_occupied(&grid, a, b).is_none(),
+            "{what}: guide segment {a:?} -> {b:?} crosses occupied cell {:?}",
+            crosses_occupied(&grid, a, b)
+        );
+    }
+    Some(guide_length(&guide))
+}
+
+#[test]
+fn the_guide_never_crosses_a_wall_of_the_maze() {
+    // MovingAI's maze at 0.1 m cells: corridors 32 cells wide, walls one cell thin, so a coarse
+    // guide cell of 0.4 m may hold a wall between two free centres
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/maps/movingai");
+    let map =
+        merlin_maps::load(&dir.join("maze512-32-0.map"), merlin_maps::LoadOptions { cell_size: Some(0.1), ..Default::default() }).unwrap();
+    let scen_path = dir.join("maze512-32-0.map.scen");
+    let all = merlin_maps::scen::parse(&scen_path, &std::fs::read(&scen_path).unwrap()).unwrap();
+    let robot = Robot::merlin();
+    let checker = CollisionChecker::new(Arc::new(map.world), robot.collision_footprint());
+    let mut guided = 0;
+    for p in merlin_maps::scen::spread(&all, 20) {
+        let (s, g) = (p.start.centre(p.height, 0.1), p.goal.centre(p.height, 0.1));
+        let what = format!("maze line {}", p.line);
+        if let Some(len) = assert_guide_off_walls(&checker, s, g, &what) {
+            // a disc's path is no shorter than a point's 8-connected grid path, but for the
+            // octile's detour over an any-angle line (at most 8 %)
+            assert!(len >= 0.92 * p.optimal * 0.1, "{what}: guide {len:.1} m is shorter than the optimal {:.1} m", p.optimal * 0.1);
+            guided += 1;
+        }
+    }
+    assert!(guided >= 14, "only {guided} of 20 maze problems have a guide");
+}
+
+#[test]
+fn the_guide_goes_through_the_door_of_a_one_pixel_wall() {
+    // a 64 m x 12 m room at 5 cm cells split by a wall one cell thin at x = 32 m, with a 1 m door
+    // at its top: from the left half to the right half the guide must take the door (the first
+    // guide grid has cells of 0.5 m, whose centres 0.25 m either side of the wall clear the disc)
+    use merlin_world::{Cell, OccupancyGrid};
+    let (w, h, res) = (1280usize, 240usize, 0.05);
+    let mut cells = vec![Cell::Free; w * h];
+    for r in 0..h {
+        let y = (r as f64 + 0.5) * res;
+        if !(10.0..=11.0).contains(&y) {
+            cells[r * w + 640] = Cell::Occupied;
+        }
+    }
+    let grid = OccupancyGrid::new(w, h, res, [0.0, 0.0], cells).unwrap();
+    let world = World::from_grid(grid, true).unwrap();
+    let checker = CollisionChecker::new(Arc::new(world), Robot::merlin().collision_footprint());
+    for (s, g) in [((26.0, 2.0), (38.0, 2.0)), ((31.6, 6.0), (32.5, 6.0)), ((3.0, 11.0), (61.0, 1.0))] {
+        let len = assert_guide_off_walls(&checker, s, g, &format!("{s:?} -> {g:?}")).expect("the door is 1 m wide");
+        // through the door at y in [10, 11]: at least the way up to it and down again
+        let via_door = (32.0 - s.0).hypot(10.5 - s.1) + (g.0 - 32.0).hypot(10.5 - g.1);
+        assert!(len >= 0.98 * via_door, "{s:?} -> {g:?}: guide {len:.2} m, through the door {via_door:.2} m");
+    }
+}
+
+/// Checks a returned trajectory against the vehicle model (eq. 1) by code of its own: every pair
+/// of consecutive samples δt apart moves along the midpoint heading by v·δt and turns by
+/// v·tan φ / l·δt; φ stays within its limit and, while moving, within its rate; speeds within
+/// the robot's; the end lies in the goal region, heading tolerance included.
+fn assert_obeys_the_model(planner: &Planner, problem: &Problem, traj: &merlin_planner::Trajectory, what: &str) {
+    let robot = planner.robot();
+    let samples = traj.samples(robot, planner.config().dt);
+    let wrap = |a: f64| (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let mut moving = 0;
+    for (i, w) in samples.windows(2).enumerate() {
+        let (a, b) = (&w[0], &w[1]);
+        let h = b.t - a.t;
+        assert!(h >= -1e-12, "{what}: time runs back at sample {i}");
+        assert!(b.phi.abs() <= robot.max_steer + 1e-9, "{what}: |φ| {} above the limit at sample {i}", b.phi);
+        let v = b.v;
+        assert!(v <= robot.v_max + 1e-9 && -v <= robot.reverse_speed() + 1e-9, "{what}: speed {v} at sample {i}");
+        assert!(robot.reverse || v >= 0.0, "{what}: reverses at sample {i} without reverse gear");
+        if h <= 1e-12 {
+            // an instantaneous steering set (R_CR without servo time): the pose stays
+            assert!((a.x - b.x).abs() < 1e-12 && (a.y - b.y).abs() < 1e-12, "{what}: jump at sample {i}");
+            continue;
+        }
+        let theta_m = a.theta + wrap(b.theta - a.theta) / 2.0;
+        // φ ramps linearly between samples: Simpson's rule on tan φ
+        let phi_m = (a.phi + b.phi) / 2.0;
+        let (ex, ey) = (v * h * theta_m.cos(), v * h * theta_m.sin());
+        let eth = v / robot.wheelbase * h * (a.phi.tan() + 4.0 * phi_m.tan() + b.phi.tan()) / 6.0;
+        let tol = 2e-4 + 2e-3 * v.abs() * h;
+        assert!(
+            (b.x - a.x - ex).abs() <= tol && (b.y - a.y - ey).abs() <= tol,
+            "{what}: sample {i}: moved ({}, {}), model ({ex}, {ey})",
+            b.x - a.x,
+            b.y - a.y
+        );
+        let turned = wrap(b.theta - a.theta);
+        if b.phi.abs() >= robot.max_steer - 1e-12 && (a.phi - b.phi).abs() > 1e-12 {
+            // φ reached its limit inside the step (ramp, then hold): the turn lies between the
+            // turns at the step's two steering angles, whatever the ramp's rate
+            let (lo, hi) = (v / robot.wheelbase * h * a.phi.tan(), v / robot.wheelbase * h * b.phi.tan());
+            assert!(
+                turned >= lo.min(hi) - 1e-9 && turned <= lo.max(hi) + 1e-9,
+                "{what}: sample {i}: turned {turned}, model in [{lo}, {hi}]"
+            );
+        } else {
+            assert!((turned - eth).abs() <= 1e-7 + 1e-4 * eth.abs(), "{what}: sample {i}: turned {turned}, model {eth}");
+        }
+        if v != 0.0 {
+            moving += 1;
+            assert!(
+                (b.phi - a.phi).abs() <= robot.max_steer_rate * h + 1e-9,
+                "{what}: φ {} -> {} in {h} s while moving at sample {i}",
+                a.phi,
+                b.phi
+            );
+        }
+    }
+    assert!(moving > 10, "{what}: the trajectory hardly moves");
+    let end = samples.last().unwrap();
+    let g = &problem.goal;
+    assert!((end.x - g.x).hypot(end.y - g.y) <= g.pos_tol + 1e-9, "{what}: ends outside the goal's position tolerance");
+    if let Some(t) = g.yaw_tol {
+        assert!(wrap(end.theta - g.theta).abs() <= t + 1e-9, "{what}: ends {} rad off the goal heading", wrap(end.theta - g.theta));
+    }
+}
+
+#[test]
+fn every_preset_obeys_the_vehicle_model_forward_and_reverse() {
+    let mut checked = 0;
+    for (preset_name, space) in [
+        ("paper", ControlSpaceKind::Rc),
+        ("paper", ControlSpaceKind::Rcr),
+        ("default", ControlSpaceKind::Rc),
+        ("rrt-star", ControlSpaceKind::Rc),
+        ("hybrid-astar", ControlSpaceKind::Rc),
+        ("hybrid-astar", ControlSpaceKind::Rcr),
+    ] {
+        for reverse in [false, true] {
+            let mut cfg = preset(preset_name);
+            cfg.control_space = space;
+            cfg.time_limit = 30.0;
+            // RRT* on the urban scene, which it solves within a few thousand iterations
+            let scene = if cfg.star.is_some() { "urban" } else { "office" };
+            if cfg.star.is_some() {
+                cfg.max_iterations = 6_000;
+            }
+            let (planner, problem) = scene_planner(scene, cfg.clone());
+            let mut robot = planner.robot().clone();
+            robot.reverse = reverse;
+            let planner = Planner::new(robot, cfg, planner.checker().clone()).unwrap();
+            let what = format!("{preset_name} {space:?} reverse={reverse} on {scene}");
+            let out = planner.plan(&problem, 11);
+            let traj = out.result.unwrap_or_else(|e| panic!("{what}: {e}"));
+            assert_obeys_the_model(&planner, &problem, &traj, &what);
+            checked += 1;
+        }
+    }
+    // reversing out of the dead end: a trajectory with cusps
+    let (planner, problem) = dead_end(true);
+    let traj = planner.plan(&problem, 3).result.unwrap();
+    assert!(traj.samples(planner.robot(), planner.config().dt).iter().any(|s| s.v < 0.0), "the dead end is left in reverse");
+    assert_obeys_the_model(&planner, &problem, &traj, "dead end");
+    // Hybrid-A* parks: arcs, lines and cusps
+    let (planner, problem) = scene_planner("hard/parking", preset("hybrid-astar"));
+    let traj = planner.plan(&problem, 1).result.unwrap();
+    assert_obeys_the_model(&planner, &problem, &traj, "hybrid-astar parking");
+    assert_eq!(checked, 12);
+}
+
+#[test]
+fn reeds_shepp_and_dubins_lengths_equal_ompls() {
+    // 10,000 random pose pairs, near and far, at two turning radii: merlin's shortest curve
+    // against OMPL's ReedsSheppStateSpace / DubinsStateSpace distance (pip ompl), within 1e-6
+    use merlin_planner::steer::{dubins, reeds_shepp};
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(5);
+    let mut lines = String::new();
+    let mut ours = Vec::new();
+    for i in 0..10_000 {
+        let rho = if i % 2 == 0 { 0.52 } else { 1.5 };
+        let reach = if i % 3 == 0 { 0.5 } else { 10.0 };
+        let mut pose = || {
+            (
+                rng.random_range(-reach..reach),
+                rng.random_range(-reach..reach),
+                rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+            )
+        };
+        let (a, b) = (pose(), pose());
+        let rs = reeds_shepp::paths(a, b, rho).first().map_or(f64::NAN, |c| c.length());
+        let du = dubins::paths(a, b, rho).first().map_or(f64::NAN, |c| c.length());
+        ours.push((rs, du, a, b, rho));
+        lines.push_str(&format!("{rho:?} {:?} {:?} {:?} {:?} {:?} {:?}\n", a.0, a.1, a.2, b.0, b.1, b.2));
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ompl_curves.py");
+    let mut child = std::process::Command::new("python3")
+        .arg(&script)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("python3 runs");
+    use std::io::Write;
+    child.stdin.take().unwrap().write_all(lines.as_bytes()).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "OMPL's script failed (pip install ompl==2.0.1)");
+    let text = String::from_utf8(out.stdout).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows.len(), ours.len(), "one OMPL row per pair");
+    let mut worst = (0.0f64, 0.0f64);
+    for (row, (rs, du, a, b, rho)) in rows.iter().zip(&ours) {
+        let v: Vec<f64> = row.split_whitespace().map(|x| x.parse().unwrap()).collect();
+        for (name, mine, theirs, w) in [("Reeds-Shepp", *rs, v[0], &mut worst.0), ("Dubins", *du, v[1], &mut worst.1)] {
+            let rel = (mine - theirs).abs() / theirs.max(1e-9);
+            *w = w.max(rel);
+            assert!(rel <= 1e-6, "{name} {a:?} -> {b:?} at rho {rho}: merlin {mine}, OMPL {theirs}");
+        }
+    }
+    println!("largest relative difference to OMPL: Reeds-Shepp {:.1e}, Dubins {:.1e}", worst.0, worst.1);
 }

@@ -9,7 +9,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use merlin_planner::{ConfigError, PlannerConfig};
-use rand::rngs::StdRng;
+use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -184,11 +184,11 @@ fn evaluate_all(t: &Tuning, genomes: &[Genome], evaluate: &Evaluate, on_trial: &
         .collect()
 }
 
-fn tournament<'a>(pop: &'a [Scored], size: usize, rng: &mut StdRng) -> &'a Scored {
+fn tournament<'a>(pop: &'a [Scored], size: usize, rng: &mut ChaCha8Rng) -> &'a Scored {
     (0..size).map(|_| &pop[rng.random_range(0..pop.len())]).min_by(|a, b| a.cost.total_cmp(&b.cost)).unwrap_or(&pop[0])
 }
 
-fn child(a: &Genome, b: &Genome, op: &Operators, rng: &mut StdRng) -> Genome {
+fn child(a: &Genome, b: &Genome, op: &Operators, rng: &mut ChaCha8Rng) -> Genome {
     let mut g = *a;
     if rng.random_bool(op.crossover) {
         for i in 0..GENES.len() {
@@ -215,7 +215,7 @@ fn by_cost(pop: &mut [Scored]) {
 /// every generation.
 pub fn run(t: &Tuning, evaluate: &Evaluate, on_trial: &(dyn Fn() + Sync), on_generation: &mut dyn FnMut(&Generation)) -> Outcome {
     let op = t.operators;
-    let mut rng = StdRng::seed_from_u64(t.seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(t.seed);
     let mut genomes = vec![encode(&t.base)];
     while genomes.len() < op.population {
         let mut g = [0.0; GENES.len()];

@@ -18,12 +18,15 @@ pub struct DistanceField {
     pub origin: [f64; 2],
     /// Distance [m] from each cell centre to the nearest blocked cell centre (infinite if none).
     pub dist: Vec<f32>,
+    /// Wall-clock seconds the computation took (a stage time `merlin plan` reports).
+    pub seconds: f64,
 }
 
 impl DistanceField {
     /// Computes the field of `blocked` (`width * height` flags, row-major from the bottom).
     pub fn compute(width: usize, height: usize, resolution: f64, origin: [f64; 2], blocked: &[bool]) -> Self {
         assert_eq!(blocked.len(), width * height, "blocked mask size");
+        let t0 = std::time::Instant::now();
         const INF: f64 = 1e20;
         let mut sq: Vec<f64> = blocked.iter().map(|&b| if b { 0.0 } else { INF }).collect();
         let n = width.max(height);
@@ -46,7 +49,7 @@ impl DistanceField {
             line.copy_from_slice(&d[..width]);
         }
         let dist = sq.iter().map(|&s| if s >= INF / 2.0 { f32::INFINITY } else { (s.sqrt() * resolution) as f32 }).collect();
-        Self { width, height, resolution, origin, dist }
+        Self { width, height, resolution, origin, dist, seconds: t0.elapsed().as_secs_f64() }
     }
 
     /// Stored distance of the cell holding (x, y), or `None` outside the raster.
@@ -56,6 +59,24 @@ impl DistanceField {
         let r = (y - self.origin[1]) / self.resolution;
         if c >= 0.0 && r >= 0.0 && (c as usize) < self.width && (r as usize) < self.height {
             Some(self.dist[r as usize * self.width + c as usize] as f64)
+        } else {
+            None
+        }
+    }
+
+    /// A lower bound [m] of the distance from (x, y) to the obstacles, or `None` outside the
+    /// raster: the stored value of its cell, less the point's distance to the cell's centre, less
+    /// half a cell diagonal (every obstacle point lies within half a diagonal of a blocked cell's
+    /// centre). Tighter than `at - slack` wherever the point is near its cell's centre.
+    #[inline]
+    pub fn lower_bound(&self, x: f64, y: f64) -> Option<f64> {
+        let c = (x - self.origin[0]) / self.resolution;
+        let r = (y - self.origin[1]) / self.resolution;
+        if c >= 0.0 && r >= 0.0 && (c as usize) < self.width && (r as usize) < self.height {
+            let d = self.dist[r as usize * self.width + c as usize] as f64;
+            let (u, v) = (c - c.floor() - 0.5, r - r.floor() - 0.5);
+            let off = (u * u + v * v).sqrt() * self.resolution;
+            Some(d - off - self.resolution * std::f64::consts::FRAC_1_SQRT_2)
         } else {
             None
         }
@@ -121,6 +142,28 @@ mod tests {
                 let got = df.dist[r * w + c] as f64;
                 if best.is_infinite() { prop_assert!(got.is_infinite()); } else { prop_assert!((got - best).abs() < 1e-5, "cell ({c},{r}) {got} vs {best}"); }
             }}
+        }
+
+        #[test]
+        fn lower_bound_never_exceeds_the_distance_to_a_blocked_square(w in 1usize..12, h in 1usize..12, seed in any::<u64>(),
+                                                                     pts in prop::collection::vec((0.0f64..1.0, 0.0f64..1.0), 20)) {
+            let mut s = seed;
+            let blocked: Vec<bool> = (0..w * h).map(|_| { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 60) < 3 }).collect();
+            let res = 0.5;
+            let df = DistanceField::compute(w, h, res, [1.0, -2.0], &blocked);
+            for (u, v) in pts {
+                let (x, y) = (1.0 + u * w as f64 * res, -2.0 + v * h as f64 * res);
+                let Some(lb) = df.lower_bound(x, y) else { continue };
+                // the exact distance from (x, y) to the nearest blocked cell, as a square
+                let mut exact = f64::INFINITY;
+                for r in 0..h { for c in 0..w { if blocked[r * w + c] {
+                    let (x0, y0) = (1.0 + c as f64 * res, -2.0 + r as f64 * res);
+                    let dx = (x0 - x).max(0.0).max(x - x0 - res);
+                    let dy = (y0 - y).max(0.0).max(y - y0 - res);
+                    exact = exact.min(dx.hypot(dy));
+                }}}
+                prop_assert!(lb <= exact + 1e-9, "({x}, {y}): bound {lb} above the distance {exact}");
+            }
         }
     }
 }

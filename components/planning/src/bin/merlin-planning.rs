@@ -9,7 +9,8 @@
 //! inputs with the same seed reproduces the same trajectories.
 //!
 //! Status codes: 1 planning, 2 trajectory published, 3 replanning (map changed),
-//! 4 replanning (tracker asked), 10 waiting for map or odometry, 20 goal rejected, 21 no
+//! 4 replanning (tracker asked), 5 the start lies within the extra margin only (this plan keeps
+//! the robot's own safety margin), 10 waiting for map or odometry, 20 goal rejected, 21 no
 //! solution, 900 bad message.
 
 use std::collections::VecDeque;
@@ -109,6 +110,8 @@ struct Job {
     trigger_ns: u64,
     start: VehicleState,
     started: Instant,
+    /// The footprint the search checked (the extra margin dropped when the start lay in it).
+    footprint: merlin_world::Footprint,
 }
 
 fn run(a: &Args) -> Result<()> {
@@ -267,7 +270,29 @@ fn run(a: &Args) -> Result<()> {
                 // the servo may stand beyond the planner's steering range (the tracker's reserve)
                 let phi = s.phi.clamp(-robot.max_steer, robot.max_steer);
                 let problem = Problem { start: State::new(s.pose.x, s.pose.y, s.pose.theta, phi), goal: target };
-                match p.validate_problem(&problem) {
+                // a start that collides only within the extra margin (the robot stands there, and
+                // its own safety margin is free) is planned from with the robot's own margin
+                let own_margin = || {
+                    let mut r = p.robot().clone();
+                    r.safety_margin = (r.safety_margin - a.extra_margin).max(0.0);
+                    let checker = CollisionChecker::new(p.checker().world().clone(), r.collision_footprint());
+                    Planner::new(r, p.config().clone(), checker).ok()
+                };
+                let (checked, p) = match p.validate_problem(&problem) {
+                    Err(merlin_planner::Failure::StartInCollision(..)) if a.extra_margin > 0.0 => match own_margin() {
+                        Some(q) if q.validate_problem(&problem).is_ok() => {
+                            node.status_always(
+                                Level::Warn,
+                                5,
+                                "the start lies within the extra margin only: this plan keeps the robot's own safety margin",
+                            );
+                            (Ok(()), q)
+                        }
+                        _ => (p.validate_problem(&problem), p.clone()),
+                    },
+                    r => (r, p.clone()),
+                };
+                match checked {
                     Err(f) => {
                         node.status_always(Level::Error, 20, &format!("goal rejected: {f}"));
                         wanted = None;
@@ -303,7 +328,8 @@ fn run(a: &Args) -> Result<()> {
                             1,
                             &format!("planning (seed {seed}{how}; start stamped {}, map stamped {map_ns})", s.header.stamp_ns),
                         );
-                        job = Some(Job { result: rx, goal: g, seed, why, trigger_ns, start: s, started: Instant::now() });
+                        let footprint = *p.checker().footprint();
+                        job = Some(Job { result: rx, goal: g, seed, why, trigger_ns, start: s, started: Instant::now(), footprint });
                         wanted = None;
                         retry_from = None;
                     }
@@ -339,7 +365,12 @@ fn run(a: &Args) -> Result<()> {
                     node.status(Level::Ok, 1, "a search for a superseded goal ended: result dropped");
                 }
                 (Some(j), Some(p), Ok(traj))
-                    if first_collision(p.checker(), &to_points(&traj.samples(p.robot(), p.config().dt)), 0).is_some() =>
+                    if first_collision(
+                        &CollisionChecker::new(p.checker().world().clone(), j.footprint),
+                        &to_points(&traj.samples(p.robot(), p.config().dt)),
+                        0,
+                    )
+                    .is_some() =>
                 {
                     // the map changed while this search ran, and the result crosses what was found
                     node.status_always(Level::Warn, 3, &format!("plan {plan_id} collides with the map updated meanwhile; replanning"));
