@@ -17,19 +17,8 @@ fn check_map_plan(map: &str, start: &str, goal: &str, extra: &[&str]) {
     let cell = extra.iter().position(|a| *a == "--cell-size").map(|i| extra[i + 1].parse().unwrap());
     let loaded = merlin_maps::load(&common::root().join(map), LoadOptions { unknown_is_obstacle: true, cell_size: cell }).unwrap();
     let Geometry::Grid { grid, .. } = &loaded.world.geometry else { panic!("a grid") };
-    let poly: Vec<(f64, f64)> =
-        rep["robot"]["footprint"].as_array().unwrap().iter().map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap())).collect();
-    let (xs, ys): (Vec<f64>, Vec<f64>) = poly.iter().copied().unzip();
-    let (xmin, xmax) = (xs.iter().cloned().fold(f64::INFINITY, f64::min), xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
-    let (ymin, ymax) = (ys.iter().cloned().fold(f64::INFINITY, f64::min), ys.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
     // points covering the (rectangular) footprint every 1 cm, edges included
-    let mut pts = Vec::new();
-    let (nx, ny) = (((xmax - xmin) / 0.01).ceil() as usize, ((ymax - ymin) / 0.01).ceil() as usize);
-    for i in 0..=nx {
-        for j in 0..=ny {
-            pts.push((xmin + (xmax - xmin) * i as f64 / nx as f64, ymin + (ymax - ymin) * j as f64 / ny as f64));
-        }
-    }
+    let pts = common::footprint_points(&rep);
     let traj = rep["trajectory"].as_array().unwrap();
     let f = |p: &Value, k: &str| p[k].as_f64().unwrap();
     // every state, and poses interpolated between consecutive states at most 2 cm apart

@@ -158,19 +158,7 @@ fn check_hard_scene(name: &str, preset: &str) -> Value {
         common::plan_json(&["--map", &path, "--preset", preset, "--seed", "5", "--time-limit", "900", "--max-iterations", "300000"]);
     assert_eq!(code, 0, "{name}/{preset}: {}", rep["reason"]);
     let (scene, shapes) = load_scene(&format!("hard/{name}"));
-    let poly: Vec<(f64, f64)> =
-        rep["robot"]["footprint"].as_array().unwrap().iter().map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap())).collect();
-    let (xs, ys): (Vec<f64>, Vec<f64>) = poly.iter().copied().unzip();
-    let lo = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
-    let hi = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let (fx0, fx1, fy0, fy1) = (lo(&xs), hi(&xs), lo(&ys), hi(&ys));
-    let mut pts = Vec::new();
-    let (nx, ny) = (((fx1 - fx0) / 0.01).ceil() as usize, ((fy1 - fy0) / 0.01).ceil() as usize);
-    for i in 0..=nx {
-        for j in 0..=ny {
-            pts.push((fx0 + (fx1 - fx0) * i as f64 / nx as f64, fy0 + (fy1 - fy0) * j as f64 / ny as f64));
-        }
-    }
+    let pts = common::footprint_points(&rep);
     let b = &scene["bounds"];
     let (x0, x1, y0, y1) =
         (b["xmin"].as_f64().unwrap(), b["xmax"].as_f64().unwrap(), b["ymin"].as_f64().unwrap(), b["ymax"].as_f64().unwrap());

@@ -58,3 +58,22 @@ pub fn plan_json(args: &[&str]) -> (i32, serde_json::Value) {
         .unwrap_or_else(|e| panic!("no JSON ({e}) from {all:?}: stdout {text} stderr {}", String::from_utf8_lossy(&out.stderr)));
     (code, v)
 }
+
+/// Points covering the (rectangular) footprint of a `merlin plan --json` report every centimetre,
+/// edges included, in `base_link`: the bounding box of its `robot.footprint` polygon.
+pub fn footprint_points(rep: &serde_json::Value) -> Vec<(f64, f64)> {
+    let poly: Vec<(f64, f64)> =
+        rep["robot"]["footprint"].as_array().unwrap().iter().map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap())).collect();
+    let (xs, ys): (Vec<f64>, Vec<f64>) = poly.iter().copied().unzip();
+    let lo = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let (xmin, xmax, ymin, ymax) = (lo(&xs), hi(&xs), lo(&ys), hi(&ys));
+    let (nx, ny) = (((xmax - xmin) / 0.01).ceil() as usize, ((ymax - ymin) / 0.01).ceil() as usize);
+    let mut pts = Vec::with_capacity((nx + 1) * (ny + 1));
+    for i in 0..=nx {
+        for j in 0..=ny {
+            pts.push((xmin + (xmax - xmin) * i as f64 / nx as f64, ymin + (ymax - ymin) * j as f64 / ny as f64));
+        }
+    }
+    pts
+}

@@ -71,8 +71,8 @@ impl Guide {
         let cols = (b.width() / cell).ceil() as usize;
         let rows = (b.height() / cell).ceil() as usize;
         let grid = CoarseGrid { cols, rows, cell, origin: [b.xmin, b.ymin] };
-        // a coarse cell is a node when the disc at its centre is free for certain (the field less
-        // its uncertainty band); its room is what is left beyond the disc
+        // a coarse cell is a node when the disc at its centre is free for certain (by the field's
+        // lower bound of the distance); its room is what is left beyond the disc
         let room = grid.rooms(w, clearance);
         let free = |i: usize| room[i].is_some();
         // Dijkstra from the goal over every reachable free cell, so that every such cell carries
@@ -303,7 +303,7 @@ impl CoarseGrid {
 /// Whether the segment a-b crosses no blocked cell of the world's distance field (exactly: every
 /// blocked cell near it is tested as a square) and a disc of radius `clearance` may fit along it
 /// (the field's value plus its uncertainty band reaches `clearance` every quarter cell).
-pub(crate) fn segment_clear(w: &World, a: [f64; 2], b: [f64; 2], clearance: f64) -> bool {
+fn segment_clear(w: &World, a: [f64; 2], b: [f64; 2], clearance: f64) -> bool {
     let f = &w.field;
     let res = f.resolution;
     let len = (b[0] - a[0]).hypot(b[1] - a[1]);
@@ -334,7 +334,7 @@ pub(crate) fn segment_clear(w: &World, a: [f64; 2], b: [f64; 2], clearance: f64)
 }
 
 /// Whether the segment a-b meets the closed box [x0, y0, x1, y1] (slab test).
-pub(crate) fn segment_meets_box(a: [f64; 2], b: [f64; 2], bx: [f64; 4]) -> bool {
+fn segment_meets_box(a: [f64; 2], b: [f64; 2], bx: [f64; 4]) -> bool {
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
     for axis in 0..2 {
         let d = b[axis] - a[axis];

@@ -69,10 +69,7 @@ pub fn truncate(curve: &Curve, max_len: f64) -> Curve {
 
 /// Where `curve` ends when driven from `from`.
 pub fn curve_end(from: (f64, f64, f64), curve: &Curve) -> (f64, f64, f64) {
-    let (x, y, p) = steer::endpoint(&curve.segments);
-    let (s, c) = from.2.sin_cos();
-    let r = curve.rho;
-    (from.0 + r * (x * c - y * s), from.1 + r * (x * s + y * c), crate::state::wrap_angle(from.2 + p))
+    steer::pose_after(from, &curve.segments, curve.rho)
 }
 
 fn state(p: (f64, f64, f64)) -> State {
@@ -85,7 +82,7 @@ impl Planner {
     }
 
     /// Whether `curve` driven from `from` stays free at every δt state.
-    fn curve_free(&self, from: (f64, f64, f64), curve: &Curve, stats: &mut PlanStats) -> bool {
+    pub(crate) fn curve_free(&self, from: (f64, f64, f64), curve: &Curve, stats: &mut PlanStats) -> bool {
         self.edges_valid(&state(from), &self.curve_edges_of(curve, 0.0), stats).is_some()
     }
 

@@ -52,16 +52,20 @@ impl DistanceField {
         Self { width, height, resolution, origin, dist, seconds: t0.elapsed().as_secs_f64() }
     }
 
+    /// The index of the cell holding (x, y) and the point's position in cell units, or `None`
+    /// outside the raster.
+    #[inline]
+    fn locate(&self, x: f64, y: f64) -> Option<(usize, f64, f64)> {
+        let c = (x - self.origin[0]) / self.resolution;
+        let r = (y - self.origin[1]) / self.resolution;
+        (c >= 0.0 && r >= 0.0 && (c as usize) < self.width && (r as usize) < self.height)
+            .then(|| (r as usize * self.width + c as usize, c, r))
+    }
+
     /// Stored distance of the cell holding (x, y), or `None` outside the raster.
     #[inline]
     pub fn at(&self, x: f64, y: f64) -> Option<f64> {
-        let c = (x - self.origin[0]) / self.resolution;
-        let r = (y - self.origin[1]) / self.resolution;
-        if c >= 0.0 && r >= 0.0 && (c as usize) < self.width && (r as usize) < self.height {
-            Some(self.dist[r as usize * self.width + c as usize] as f64)
-        } else {
-            None
-        }
+        self.locate(x, y).map(|(i, _, _)| self.dist[i] as f64)
     }
 
     /// A lower bound [m] of the distance from (x, y) to the obstacles, or `None` outside the
@@ -70,16 +74,10 @@ impl DistanceField {
     /// centre). Tighter than `at - slack` wherever the point is near its cell's centre.
     #[inline]
     pub fn lower_bound(&self, x: f64, y: f64) -> Option<f64> {
-        let c = (x - self.origin[0]) / self.resolution;
-        let r = (y - self.origin[1]) / self.resolution;
-        if c >= 0.0 && r >= 0.0 && (c as usize) < self.width && (r as usize) < self.height {
-            let d = self.dist[r as usize * self.width + c as usize] as f64;
-            let (u, v) = (c - c.floor() - 0.5, r - r.floor() - 0.5);
-            let off = (u * u + v * v).sqrt() * self.resolution;
-            Some(d - off - self.resolution * std::f64::consts::FRAC_1_SQRT_2)
-        } else {
-            None
-        }
+        let (i, c, r) = self.locate(x, y)?;
+        let (u, v) = (c - c.floor() - 0.5, r - r.floor() - 0.5);
+        let off = (u * u + v * v).sqrt() * self.resolution;
+        Some(self.dist[i] as f64 - off - self.resolution * std::f64::consts::FRAC_1_SQRT_2)
     }
 
     /// Half-width of the uncertainty band of a lookup: `res * sqrt 2` (see the module docs).

@@ -107,6 +107,11 @@ impl Planner {
             if near || expansions.is_multiple_of(h.analytic_every as u64) {
                 stats.connect_attempts += 1;
                 for curve in steer::curves(robot, pose, (goal.x, goal.y, goal.theta)).into_iter().take(3) {
+                    // the curve alone first: the whole path from the start is driven and checked
+                    // only for a curve that is free itself
+                    if !self.curve_free(pose, &curve, stats) {
+                        continue;
+                    }
                     if let Some(t) = self.hybrid_trajectory(problem, &nodes, id, Some(&curve), stats) {
                         return Ok(t);
                     }

@@ -41,18 +41,7 @@ impl Primitives {
 
     /// The pose reached from `from` after `s` metres (signed) of `turn`.
     pub fn pose_along(&self, from: (f64, f64, f64), turn: Turn, s: f64) -> (f64, f64, f64) {
-        let (x, y, th) = from;
-        match turn {
-            Turn::Straight => (x + s * th.cos(), y + s * th.sin(), th),
-            Turn::Left => {
-                let a = s / self.rho;
-                (x + self.rho * ((th + a).sin() - th.sin()), y - self.rho * ((th + a).cos() - th.cos()), crate::state::wrap_angle(th + a))
-            }
-            Turn::Right => {
-                let a = s / self.rho;
-                (x - self.rho * ((th - a).sin() - th.sin()), y + self.rho * ((th - a).cos() - th.cos()), crate::state::wrap_angle(th - a))
-            }
-        }
+        crate::steer::pose_after(from, &[(turn, s / self.rho)], self.rho)
     }
 }
 

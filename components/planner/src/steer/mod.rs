@@ -145,6 +145,13 @@ fn steer_at_standstill(out: &mut Vec<Edge>, phi: &mut f64, target: f64, robot: &
     *phi = target;
 }
 
+/// Where `segments` (in units of `rho`, as in [`Curve`]) end when driven from `from`.
+pub fn pose_after(from: (f64, f64, f64), segments: &[(Turn, f64)], rho: f64) -> (f64, f64, f64) {
+    let (x, y, p) = endpoint(segments);
+    let (s, c) = from.2.sin_cos();
+    (from.0 + rho * (x * c - y * s), from.1 + rho * (x * s + y * c), crate::state::wrap_angle(from.2 + p))
+}
+
 /// Pose of a state as a tuple.
 pub fn pose(s: &State) -> (f64, f64, f64) {
     (s.x, s.y, s.theta)

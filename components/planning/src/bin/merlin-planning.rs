@@ -157,6 +157,9 @@ fn run(a: &Args) -> Result<()> {
     let mut attempts = 0u32;
     let mut plan_id = 0u64;
     let mut current: Option<Trajectory> = None;
+    // the footprint the current trajectory was planned for (the extra margin dropped when its
+    // start lay in it): a new map is checked against that
+    let mut current_footprint = robot.collision_footprint();
     let mut at = 0usize;
     node.status(Level::Warn, 10, "waiting for the map and odometry");
 
@@ -183,7 +186,8 @@ fn run(a: &Args) -> Result<()> {
             }) {
                 Ok(p) => {
                     if let Some(t) = &current
-                        && let Some(i) = first_collision(p.checker(), &t.points, at)
+                        && let Some(i) =
+                            first_collision(&CollisionChecker::new(p.checker().world().clone(), current_footprint), &t.points, at)
                     {
                         let (x, y) = (t.points[i].x, t.points[i].y);
                         node.status_always(
@@ -279,7 +283,7 @@ fn run(a: &Args) -> Result<()> {
                     Planner::new(r, p.config().clone(), checker).ok()
                 };
                 let (checked, p) = match p.validate_problem(&problem) {
-                    Err(merlin_planner::Failure::StartInCollision(..)) if a.extra_margin > 0.0 => match own_margin() {
+                    Err(f @ merlin_planner::Failure::StartInCollision(..)) if a.extra_margin > 0.0 => match own_margin() {
                         Some(q) if q.validate_problem(&problem).is_ok() => {
                             node.status_always(
                                 Level::Warn,
@@ -288,7 +292,7 @@ fn run(a: &Args) -> Result<()> {
                             );
                             (Ok(()), q)
                         }
-                        _ => (p.validate_problem(&problem), p.clone()),
+                        _ => (Err(f), p.clone()),
                     },
                     r => (r, p.clone()),
                 };
@@ -396,6 +400,7 @@ fn run(a: &Args) -> Result<()> {
                     );
                     at = 0;
                     current = Some(msg);
+                    current_footprint = j.footprint;
                 }
                 (Some(j), Some(_), Err(f)) => {
                     attempts += 1;
