@@ -599,15 +599,14 @@ fn heartbeat_pids(prefix: &str, nodes: usize) -> std::collections::BTreeMap<Stri
     seen
 }
 
-/// The shared-memory files a process maps, with their mode and owner.
+/// The shared-memory files a process maps (`merlin_launch::procfs`, as fault injection reads
+/// them), with their mode and owner.
 fn shm_of(pid: u32) -> Vec<(String, u32, u32)> {
     use std::os::unix::fs::MetadataExt;
-    let maps = std::fs::read_to_string(format!("/proc/{pid}/maps")).unwrap_or_default();
-    let mut files: Vec<String> =
-        maps.lines().filter_map(|l| l.split_whitespace().nth(5)).filter(|p| p.starts_with("/dev/shm/")).map(String::from).collect();
-    files.sort();
-    files.dedup();
-    files.into_iter().filter_map(|f| std::fs::metadata(&f).ok().map(|m| (f, m.mode() & 0o777, m.uid()))).collect()
+    merlin_launch::procfs::mapped_shm(pid)
+        .into_iter()
+        .filter_map(|f| std::fs::metadata(&f).ok().map(|m| (f.display().to_string(), m.mode() & 0o777, m.uid())))
+        .collect()
 }
 
 #[test]

@@ -14,29 +14,19 @@
 //! - `merlin record FILE`: every bus message to MCAP; `merlin replay FILE`: back onto the bus.
 //! - `merlin viz FILE --save OUT.rrd`: a recording as a Rerun file.
 //!
+//! It only parses and dispatches: the graph's runtime is `merlin-launch`, every evaluation
+//! (planning trials, the tracker's closed loop, tuning, the bus benchmarks, `merlin run`'s judged
+//! drive) `merlin-evaluation`; `commands` holds the few commands that are a screenful of glue.
+//!
 //! Exit status: 0 success, 2 no solution, 1 bad input (message on stderr).
 
-mod bench;
-mod bench_bus;
-mod bench_link;
-mod bench_load;
-mod bench_track;
-mod certs;
-mod clock;
-mod faults;
-mod graph;
-mod ompl_log;
-mod problem;
-mod recording;
-mod report;
-mod run;
-mod supervisor;
-mod svg;
-mod tune;
+mod commands;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use commands::{certs, goal, launch, plan, recording, run};
+use merlin_evaluation::{bench, bench_bus, bench_link, bench_load, bench_track, tune};
 
 /// merlin: kinodynamic RRT planning for car-like robots (Hess, Kempf, Schilling 2013) and the
 /// navigation stack around it.
@@ -50,7 +40,7 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Plan one trajectory.
-    Plan(problem::PlanArgs),
+    Plan(plan::PlanArgs),
     /// Run seeded trials on scenes and report the paper's criteria.
     Bench(bench::BenchArgs),
     /// Tune the planner's parameters with a genetic algorithm on scenes; write the tuned preset.
@@ -66,11 +56,11 @@ enum Command {
     /// Make a test certificate authority, certificates and Zenoh TLS configurations (robot, operator, monitor).
     Certs(certs::CertsArgs),
     /// Run the whole graph with the simulated rover and drive to the goal.
-    Run(Box<run::RunArgs>),
+    Run(Box<run::RunCommand>),
     /// Start and supervise a process graph from a file.
-    Launch(run::LaunchArgs),
+    Launch(launch::LaunchArgs),
     /// Send a goal to a running graph.
-    Goal(run::GoalArgs),
+    Goal(goal::GoalArgs),
     /// Record every message of a running graph to an MCAP file.
     Record(merlin_recorder::cli::RecordArgs),
     /// Republish a recording on the bus at its recorded timing, optionally leaving out nodes that run live.
@@ -90,7 +80,7 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Command::Plan(a) => problem::run_plan(&a),
+        Command::Plan(a) => plan::run(&a),
         Command::Bench(a) => bench::run_bench(&a),
         Command::Tune(a) => tune::run_tune(&a),
         Command::BenchTrack(a) => bench_track::run_bench_track(&a),
@@ -98,9 +88,9 @@ fn main() -> ExitCode {
         Command::BenchLoad(a) => bench_load::run_bench_load(&a),
         Command::BenchLink(a) => bench_link::run_bench_link(&a),
         Command::Certs(a) => certs::run_certs(&a),
-        Command::Run(a) => run::run_run(&a),
-        Command::Launch(a) => run::run_launch(&a),
-        Command::Goal(a) => run::run_goal(&a),
+        Command::Run(a) => run::run(&a),
+        Command::Launch(a) => launch::run(&a),
+        Command::Goal(a) => goal::run(&a),
         Command::Record(a) => recording::record(&a),
         Command::Replay(a) => recording::replay(&a),
         Command::Viz(a) => recording::viz(&a),

@@ -32,6 +32,40 @@ pub const TUNE: &str = include_str!("../../../config/tune.toml");
 /// The shipped robot.
 const MERLIN: &str = include_str!("../../../config/robot/merlin.toml");
 
+/// The office scene (`config/scenes/office.json`): `merlin run`'s map when none is given, and
+/// the bus benchmarks' world.
+pub const OFFICE_SCENE: &str = include_str!("../../../config/scenes/office.json");
+
+/// A compiled-in node settings file: its path in the repository (for error messages) and its text.
+pub type Shipped = (&'static str, &'static str);
+
+/// The tracker's settings (`config/nodes/tracking.toml`, table `[tracking]`).
+pub const TRACKING: Shipped = ("config/nodes/tracking.toml", include_str!("../../../config/nodes/tracking.toml"));
+
+/// The simulated rover's settings (`config/nodes/sim.toml`, table `[sim]`).
+pub const SIM: Shipped = ("config/nodes/sim.toml", include_str!("../../../config/nodes/sim.toml"));
+
+/// Reads table `[table]` of `path`, or of the shipped file when no path is given.
+pub fn node_table<T: serde::de::DeserializeOwned>(path: Option<&Path>, table_name: &str, shipped: Shipped) -> Result<T> {
+    table(path, table_name, shipped.0, shipped.1)
+}
+
+/// Parses a pose option `X,Y,THETA` [m, m, rad]; errors name the option `--{what}`.
+pub fn parse_pose(what: &str, s: &str) -> Result<(f64, f64, f64)> {
+    let v: Vec<&str> = s.split(',').map(str::trim).collect();
+    if v.len() != 3 {
+        return Err(anyhow!("--{what}: expected X,Y,THETA, got {s:?}"));
+    }
+    let mut out = [0.0; 3];
+    for (i, (t, name)) in v.iter().zip(["X", "Y", "THETA"]).enumerate() {
+        out[i] = t.parse::<f64>().map_err(|_| anyhow!("--{what}: {name} is not a number: {t:?}"))?;
+        if !out[i].is_finite() {
+            return Err(anyhow!("--{what}: {name} must be finite, got {t}"));
+        }
+    }
+    Ok((out[0], out[1], out[2]))
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PlannerFile {
@@ -99,6 +133,14 @@ mod tests {
         }
         robot(None).unwrap();
         assert!(planner("nope", None).unwrap_err().to_string().contains("unknown preset"));
+    }
+
+    #[test]
+    fn poses_parse_and_errors_name_the_option() {
+        assert_eq!(parse_pose("goal", "1, -2.5,0.3").unwrap(), (1.0, -2.5, 0.3));
+        assert!(parse_pose("goal", "1,2").unwrap_err().to_string().contains("--goal"));
+        assert!(parse_pose("start", "1,x,0").unwrap_err().to_string().contains("Y is not a number"));
+        assert!(parse_pose("start", "1,inf,0").unwrap_err().to_string().contains("finite"));
     }
 
     #[test]

@@ -39,7 +39,7 @@ pub mod trajectory;
 
 pub use config::{ControlSpaceKind, GoalCheck, PlannerConfig};
 pub use metric::Metric;
-pub use metrics::{PlanMetrics, TrialSummary};
+pub use metrics::PlanMetrics;
 pub use robot::Robot;
 pub use rrt::{Failure, PlanOutcome, PlanStats, Planner, Problem, TreeGrowth};
 pub use state::{Goal, State};

@@ -202,3 +202,22 @@ impl TrackerConfig {
         if e.is_empty() { Ok(()) } else { Err(e.join("; ")) }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config() -> TrackerConfig {
+        merlin_presets::node_table(None, "tracking", merlin_presets::TRACKING).unwrap()
+    }
+
+    #[test]
+    fn the_config_names_a_bad_field() {
+        let mut cfg = config();
+        cfg.correction.rejoin_max = 0.1;
+        cfg.feedback.decel = f64::NAN;
+        let e = cfg.validate().unwrap_err();
+        assert!(e.contains("tracking.correction.rejoin_max") && e.contains("tracking.feedback.decel"), "{e}");
+        assert!(config().validate().is_ok());
+    }
+}

@@ -1,5 +1,5 @@
 //! merlin's trajectory tracking (no I/O): the paper's proposed three-stage position correction,
-//! the usual baselines, and a closed loop with the simulated rover to measure them.
+//! and the usual baselines.
 //!
 //! - Stage 1 ([`feedback`]): feedback on cross-track, heading and along-track error around the
 //!   planned controls, the speed regulated in curves and toward cusps and the goal.
@@ -13,13 +13,12 @@
 //! Reverse segments and cusps are followed ([`path::Reference`] splits a trajectory at its cusps);
 //! the goal is approached to the segment tolerance and the robot stops there.
 //! [`baselines`] holds open loop (the paper's experiment), pure pursuit (plain and regulated) and
-//! Stanley behind the same [`Controller`] trait, and [`closed_loop`] runs any of them against
-//! [`merlin_bridge::SimVehicle`] for tests and `merlin bench-track`.
+//! Stanley behind the same [`Controller`] trait. Their closed loop with the simulated rover, and
+//! its tests, live in `merlin-evaluation` (`closed_loop`), which `merlin bench-track` runs.
 
 #![warn(missing_docs)]
 
 pub mod baselines;
-pub mod closed_loop;
 pub mod config;
 pub mod feedback;
 pub mod manoeuvre;
@@ -164,6 +163,3 @@ pub trait Controller {
         Counts::default()
     }
 }
-
-#[cfg(test)]
-mod tests;

@@ -44,8 +44,6 @@ fn main() -> ExitCode {
     merlin_bus::node::exit_code("merlin-tracking", run(&Args::parse()))
 }
 
-const DEFAULT: &str = include_str!("../../../../config/nodes/tracking.toml");
-
 fn phase_message(p: Phase) -> TrackingPhase {
     match p {
         Phase::Idle => TrackingPhase::Idle,
@@ -84,7 +82,7 @@ fn map_worker(footprint: merlin_world::Footprint, unknown_is_obstacle: bool) -> 
 
 fn run(a: &Args) -> Result<()> {
     let robot = merlin_presets::robot(a.robot.as_deref())?;
-    let cfg: TrackerConfig = merlin_presets::table(a.config.as_deref(), "tracking", "config/nodes/tracking.toml", DEFAULT)?;
+    let cfg: TrackerConfig = merlin_presets::node_table(a.config.as_deref(), "tracking", merlin_presets::TRACKING)?;
     let name = a.config.as_ref().map_or("config/nodes/tracking.toml".to_string(), |p| p.display().to_string());
     cfg.validate().map_err(|e| anyhow!("{name}: {e}"))?;
     let mut node = Node::start("tracking", &a.node)?;

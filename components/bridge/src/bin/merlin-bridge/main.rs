@@ -160,12 +160,7 @@ fn state_msg(stamp: &mut Stamper, frame: Frame, s: State, v: f64) -> VehicleStat
 
 fn run_sim(a: &Args) -> Result<()> {
     let robot = merlin_presets::robot(a.robot.as_deref())?;
-    let cfg: SimConfig = merlin_presets::table(
-        a.sim_config.as_deref(),
-        "sim",
-        "config/nodes/sim.toml",
-        include_str!("../../../../../config/nodes/sim.toml"),
-    )?;
+    let cfg: SimConfig = merlin_presets::node_table(a.sim_config.as_deref(), "sim", merlin_presets::SIM)?;
     let name = a.sim_config.as_ref().map_or("config/nodes/sim.toml".to_string(), |p| p.display().to_string());
     cfg.validate().map_err(|e| anyhow!("{name}: {e}"))?;
     let path = a.world.as_ref().ok_or_else(|| anyhow!("--world FILE is required for the sim backend (the ground truth)"))?;

@@ -11,12 +11,14 @@ use indicatif::{ProgressBar, ProgressStyle};
 use merlin_maps::scen;
 use merlin_planner::guide::Guide;
 use merlin_planner::metrics::{PlanMetrics, plan_metrics};
-use merlin_planner::{Failure, Goal, Planner, Problem, State, TrialSummary};
+use merlin_planner::{Failure, Goal, Planner, Problem, State};
+
+use crate::summary::TrialSummary;
 use serde::Serialize;
 
 use crate::clock;
 use crate::ompl_log::{self, Experiment, Kind, PlannerBlock};
-use crate::problem::{PlanArgs, load_planner, setup};
+use crate::scene::{PlannerChoice, SceneArgs, Setup, load_planner};
 
 /// Options of `merlin bench`.
 #[derive(Args, Debug)]
@@ -57,18 +59,6 @@ pub struct BenchArgs {
     /// `ompl_benchmark_statistics.py` and Planner Arena.
     #[arg(long)]
     pub ompl_log: Option<PathBuf>,
-    /// Robot file for maps without a robot block.
-    #[arg(long)]
-    pub robot: Option<PathBuf>,
-    /// Start pose X,Y,THETA for maps.
-    #[arg(long, allow_hyphen_values = true)]
-    pub start: Option<String>,
-    /// Goal pose X,Y,THETA for maps.
-    #[arg(long, allow_hyphen_values = true)]
-    pub goal: Option<String>,
-    /// Cell size of MovingAI maps [m].
-    #[arg(long)]
-    pub cell_size: Option<f64>,
     /// For anytime presets (RRT*): also report the median L_T at these CPU times [s]
     /// (comma-separated), from each trial's improvements; a trial without a solution by then
     /// counts as infinitely long.
@@ -77,13 +67,9 @@ pub struct BenchArgs {
     /// For anytime presets: draw the median L_T over CPU time, one SVG per scene, into this folder.
     #[arg(long)]
     pub progress_plot: Option<PathBuf>,
-    /// Goal position tolerance [m] (default: a scene's own, else 0.5).
-    #[arg(long)]
-    pub pos_tol: Option<f64>,
-    /// Goal heading tolerance [rad] (default: a scene's own, else 0.785; negative: ignore
-    /// heading).
-    #[arg(long, allow_hyphen_values = true)]
-    pub yaw_tol: Option<f64>,
+    /// The start, goal, tolerances, cell size and robot, where a scene's own are not wanted.
+    #[command(flatten)]
+    pub problem: SceneArgs,
 }
 
 /// A scenario problem a trial ran on.
@@ -237,24 +223,8 @@ pub fn scen_problem(planner: &Planner, p: &scen::Problem, cell: f64, pos_tol: f6
     Ok(Problem { start: State::new(sx, sy, start_heading, 0.0), goal: Goal { x: gx, y: gy, theta: goal_heading, pos_tol, yaw_tol } })
 }
 
-fn plan_args(a: &BenchArgs, map: &Path, preset: &str, config: Option<&PathBuf>) -> PlanArgs {
-    PlanArgs {
-        map: map.to_path_buf(),
-        start: a.start.clone(),
-        goal: a.goal.clone(),
-        preset: preset.to_string(),
-        config: config.cloned(),
-        robot: a.robot.clone(),
-        seed: a.seed,
-        time_limit: a.time_limit,
-        max_iterations: None,
-        cell_size: a.cell_size,
-        unknown_free: false,
-        pos_tol: a.pos_tol,
-        yaw_tol: a.yaw_tol,
-        json: false,
-        svg: None,
-    }
+fn choice(a: &BenchArgs, preset: &str, config: Option<&PathBuf>) -> PlannerChoice {
+    PlannerChoice { preset: preset.to_string(), config: config.cloned(), time_limit: a.time_limit, max_iterations: None }
 }
 
 fn settings_of(planner: &Planner) -> Vec<String> {
@@ -289,7 +259,7 @@ pub fn l_t_at(t: &TrialRecord, at: f64) -> f64 {
 fn finish(file: &Path, planner: &Planner, setup: String, trials: Vec<TrialRecord>, t0: Instant, at: &[f64]) -> SceneRecord {
     let anytime = trials.iter().any(|t| !t.progress.is_empty());
     let l_t_at = if anytime {
-        at.iter().map(|&a| [a, merlin_planner::metrics::median(&trials.iter().map(|t| l_t_at(t, a)).collect::<Vec<_>>())]).collect()
+        at.iter().map(|&a| [a, crate::stats::median(&trials.iter().map(|t| l_t_at(t, a)).collect::<Vec<_>>())]).collect()
     } else {
         Vec::new()
     };
@@ -304,7 +274,7 @@ fn finish(file: &Path, planner: &Planner, setup: String, trials: Vec<TrialRecord
         preset: planner.config().name.clone(),
         time_limit: planner.config().time_limit,
         summary,
-        over_optimal_median: (!ratios.is_empty()).then(|| merlin_planner::metrics::median(&ratios)),
+        over_optimal_median: (!ratios.is_empty()).then(|| crate::stats::median(&ratios)),
         l_t_at,
         per_trial: trials,
         settings: settings_of(planner),
@@ -325,7 +295,7 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
         let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
         let all = scen::parse(path, &bytes)?;
         let chosen = scen::spread(&all, a.problems);
-        if a.cell_size.is_none() {
+        if a.problem.cell_size.is_none() {
             bail!("{}: a MovingAI scenario needs --cell-size M (its map has no scale)", path.display());
         }
         if let Some(p) = chosen.iter().find(|p| p.map != chosen[0].map) {
@@ -344,8 +314,8 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
     let mut records = Vec::new();
     for path in &a.scene {
         for (preset, config) in &runs {
-            let s =
-                setup(&plan_args(a, path, preset, config.as_ref()), path).with_context(|| format!("cannot set up {}", path.display()))?;
+            let s = Setup::load(path, &a.problem, &choice(a, preset, config.as_ref()))
+                .with_context(|| format!("cannot set up {}", path.display()))?;
             let name = stem(path);
             bar.set_prefix(format!("{name}/{preset}"));
             let t0 = Instant::now();
@@ -363,9 +333,9 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
     }
     for (path, problems) in &scens {
         let map = path.parent().unwrap_or(Path::new(".")).join(&problems[0].map);
-        let cell = a.cell_size.unwrap_or(1.0);
+        let cell = a.problem.cell_size.unwrap_or(1.0);
         for (preset, config) in &runs {
-            let (loaded, planner) = load_planner(&plan_args(a, &map, preset, config.as_ref()), &map)
+            let (loaded, planner) = load_planner(&map, &a.problem, &choice(a, preset, config.as_ref()))
                 .with_context(|| format!("{}: cannot load its map {}", path.display(), map.display()))?;
             if let merlin_world::world::Geometry::Grid { grid, .. } = &loaded.world.geometry
                 && let Some(p) = problems.iter().find(|p| (p.width, p.height) != (grid.width, grid.height))
@@ -387,12 +357,12 @@ pub fn run_bench(a: &BenchArgs) -> Result<ExitCode> {
             let mut trials = Vec::with_capacity(problems.len());
             for (i, p) in problems.iter().enumerate() {
                 let seed = a.seed.wrapping_add(i as u64);
-                let yaw_tol = match a.yaw_tol {
+                let yaw_tol = match a.problem.yaw_tol {
                     Some(t) if t < 0.0 => None,
                     Some(t) => Some(t),
                     None => Some(std::f64::consts::FRAC_PI_4),
                 };
-                let problem = scen_problem(&planner, p, cell, a.pos_tol.unwrap_or(0.5), yaw_tol);
+                let problem = scen_problem(&planner, p, cell, a.problem.pos_tol.unwrap_or(0.5), yaw_tol);
                 let pose = |s: &State| [s.x, s.y, s.theta];
                 let (start, goal) = match &problem {
                     Ok(q) => (Some(pose(&q.start)), Some([q.goal.x, q.goal.y, q.goal.theta])),
@@ -605,7 +575,7 @@ fn write_progress_plots(dir: &Path, records: &[SceneRecord]) -> Result<()> {
                 let points = (0..=60)
                     .map(|i| {
                         let t = lo * (hi / lo).powf(i as f64 / 60.0);
-                        (t.log10(), merlin_planner::metrics::median(&r.per_trial.iter().map(|tr| l_t_at(tr, t)).collect::<Vec<_>>()))
+                        (t.log10(), crate::stats::median(&r.per_trial.iter().map(|tr| l_t_at(tr, t)).collect::<Vec<_>>()))
                     })
                     .collect();
                 crate::svg::Series { name: r.preset.as_str(), color, points }

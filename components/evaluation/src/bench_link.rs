@@ -14,9 +14,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow};
 use clap::Args;
 
-use crate::bench_load::{Live, jitter_ms, spread};
-use crate::graph::Restart;
-use crate::run::node;
+use crate::live::{Live, jitter_ms};
+use crate::stats::Spread;
+use merlin_launch::graph::{NodeSpec, Restart};
 
 /// Options of `merlin bench-link`.
 #[derive(Args, Debug, Clone)]
@@ -43,7 +43,7 @@ struct Phase {
 /// A laptop session: `merlin-topic echo state` over Zenoh, listening on `endpoint`; each state
 /// line it prints is sent, as its arrival time, on the channel.
 fn laptop(endpoint: &str) -> Result<(Child, mpsc::Receiver<Instant>)> {
-    let exe = crate::supervisor::bin_dir().join("merlin-topic");
+    let exe = merlin_launch::supervisor::bin_dir().join("merlin-topic");
     let mut child = Command::new(&exe)
         .args(["--transport", "zenoh", "--zenoh-mode", "peer", "--zenoh-listen", endpoint, "echo", "state"])
         .stdout(Stdio::piped())
@@ -78,25 +78,25 @@ pub fn run_bench_link(a: &BenchLinkArgs) -> Result<ExitCode> {
     let dir = std::env::temp_dir().join(format!("merlin-bench-link-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| anyhow!("{}: {e}", dir.display()))?;
     let office = dir.join("office.json");
-    std::fs::write(&office, crate::run::OFFICE)?;
+    std::fs::write(&office, merlin_presets::OFFICE_SCENE)?;
     let o = office.display().to_string();
     let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let (mut first, mut arrivals) = laptop(&endpoint)?;
     let prefix = format!("bench-link-{}", std::process::id());
     let nodes = vec![
-        node("bridge", "merlin-bridge", vec!["--world".into(), o.clone()], Restart::Never),
-        node("mapping", "merlin-mapping", vec!["--map".into(), o, "--fuse-scans".into()], Restart::Never),
-        node("planning", "merlin-planning", vec![], Restart::Never),
-        node("tracking", "merlin-tracking", vec![], Restart::Never),
-        node("gateway", "merlin-gateway", vec!["--zenoh-connect".into(), endpoint.clone()], Restart::Never),
+        NodeSpec::new("bridge", "merlin-bridge", vec!["--world".into(), o.clone()], Restart::Never),
+        NodeSpec::new("mapping", "merlin-mapping", vec!["--map".into(), o, "--fuse-scans".into()], Restart::Never),
+        NodeSpec::new("planning", "merlin-planning", vec![], Restart::Never),
+        NodeSpec::new("tracking", "merlin-tracking", vec![], Restart::Never),
+        NodeSpec::new("gateway", "merlin-gateway", vec!["--zenoh-connect".into(), endpoint.clone()], Restart::Never),
     ];
     let mut live = Live::start(nodes, &prefix, &dir, "bench-link")?;
     let mut phases = Vec::new();
     let mut measure = |name: &'static str, live: &mut Live, arrivals: &mpsc::Receiver<Instant>| -> Result<()> {
         let mut stamps = live.drive_for(a.phase_seconds)?;
         let jitter = jitter_ms(&mut stamps);
-        let (median, p99, max) = spread(&jitter);
+        let Spread { median, p99, max } = Spread::of(&jitter);
         phases.push(Phase {
             phase: name,
             drive_commands: stamps.len(),

@@ -18,6 +18,8 @@ use iceoryx2::prelude::*;
 use merlin_bus::remote::encode;
 use merlin_bus::{Bus, LocalBus, ZenohBus, ZenohOptions};
 use merlin_interfaces::{Grid, GridHeader, Priority, Qos, Reliability, Topic, VehicleState};
+
+use crate::stats::Spread;
 use zenoh::Wait;
 
 /// Options of `merlin bench-bus`.
@@ -56,10 +58,10 @@ struct Row {
     p99_us: f64,
 }
 
-fn stats(transport: &'static str, path: &'static str, bytes: usize, mut rtt_ns: Vec<f64>) -> Row {
-    rtt_ns.sort_by(f64::total_cmp);
-    let q = |f: f64| rtt_ns[((rtt_ns.len() - 1) as f64 * f).round() as usize] / 2.0 / 1000.0;
-    Row { transport, path, bytes, samples: rtt_ns.len(), median_us: q(0.5), p99_us: q(0.99) }
+fn stats(transport: &'static str, path: &'static str, bytes: usize, rtt_ns: Vec<f64>) -> Row {
+    // one way: half the round trip
+    let s = Spread::of(&rtt_ns);
+    Row { transport, path, bytes, samples: rtt_ns.len(), median_us: s.median / 2e3, p99_us: s.p99 / 2e3 }
 }
 
 /// Ping-pong: `pong` runs on its own thread until told to stop; `ping(i)` sends one message and
@@ -359,24 +361,23 @@ fn fill_reference(n: usize) -> Row {
 /// planners load the machine: the period jitter of its drive commands, and the age of the newest
 /// state when each command goes out (odometry to command).
 fn graph_timing(seconds: f64, load: usize) -> Result<(Row, Row, usize)> {
-    use crate::graph::{Graph, GraphSettings, Restart};
-    use crate::run::node;
     use merlin_bus::node::Stamper;
     use merlin_bus::{Node, NodeArgs};
     use merlin_interfaces::{DriveCommand, Frame, Goal, Pose2, topics};
+    use merlin_launch::graph::{Graph, GraphSettings, NodeSpec, Restart};
     let dir = std::env::temp_dir().join(format!("merlin-bench-bus-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let office = dir.join("office.json");
-    std::fs::write(&office, crate::run::OFFICE)?;
+    std::fs::write(&office, merlin_presets::OFFICE_SCENE)?;
     let o = office.display().to_string();
     let prefix = format!("bench-graph-{}", std::process::id());
     let graph = Graph {
         graph: GraphSettings { prefix: prefix.clone(), robot: "merlin".into(), stop_timeout: 2.0 },
         nodes: vec![
-            node("bridge", "merlin-bridge", vec!["--world".into(), o.clone()], Restart::Never),
-            node("mapping", "merlin-mapping", vec!["--map".into(), o.clone(), "--fuse-scans".into()], Restart::Never),
-            node("planning", "merlin-planning", vec![], Restart::Never),
-            node("tracking", "merlin-tracking", vec![], Restart::Never),
+            NodeSpec::new("bridge", "merlin-bridge", vec!["--world".into(), o.clone()], Restart::Never),
+            NodeSpec::new("mapping", "merlin-mapping", vec!["--map".into(), o.clone(), "--fuse-scans".into()], Restart::Never),
+            NodeSpec::new("planning", "merlin-planning", vec![], Restart::Never),
+            NodeSpec::new("tracking", "merlin-tracking", vec![], Restart::Never),
         ],
     };
     let args = NodeArgs::local(&prefix, "merlin");
@@ -385,7 +386,7 @@ fn graph_timing(seconds: f64, load: usize) -> Result<(Row, Row, usize)> {
     let mut states = watcher.bus.subscriber::<VehicleState>(&topics::STATE)?;
     let mut heartbeats = watcher.bus.subscriber::<merlin_interfaces::Heartbeat>(&topics::HEARTBEAT)?;
     let goals = watcher.bus.publisher::<Goal>(&topics::GOAL)?;
-    let (mut sup, _) = crate::supervisor::Supervisor::start(graph, "robot", &dir.join("logs"))?;
+    let (mut sup, _) = merlin_launch::supervisor::Supervisor::start(graph, "robot", &dir.join("logs"))?;
     std::thread::sleep(Duration::from_secs(2));
     goals.publish(&Goal {
         header: Stamper::default().next(Frame::Map),

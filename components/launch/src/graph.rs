@@ -1,5 +1,6 @@
 //! The process graph file (`config/graph.toml`): per node its binary, arguments, host role and
-//! restart policy. Errors name the file and the field.
+//! restart policy; and the observing nodes (recorder, viewer bridge) a run or launch adds to it.
+//! Errors name the file and the field.
 
 use std::path::Path;
 
@@ -49,6 +50,49 @@ pub struct NodeSpec {
     /// Zenoh session) before it counts as hung.
     #[serde(default = "thirty")]
     pub startup_timeout: f64,
+}
+
+impl NodeSpec {
+    /// A node on the robot with the default timing: 5 restarts, 0.2 s backoff, a 2 s heartbeat
+    /// timeout and 30 s to start.
+    pub fn new(name: &str, binary: &str, args: Vec<String>, restart: Restart) -> Self {
+        Self {
+            name: name.into(),
+            binary: binary.into(),
+            args,
+            host: robot_role(),
+            restart,
+            max_restarts: 5,
+            backoff: 0.2,
+            heartbeat_timeout: 2.0,
+            startup_timeout: 30.0,
+        }
+    }
+}
+
+/// The observing nodes a run or launch adds: `viz` (arguments `viz`, from the viewer's sink
+/// options) when a Rerun sink is asked for, `recorder` with `record`; both first, so they see
+/// everything. `recording_id` is shared by every Rerun writer of the run unless `viz` names
+/// one; `meta_files` (KEY=PATH) go into the recording's metadata.
+pub fn observers(viz: Option<&[String]>, record: Option<&Path>, recording_id: &str, meta_files: &[String]) -> Vec<NodeSpec> {
+    let mut nodes = Vec::new();
+    if let Some(file) = record {
+        let mut args = vec![file.display().to_string()];
+        for m in meta_files {
+            args.extend(["--meta-file".to_string(), m.clone()]);
+        }
+        // never restarted: a new recorder would start the file again
+        // observers get 5 s of silence: a recorder writing out, a viewer sink catching up
+        nodes.push(NodeSpec { heartbeat_timeout: 5.0, ..NodeSpec::new("recorder", "merlin-record", args, Restart::Never) });
+    }
+    if let Some(viz) = viz {
+        let mut args = viz.to_vec();
+        if !args.iter().any(|a| a == "--recording-id") {
+            args.extend(["--recording-id".to_string(), recording_id.to_string()]);
+        }
+        nodes.push(NodeSpec { heartbeat_timeout: 5.0, ..NodeSpec::new("viz", "merlin-viz", args, Restart::OnFailure) });
+    }
+    nodes
 }
 
 fn robot_role() -> String {

@@ -15,8 +15,8 @@ use merlin_planner::{Goal, Robot, State};
 use merlin_world::CollisionChecker;
 use serde::Serialize;
 
-use crate::path::errors_at;
-use crate::{Controller, Input, Phase};
+use merlin_tracking::path::errors_at;
+use merlin_tracking::{Controller, Input, Phase};
 
 /// The truth's place on the trajectory being followed, across its segments: the nearest point
 /// (distance plus half the heading difference, so the passes before and after a cusp are told
@@ -29,7 +29,7 @@ struct Measure {
 
 impl Measure {
     fn cross_track(&mut self, x: f64, y: f64, theta: f64) -> Option<f64> {
-        let cost = |p: &TrajectoryPoint| (p.x - x).hypot(p.y - y) + 0.5 * crate::path::wrap(theta - p.theta).abs();
+        let cost = |p: &TrajectoryPoint| (p.x - x).hypot(p.y - y) + 0.5 * merlin_tracking::path::wrap(theta - p.theta).abs();
         let mut best = (self.idx, f64::INFINITY);
         for (i, p) in self.points.iter().enumerate().skip(self.idx) {
             let c = cost(p);
@@ -165,7 +165,7 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
     let f = sim.truth();
     out.time = t;
     out.a_s = (f.x - ep.goal.x).hypot(f.y - ep.goal.y);
-    out.final_heading = crate::path::wrap(f.theta - ep.goal.theta);
+    out.final_heading = merlin_tracking::path::wrap(f.theta - ep.goal.theta);
     out.rms_cte = if n > 0 { (sum_sq / n as f64).sqrt() } else { 0.0 };
     let counts = ctrl.counts();
     (out.corrections, out.replans) = (counts.corrections, counts.replans);
@@ -173,3 +173,6 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
     out.reached = out.finished && !out.collided && out.a_s <= ep.goal.pos_tol && heading_ok;
     out
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,4 +1,4 @@
-//! `merlin run`, `merlin launch` and `merlin goal`: the process graph from the command line.
+//! `merlin run`: the process graph with the simulated rover, driven to a goal and judged.
 //!
 //! `merlin run` is the embedded default: it starts the whole graph with the sim bridge (on the
 //! office scene unless told otherwise), sends the goal, prints progress, and exits 0 when the
@@ -18,15 +18,16 @@ use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Level, Pose2, Stat
 use merlin_maps::LoadOptions;
 use merlin_world::CollisionChecker;
 
-use merlin_viz::sinks::SinkArgs;
+use merlin_launch::faults::{FaultKind, FaultReport, FaultSpec, Faults};
+use merlin_launch::graph::{Graph, GraphSettings, NodeSpec, Restart, observers};
+use merlin_launch::supervisor::{Event, Supervisor};
+use merlin_launch::watch::{announce, print_events, stop_flag, stopped};
 
-use crate::faults::{FaultKind, FaultReport, FaultSpec, Faults};
-use crate::graph::{Graph, GraphSettings, NodeSpec, Restart};
-use crate::problem::parse_pose;
-use crate::supervisor::{Event, Supervisor};
+use crate::scene::SceneArgs;
 
-/// The office scene, compiled in, so `merlin run` works from any directory.
-pub(crate) const OFFICE: &str = include_str!("../../../config/scenes/office.json");
+fn node(name: &str, binary: &str, args: Vec<String>, restart: Restart) -> NodeSpec {
+    NodeSpec::new(name, binary, args, restart)
+}
 
 /// Options of `merlin run`.
 #[derive(Args, Debug, Clone)]
@@ -37,21 +38,9 @@ pub struct RunArgs {
     /// The simulation's ground truth, when it differs from the map (obstacles the planner does not know).
     #[arg(long)]
     pub world: Option<PathBuf>,
-    /// Start pose X,Y,THETA (default: the scene's).
-    #[arg(long, allow_hyphen_values = true)]
-    pub start: Option<String>,
-    /// Goal pose X,Y,THETA (default: the scene's).
-    #[arg(long, allow_hyphen_values = true)]
-    pub goal: Option<String>,
-    /// Goal position tolerance [m] (default: the scene's, else 0.5).
-    #[arg(long)]
-    pub pos_tol: Option<f64>,
-    /// Goal heading tolerance [rad] (default: the scene's, else 0.785; negative: any heading).
-    #[arg(long, allow_hyphen_values = true)]
-    pub yaw_tol: Option<f64>,
-    /// Cell size [m] of a MovingAI map.
-    #[arg(long)]
-    pub cell_size: Option<f64>,
+    /// The start, goal, tolerances, cell size and robot (passed to the nodes too), where the scene's own are not wanted.
+    #[command(flatten)]
+    pub problem: SceneArgs,
     /// Planner preset.
     #[arg(long, default_value = "default")]
     pub preset: String,
@@ -103,9 +92,6 @@ pub struct RunArgs {
     /// Print the outcome as one JSON object.
     #[arg(long)]
     pub json: bool,
-    /// Rerun sinks of the run's `viz` node (none: no viz node).
-    #[command(flatten)]
-    pub viz: SinkArgs,
     /// Record every message of the run to this MCAP file (a `recorder` node).
     #[arg(long)]
     pub record: Option<PathBuf>,
@@ -117,165 +103,6 @@ pub struct RunArgs {
     /// alive but silent), which the supervisor must find by its heartbeat (repeatable).
     #[arg(long, value_name = "NODE@T")]
     pub hang: Vec<String>,
-}
-
-/// Options of `merlin launch`.
-#[derive(Args, Debug, Clone)]
-pub struct LaunchArgs {
-    /// The graph file.
-    pub graph: PathBuf,
-    /// Start the nodes of this host role.
-    #[arg(long, default_value = "robot")]
-    pub host: String,
-    /// Where the nodes' logs go.
-    #[arg(long, default_value = "logs/latest")]
-    pub log_dir: PathBuf,
-    /// Rerun sinks of a `viz` node added to the graph (none: no viz node).
-    #[command(flatten)]
-    pub viz: SinkArgs,
-    /// Record every message to this MCAP file (a `recorder` node added to the graph).
-    #[arg(long)]
-    pub record: Option<PathBuf>,
-}
-
-/// The observing nodes a run or launch adds: `viz` when a Rerun sink is asked for, `recorder`
-/// with `record`; both first, so they see everything. `recording_id` is shared by every Rerun
-/// writer of the run; `meta_files` (KEY=PATH) go into the recording's metadata.
-fn observers(viz: &SinkArgs, record: Option<&Path>, recording_id: &str, meta_files: &[String]) -> Vec<NodeSpec> {
-    let mut nodes = Vec::new();
-    if let Some(file) = record {
-        let mut args = vec![path_arg(file)];
-        for m in meta_files {
-            args.extend(["--meta-file".to_string(), m.clone()]);
-        }
-        // never restarted: a new recorder would start the file again
-        // observers get 5 s of silence: a recorder writing out, a viewer sink catching up
-        nodes.push(NodeSpec { heartbeat_timeout: 5.0, ..node("recorder", "merlin-record", args, Restart::Never) });
-    }
-    if viz.any() {
-        let mut v = viz.clone();
-        v.recording_id.get_or_insert_with(|| recording_id.to_string());
-        nodes.push(NodeSpec { heartbeat_timeout: 5.0, ..node("viz", "merlin-viz", v.to_args(), Restart::OnFailure) });
-    }
-    nodes
-}
-
-/// Options of `merlin goal`.
-#[derive(Args, Debug, Clone)]
-pub struct GoalArgs {
-    /// Goal pose X,Y,THETA [m, m, rad].
-    #[arg(allow_hyphen_values = true)]
-    pub pose: String,
-    /// Position tolerance [m].
-    #[arg(long, default_value_t = 0.5)]
-    pub pos_tol: f64,
-    /// Heading tolerance [rad] (negative: any heading).
-    #[arg(long, default_value_t = std::f64::consts::FRAC_PI_4, allow_hyphen_values = true)]
-    pub yaw_tol: f64,
-    /// Wait this long [s] for the planner (or the gateway) to acknowledge.
-    #[arg(long, default_value_t = 10.0)]
-    pub wait: f64,
-    /// The graph to talk to, locally or over Zenoh.
-    #[command(flatten)]
-    pub node: NodeArgs,
-}
-
-fn stop_flag() -> Arc<std::sync::atomic::AtomicBool> {
-    use std::sync::OnceLock;
-    use std::sync::atomic::{AtomicBool, Ordering};
-    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
-    FLAG.get_or_init(|| {
-        let f = Arc::new(AtomicBool::new(false));
-        let g = f.clone();
-        let _ = ctrlc::set_handler(move || g.store(true, Ordering::SeqCst));
-        f
-    })
-    .clone()
-}
-
-fn stopped() -> bool {
-    stop_flag().load(std::sync::atomic::Ordering::SeqCst)
-}
-
-fn print_events(events: &[Event], t0: Instant) {
-    for e in events {
-        let t = t0.elapsed().as_secs_f64();
-        match e {
-            Event::Started { node, pid, restarts: 0 } => eprintln!("[{t:7.2} s] {node}: started (pid {pid})"),
-            Event::Started { node, pid, restarts } => eprintln!("[{t:7.2} s] {node}: restarted (pid {pid}, restart {restarts})"),
-            Event::Exited { node, status, restarting } => {
-                eprintln!("[{t:7.2} s] {node}: {status}{}", if *restarting { "; restarting" } else { "" })
-            }
-            Event::Hung { node, pid, silent_s } => {
-                eprintln!("[{t:7.2} s] {node}: HUNG: no heartbeat from pid {pid} for {silent_s:.2} s; killing it")
-            }
-        }
-    }
-}
-
-/// Tells the graph what the supervisor saw (status of node `watcher`): a hang (code 30), a node
-/// that exited and is restarted (31) or given up (32).
-fn announce(watcher: &mut Node, events: &[Event]) {
-    for e in events {
-        match e {
-            Event::Hung { node, pid, silent_s } => watcher.status_always(
-                Level::Error,
-                30,
-                &format!("node {node} hung: no heartbeat from pid {pid} for {silent_s:.2} s; killed, restarted by its policy"),
-            ),
-            Event::Exited { node, status, restarting: true } => {
-                watcher.status_always(Level::Warn, 31, &format!("node {node}: {status}; restarting"))
-            }
-            Event::Exited { node, status, restarting: false } => {
-                watcher.status_always(Level::Error, 32, &format!("node {node}: {status}; not restarted"))
-            }
-            Event::Started { .. } => {}
-        }
-    }
-}
-
-/// Runs `merlin launch`.
-pub fn run_launch(a: &LaunchArgs) -> Result<ExitCode> {
-    let mut graph = Graph::load(&a.graph)?;
-    let id = format!("{}-{}", graph.graph.prefix, merlin_bus::node::now_ns());
-    let extra = observers(&a.viz, a.record.as_deref(), &id, &[format!("graph={}", a.graph.display())]);
-    graph.nodes.splice(0..0, extra);
-    graph.validate()?;
-    stop_flag();
-    let t0 = Instant::now();
-    // the supervisor's own node: it hears every heartbeat and tells the graph what it saw
-    let mut watcher = Node::start("launch", &NodeArgs::local(&graph.graph.prefix, &graph.graph.robot))?;
-    let mut heartbeats = watcher.bus.subscriber::<Heartbeat>(&topics::HEARTBEAT)?;
-    let (mut sup, events) = Supervisor::start(graph, &a.host, &a.log_dir)?;
-    print_events(&events, t0);
-    eprintln!("merlin launch: running; logs in {}; Ctrl-C stops the graph", a.log_dir.display());
-    while !stopped() {
-        watcher.tick();
-        for hb in heartbeats.drain().0 {
-            sup.heartbeat(hb.pid);
-        }
-        let events = sup.poll();
-        print_events(&events, t0);
-        announce(&mut watcher, &events);
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    eprintln!("merlin launch: stopping");
-    sup.stop();
-    Ok(ExitCode::SUCCESS)
-}
-
-pub(crate) fn node(name: &str, binary: &str, args: Vec<String>, restart: Restart) -> NodeSpec {
-    NodeSpec {
-        name: name.into(),
-        binary: binary.into(),
-        args,
-        host: "robot".into(),
-        restart,
-        max_restarts: 5,
-        backoff: 0.2,
-        heartbeat_timeout: 2.0,
-        startup_timeout: 30.0,
-    }
 }
 
 fn path_arg(p: &Path) -> String {
@@ -306,38 +133,26 @@ struct Outcome {
 }
 
 /// Runs `merlin run`.
-pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
+pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     std::fs::create_dir_all(&a.log_dir).with_context(|| format!("{}: cannot create the log directory", a.log_dir.display()))?;
     let map_path = match &a.map {
         Some(p) => p.clone(),
         None => {
             let p = a.log_dir.join("office.json");
-            std::fs::write(&p, OFFICE).with_context(|| format!("{}: cannot write", p.display()))?;
+            std::fs::write(&p, merlin_presets::OFFICE_SCENE).with_context(|| format!("{}: cannot write", p.display()))?;
             p
         }
     };
     let world_path = a.world.clone().unwrap_or_else(|| map_path.clone());
-    let opts = LoadOptions { unknown_is_obstacle: true, cell_size: a.cell_size };
-    let map = merlin_maps::load(&map_path, opts)?;
+    let opts = LoadOptions { unknown_is_obstacle: true, ..a.problem.load_options() };
+    let map = merlin_maps::load(&map_path, a.problem.load_options())?;
     let truth_world = merlin_maps::load(&world_path, opts)?;
-    let scene = map.scene.as_ref();
-    let start = match (&a.start, scene) {
-        (Some(s), _) => parse_pose("start", s)?,
-        (None, Some(s)) => (s.start.x, s.start.y, s.start.theta),
-        (None, None) => bail!("--start X,Y,THETA is required for a map without its own start"),
-    };
-    let goal = match (&a.goal, scene) {
-        (Some(g), _) => parse_pose("goal", g)?,
-        (None, Some(s)) => (s.goal.x, s.goal.y, s.goal.theta),
-        (None, None) => bail!("--goal X,Y,THETA is required for a map without its own goal"),
-    };
-    let pos_tol = a.pos_tol.or(scene.map(|s| s.goal.pos_tol)).unwrap_or(0.5);
-    let yaw_tol = match a.yaw_tol {
-        Some(t) if t < 0.0 => None,
-        Some(t) => Some(t),
-        None => scene.map_or(Some(std::f64::consts::FRAC_PI_4), |s| s.goal.yaw_tol),
-    };
-    let robot = merlin_presets::robot(None)?;
+    let ends = a.problem.endpoints(&map)?;
+    let start = (ends.start.x, ends.start.y, ends.start.theta);
+    let goal = (ends.goal.x, ends.goal.y, ends.goal.theta);
+    let (pos_tol, yaw_tol) = (ends.goal.pos_tol, ends.goal.yaw_tol);
+    // the nodes get the same robot file; a scene's robot block is the planner's alone
+    let robot = merlin_presets::robot(a.problem.robot.as_deref())?;
     let truth_checker = CollisionChecker::new(Arc::new(truth_world.world), robot.footprint);
 
     let prefix = a.prefix.clone().unwrap_or_else(|| format!("merlin-run-{}", std::process::id()));
@@ -365,13 +180,23 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         tracking.extend(["--config".into(), path_arg(c)]);
     }
     let mut mapping = vec!["--map".into(), path_arg(&map_path), "--fuse-scans".into()];
-    if let Some(c) = a.cell_size {
+    if let Some(c) = a.problem.cell_size {
         bridge.extend(["--cell-size".into(), c.to_string()]);
         mapping.extend(["--cell-size".into(), c.to_string()]);
     }
     let mut planning: Vec<String> = vec!["--preset".into(), a.preset.clone(), "--seed".into(), a.seed.to_string()];
     if let Some(t) = a.plan_time_limit {
         planning.extend(["--time-limit".into(), t.to_string()]);
+    }
+    if let Some(r) = &a.problem.robot {
+        for args in [&mut bridge, &mut planning, &mut tracking] {
+            args.extend(["--robot".into(), path_arg(r)]);
+        }
+    }
+    if a.problem.unknown_free {
+        for args in [&mut planning, &mut tracking] {
+            args.push("--unknown-free".into());
+        }
     }
     let mut gateway: Vec<String> = a.zenoh_listen.iter().flat_map(|l| ["--zenoh-listen".to_string(), l.clone()]).collect();
     gateway.extend(a.zenoh_connect.iter().flat_map(|l| ["--zenoh-connect".to_string(), l.clone()]));
@@ -397,7 +222,7 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
     });
     std::fs::write(&config_path, serde_json::to_string_pretty(&effective)?)
         .with_context(|| format!("{}: cannot write", config_path.display()))?;
-    let mut nodes = observers(&a.viz, a.record.as_deref(), &prefix, &[format!("config={}", path_arg(&config_path))]);
+    let mut nodes = observers(viz, a.record.as_deref(), &prefix, &[format!("config={}", path_arg(&config_path))]);
     nodes.extend([
         node("bridge", "merlin-bridge", bridge, Restart::OnFailure),
         node("mapping", "merlin-mapping", mapping, Restart::OnFailure),
@@ -633,7 +458,7 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
     out.faults = faults.reports();
     let files = faults.shm_files();
     out.shm_files_checked = files.len();
-    out.stale_shm_at_end = crate::faults::stale_shm(&files).iter().map(|p| p.display().to_string()).collect();
+    out.stale_shm_at_end = merlin_launch::procfs::stale_shm(&files).iter().map(|p| p.display().to_string()).collect();
     if a.json {
         println!("{}", serde_json::to_string(&out)?);
     } else {
@@ -650,44 +475,4 @@ pub fn run_run(a: &RunArgs) -> Result<ExitCode> {
         );
     }
     Ok(if out.reached { ExitCode::SUCCESS } else { ExitCode::from(2) })
-}
-
-/// Runs `merlin goal`.
-pub fn run_goal(a: &GoalArgs) -> Result<ExitCode> {
-    let (x, y, theta) = parse_pose("goal", &a.pose)?;
-    let node = Node::start("goal", &a.node)?;
-    let mut status = node.bus.subscriber::<Status>(&topics::STATUS)?;
-    let publ = node.bus.publisher::<Goal>(&topics::GOAL)?;
-    let mut stamp = Stamper::default();
-    let g = Goal {
-        header: stamp.next(Frame::Map),
-        pose: Pose2 { x, y, theta },
-        pos_tol: a.pos_tol,
-        yaw_tol: if a.yaw_tol < 0.0 { std::f64::consts::PI } else { a.yaw_tol },
-        heading_free: a.yaw_tol < 0.0,
-    };
-    g.validate().map_err(|e| anyhow!("goal: {e}"))?;
-    let t0 = Instant::now();
-    let sent_from = merlin_bus::node::now_ns();
-    let mut next_send = Instant::now();
-    while t0.elapsed().as_secs_f64() < a.wait && node.running() {
-        if Instant::now() >= next_send {
-            publ.publish(&Goal { header: stamp.next(Frame::Map), ..g })?;
-            next_send = Instant::now() + Duration::from_millis(500);
-        }
-        // statuses kept from before this goal (the topic's history) say nothing about it
-        for s in status.drain().0.into_iter().filter(|s| s.header.stamp_ns >= sent_from) {
-            let who = s.node.to_string();
-            let reason = s.reason.to_string();
-            let ack = (who == "planning" && ((s.code == 1 && reason.contains("received")) || s.code == 20))
-                || (who == "gateway" && (s.code == 10 || s.code == 20));
-            if ack {
-                println!("{who}: {reason}");
-                return Ok(if s.level == Level::Error || s.code == 20 { ExitCode::from(2) } else { ExitCode::SUCCESS });
-            }
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    eprintln!("merlin goal: no acknowledgement within {} s (is the graph running with --prefix/--robot as given?)", a.wait);
-    Ok(ExitCode::from(2))
 }

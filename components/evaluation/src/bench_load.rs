@@ -16,13 +16,14 @@ use anyhow::{Result, anyhow};
 use clap::Args;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Level, Pose2, Reliability, Status, text, topics};
+use merlin_interfaces::{Frame, Level, Reliability, Status, text, topics};
 use merlin_recorder::file::Recording;
 use merlin_recorder::gaps::GapTracker;
 
-use crate::graph::{Graph, GraphSettings, NodeSpec, Restart};
-use crate::run::node;
-use crate::supervisor::Supervisor;
+use merlin_launch::graph::{NodeSpec, Restart};
+
+use crate::live::{Live, jitter_ms};
+use crate::stats::Spread;
 
 /// Options of `merlin bench-load`.
 #[derive(Args, Debug, Clone)]
@@ -87,10 +88,6 @@ fn peak_rss_mb(pid: u32) -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
-}
-
 /// Publishes status messages at `rate` until `stop` (the flood).
 fn flood(args: NodeArgs, rate: f64, stop: Arc<AtomicBool>) -> Result<()> {
     let node = Node::start("load", &args)?;
@@ -132,127 +129,6 @@ fn table(r: &Report) {
     println!("recording {:.1} MB, .rrd {:.1} MB", r.recording_mb, r.rrd_mb);
 }
 
-/// A running graph on the office scene whose robot drives to the goal and back to the start,
-/// again and again, while its drive commands are collected.
-pub(crate) struct Live {
-    /// The supervisor of the graph's processes.
-    pub sup: Supervisor,
-    /// The nodes' names.
-    pub names: Vec<String>,
-    /// Goals reached so far.
-    pub reached: u32,
-    watcher: Node,
-    heartbeats: merlin_bus::Sub<Heartbeat>,
-    statuses: merlin_bus::Sub<Status>,
-    drives: merlin_bus::Sub<DriveCommand>,
-    goals: merlin_bus::Pub<Goal>,
-    goal_stamp: Stamper,
-    logs: std::path::PathBuf,
-    started: bool,
-}
-
-impl Live {
-    /// Starts `nodes` on prefix `prefix` (logs under `dir/logs`) and waits for every heartbeat.
-    pub fn start(nodes: Vec<NodeSpec>, prefix: &str, dir: &Path, watcher_name: &str) -> Result<Self> {
-        let names: Vec<String> = nodes.iter().map(|n| n.name.clone()).collect();
-        let graph = Graph { graph: GraphSettings { prefix: prefix.into(), robot: "merlin".into(), stop_timeout: 60.0 }, nodes };
-        let watcher = Node::start(watcher_name, &NodeArgs::local(prefix, "merlin"))?;
-        let mut live = Self {
-            heartbeats: watcher.bus.subscriber(&topics::HEARTBEAT)?,
-            statuses: watcher.bus.subscriber(&topics::STATUS)?,
-            drives: watcher.bus.subscriber(&topics::DRIVE)?,
-            goals: watcher.bus.publisher(&topics::GOAL)?,
-            sup: Supervisor::start(graph, "robot", &dir.join("logs"))?.0,
-            watcher,
-            names,
-            reached: 0,
-            goal_stamp: Stamper::default(),
-            logs: dir.join("logs"),
-            started: false,
-        };
-        let mut up: Vec<String> = Vec::new();
-        let t_up = Instant::now();
-        while !live.names.iter().all(|n| up.contains(n)) {
-            if t_up.elapsed() > Duration::from_secs(60) {
-                return Err(anyhow!("nodes up after 60 s: {up:?} of {:?} (logs in {})", live.names, live.logs.display()));
-            }
-            for hb in live.heartbeats.drain().0 {
-                live.sup.heartbeat(hb.pid);
-                if !up.contains(&hb.node.to_string()) {
-                    up.push(hb.node.to_string());
-                }
-            }
-            live.check()?;
-            live.watcher.tick();
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        Ok(live)
-    }
-
-    fn check(&mut self) -> Result<()> {
-        let events = self.sup.poll();
-        match events.iter().find(|e| !matches!(e, crate::supervisor::Event::Started { .. })) {
-            Some(e) => Err(anyhow!("a node failed: {e:?} (logs in {})", self.logs.display())),
-            None => Ok(()),
-        }
-    }
-
-    fn send_goal(&mut self) -> Result<()> {
-        let ends = [Pose2 { x: 11.2, y: 15.2, theta: 0.0 }, Pose2 { x: 1.5, y: 2.2, theta: 0.0 }];
-        let g = Goal {
-            header: self.goal_stamp.next(Frame::Map),
-            pose: ends[self.reached as usize % 2],
-            pos_tol: 0.5,
-            yaw_tol: 0.785,
-            heading_free: false,
-        };
-        Ok(self.goals.publish(&g)?)
-    }
-
-    /// Drives on for `seconds`; returns the stamps of the drive commands sent meanwhile [ns].
-    pub fn drive_for(&mut self, seconds: f64) -> Result<Vec<u64>> {
-        if !self.started {
-            self.started = true;
-            self.send_goal()?;
-        }
-        let mut stamps = Vec::new();
-        let t0 = Instant::now();
-        while t0.elapsed().as_secs_f64() < seconds {
-            self.watcher.tick();
-            self.goals.serve()?;
-            for hb in self.heartbeats.drain().0 {
-                self.sup.heartbeat(hb.pid);
-            }
-            self.check()?;
-            for st in self.statuses.drain().0 {
-                if st.node == "tracking" && st.code == 2 {
-                    self.reached += 1;
-                    self.send_goal()?;
-                }
-            }
-            stamps.extend(self.drives.drain().0.iter().map(|d| d.header.stamp_ns));
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        Ok(stamps)
-    }
-}
-
-/// Period jitter |T - 20 ms| of the tracking loop [ms], sorted, from its drive command stamps.
-pub(crate) fn jitter_ms(stamps: &mut [u64]) -> Vec<f64> {
-    stamps.sort_unstable();
-    let mut j: Vec<f64> = stamps.windows(2).map(|w| ((w[1] - w[0]) as f64 - 20e6).abs() / 1e6).collect();
-    j.sort_by(f64::total_cmp);
-    j
-}
-
-/// The median, p99 and largest of sorted values.
-pub(crate) fn spread(sorted: &[f64]) -> (f64, f64, f64) {
-    if sorted.is_empty() {
-        return (f64::NAN, f64::NAN, f64::NAN);
-    }
-    (quantile(sorted, 0.5), quantile(sorted, 0.99), sorted[sorted.len() - 1])
-}
-
 /// Runs `merlin bench-load`.
 pub fn run_bench_load(a: &BenchLoadArgs) -> Result<ExitCode> {
     if !(a.seconds.is_finite() && a.seconds >= 5.0) {
@@ -267,20 +143,20 @@ pub fn run_bench_load(a: &BenchLoadArgs) -> Result<ExitCode> {
     let dir = a.keep.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("merlin-bench-load-{}", std::process::id())));
     std::fs::create_dir_all(&dir).map_err(|e| anyhow!("{}: {e}", dir.display()))?;
     let office = dir.join("office.json");
-    std::fs::write(&office, crate::run::OFFICE)?;
+    std::fs::write(&office, merlin_presets::OFFICE_SCENE)?;
     let sim = dir.join("sim.toml");
-    let sim_toml = include_str!("../../../config/nodes/sim.toml").replace("rate_hz = 100.0", &format!("rate_hz = {:.1}", a.sim_rate));
+    let sim_toml = merlin_presets::SIM.1.replace("rate_hz = 100.0", &format!("rate_hz = {:.1}", a.sim_rate));
     std::fs::write(&sim, sim_toml)?;
     let (mcap, rrd) = (dir.join("load.mcap"), dir.join("load.rrd"));
     let s = |p: &Path| p.display().to_string();
     let prefix = format!("bench-load-{}", std::process::id());
     let nodes: Vec<NodeSpec> = vec![
-        node("recorder", "merlin-record", vec![s(&mcap)], Restart::Never),
-        node("viz", "merlin-viz", vec!["--save-rrd".into(), s(&rrd)], Restart::Never),
-        node("bridge", "merlin-bridge", vec!["--world".into(), s(&office), "--sim-config".into(), s(&sim)], Restart::Never),
-        node("mapping", "merlin-mapping", vec!["--map".into(), s(&office), "--fuse-scans".into()], Restart::Never),
-        node("planning", "merlin-planning", vec!["--tree".into(), "samples".into()], Restart::Never),
-        node("tracking", "merlin-tracking", vec![], Restart::Never),
+        NodeSpec::new("recorder", "merlin-record", vec![s(&mcap)], Restart::Never),
+        NodeSpec::new("viz", "merlin-viz", vec!["--save-rrd".into(), s(&rrd)], Restart::Never),
+        NodeSpec::new("bridge", "merlin-bridge", vec!["--world".into(), s(&office), "--sim-config".into(), s(&sim)], Restart::Never),
+        NodeSpec::new("mapping", "merlin-mapping", vec!["--map".into(), s(&office), "--fuse-scans".into()], Restart::Never),
+        NodeSpec::new("planning", "merlin-planning", vec!["--tree".into(), "samples".into()], Restart::Never),
+        NodeSpec::new("tracking", "merlin-tracking", vec![], Restart::Never),
     ];
     let mut live = Live::start(nodes, &prefix, &dir, "bench-load")?;
     let stop = Arc::new(AtomicBool::new(false));
@@ -333,7 +209,7 @@ pub fn run_bench_load(a: &BenchLoadArgs) -> Result<ExitCode> {
     if jitter.len() < 10 {
         return Err(anyhow!("only {} drive commands in {} s", drive_stamps.len(), a.seconds));
     }
-    let (median, p99, max) = spread(&jitter);
+    let Spread { median, p99, max } = Spread::of(&jitter);
     let mb = |p: &Path| std::fs::metadata(p).map_or(0.0, |m| m.len() as f64 / 1e6);
     let report = Report {
         seconds: a.seconds,

@@ -14,7 +14,7 @@ use merlin_tuner::{Generation, TuneConfig, Tuning, ga, plan_trial};
 use serde::Serialize;
 
 use crate::clock;
-use crate::problem::{PlanArgs, setup};
+use crate::scene::{PlannerChoice, SceneArgs, Setup};
 use crate::svg::{self, Series};
 
 /// Options of `merlin tune`.
@@ -112,24 +112,14 @@ pub fn run_tune(a: &TuneArgs) -> Result<ExitCode> {
     }
     let mut cases = Vec::new();
     for path in &a.scene {
-        let args = PlanArgs {
-            map: path.clone(),
-            start: None,
-            goal: None,
+        let choice = PlannerChoice {
             preset: a.preset.clone(),
             config: a.config.clone(),
-            robot: a.robot.clone(),
-            seed: 1,
             time_limit: Some(settings.time_limit),
             max_iterations: Some(settings.iterations),
-            cell_size: None,
-            unknown_free: false,
-            pos_tol: None,
-            yaw_tol: None,
-            json: false,
-            svg: None,
         };
-        cases.push(setup(&args, path).with_context(|| format!("cannot set up {}", path.display()))?);
+        let scene = SceneArgs { robot: a.robot.clone(), ..SceneArgs::default() };
+        cases.push(Setup::load(path, &scene, &choice).with_context(|| format!("cannot set up {}", path.display()))?);
     }
     let original = presets::planner(&a.preset, a.config.as_deref())?;
     let name = a.name.clone().unwrap_or_else(|| format!("tuned-{}", a.scene.iter().map(|p| stem(p)).collect::<Vec<_>>().join("-")));

@@ -5,17 +5,18 @@
 
 use std::sync::Arc;
 
-use super::*;
-use crate::baselines::{OpenLoop, PurePursuit, Stanley};
-use crate::closed_loop::{Episode, Outcome, Push, run};
+use super::{Episode, Outcome, Push, run};
 use merlin_bridge::SimConfig;
+use merlin_interfaces::TrajectoryPoint;
 use merlin_planner::model::advance;
 use merlin_planner::{Goal, Planner, Problem, Robot, State};
+use merlin_tracking::baselines::{OpenLoop, PurePursuit, Stanley};
+use merlin_tracking::*;
 use merlin_world::{Bounds, CollisionChecker, Obstacle, Scene, World};
 use proptest::prelude::*;
 
 fn config() -> TrackerConfig {
-    merlin_presets::table(None, "tracking", "config/nodes/tracking.toml", include_str!("../../../config/nodes/tracking.toml")).unwrap()
+    merlin_presets::node_table(None, "tracking", merlin_presets::TRACKING).unwrap()
 }
 
 /// A trajectory driven by the model: (speed, steering angle, duration) pieces, 0.02 s apart.
@@ -230,16 +231,6 @@ fn the_baselines_drive_reverse_segments_too() {
         let r = drive(c, path.clone(), &w, Vec::new());
         assert!(r.finished && r.a_s < 0.2 && r.reversed > 1.0 && !r.collided, "{}: {r:?}", c.name());
     }
-}
-
-#[test]
-fn the_config_names_a_bad_field() {
-    let mut cfg = config();
-    cfg.correction.rejoin_max = 0.1;
-    cfg.feedback.decel = f64::NAN;
-    let e = cfg.validate().unwrap_err();
-    assert!(e.contains("tracking.correction.rejoin_max") && e.contains("tracking.feedback.decel"), "{e}");
-    assert!(config().validate().is_ok());
 }
 
 proptest! {

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use crate::closed_loop::{Episode, Outcome, Push, run};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -15,13 +16,13 @@ use merlin_bridge::SimConfig;
 use merlin_interfaces::TrajectoryPoint;
 use merlin_planner::{Planner, Problem, State};
 use merlin_tracking::baselines::{OpenLoop, PurePursuit, Stanley};
-use merlin_tracking::closed_loop::{Episode, Outcome, Push, run};
 use merlin_tracking::{Controller, Tracker, TrackerConfig, Vehicle};
 use merlin_world::CollisionChecker;
 use serde::Serialize;
 
 use crate::clock;
-use crate::problem::{PlanArgs, setup};
+use crate::scene::{PlannerChoice, SceneArgs, Setup};
+use crate::stats::median;
 
 /// The controllers, in table order.
 pub const CONTROLLERS: &[&str] = &["open_loop", "pure_pursuit", "regulated_pure_pursuit", "stanley", "three_stage"];
@@ -64,18 +65,9 @@ pub struct BenchTrackArgs {
     /// Simulator settings (TOML with a [sim] table); default config/nodes/sim.toml.
     #[arg(long)]
     pub sim_config: Option<PathBuf>,
-    /// Robot file for maps without a robot block.
-    #[arg(long)]
-    pub robot: Option<PathBuf>,
-    /// Start pose X,Y,THETA for maps.
-    #[arg(long, allow_hyphen_values = true)]
-    pub start: Option<String>,
-    /// Goal pose X,Y,THETA for maps.
-    #[arg(long, allow_hyphen_values = true)]
-    pub goal: Option<String>,
-    /// Cell size of MovingAI maps [m].
-    #[arg(long)]
-    pub cell_size: Option<f64>,
+    /// The start, goal, tolerances, cell size and robot, where a scene's own are not wanted.
+    #[command(flatten)]
+    pub problem: SceneArgs,
     /// Shove the rover's true pose in every run T s after the start by DX, DY [m] and DTHETA
     /// [rad] (a forced deviation; repeatable).
     #[arg(long, value_name = "T,DX,DY,DTHETA", allow_hyphen_values = true)]
@@ -126,15 +118,6 @@ pub struct Row {
 /// One run: an outcome per controller, or why its plan failed.
 type RunResult = Result<Vec<Outcome>, String>;
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
-}
-
 fn controller(name: &str, cfg: TrackerConfig, vehicle: Vehicle, checker: &CollisionChecker) -> Result<Box<dyn Controller>> {
     Ok(match name {
         "open_loop" => Box::new(OpenLoop::new(&cfg)),
@@ -158,16 +141,10 @@ fn points_of(planner: &Planner, problem: &Problem, seed: u64) -> Result<Vec<Traj
 /// Runs `merlin bench-track`.
 pub fn run_bench_track(a: &BenchTrackArgs) -> Result<ExitCode> {
     let tracking_name = a.tracking_config.as_ref().map_or("config/nodes/tracking.toml".into(), |p| p.display().to_string());
-    let cfg: TrackerConfig = merlin_presets::table(
-        a.tracking_config.as_deref(),
-        "tracking",
-        "config/nodes/tracking.toml",
-        include_str!("../../../config/nodes/tracking.toml"),
-    )?;
+    let cfg: TrackerConfig = merlin_presets::node_table(a.tracking_config.as_deref(), "tracking", merlin_presets::TRACKING)?;
     cfg.validate().map_err(|e| anyhow!("{tracking_name}: {e}"))?;
     let sim_name = a.sim_config.as_ref().map_or("config/nodes/sim.toml".into(), |p| p.display().to_string());
-    let sim: SimConfig =
-        merlin_presets::table(a.sim_config.as_deref(), "sim", "config/nodes/sim.toml", include_str!("../../../config/nodes/sim.toml"))?;
+    let sim: SimConfig = merlin_presets::node_table(a.sim_config.as_deref(), "sim", merlin_presets::SIM)?;
     sim.validate().map_err(|e| anyhow!("{sim_name}: {e}"))?;
     if !(a.safety_margin.is_finite() && a.safety_margin >= 0.0) {
         bail!("--safety-margin: must be a finite number >= 0, got {}", a.safety_margin);
@@ -189,25 +166,8 @@ pub fn run_bench_track(a: &BenchTrackArgs) -> Result<ExitCode> {
     bar.set_style(ProgressStyle::with_template("{prefix:>16} [{bar:30}] {pos}/{len} runs {msg}").expect("template").progress_chars("=> "));
     let mut rows = Vec::new();
     for path in &a.scene {
-        let is_scene = path.extension().is_some_and(|e| e == "json");
-        let args = PlanArgs {
-            map: path.clone(),
-            start: if is_scene { None } else { a.start.clone() },
-            goal: if is_scene { None } else { a.goal.clone() },
-            preset: a.preset.clone(),
-            config: None,
-            robot: a.robot.clone(),
-            seed: a.seed,
-            time_limit: Some(a.time_limit),
-            max_iterations: None,
-            cell_size: a.cell_size,
-            unknown_free: false,
-            pos_tol: None,
-            yaw_tol: None,
-            json: false,
-            svg: None,
-        };
-        let s = setup(&args, path).with_context(|| format!("cannot set up {}", path.display()))?;
+        let choice = PlannerChoice { time_limit: Some(a.time_limit), ..PlannerChoice::preset(&a.preset) };
+        let s = Setup::load(path, &a.problem, &choice).with_context(|| format!("cannot set up {}", path.display()))?;
         // the controllers and the rover get the robot as it is; the planner keeps the reserves
         let robot = s.planner.robot().clone();
         let world = s.planner.checker().world().clone();
@@ -304,11 +264,11 @@ pub fn run_bench_track(a: &BenchTrackArgs) -> Result<ExitCode> {
                 reached: done.iter().filter(|o| o.reached).count(),
                 plan_failures: per_run.iter().filter(|o| o.is_none()).count(),
                 plan_failure_reasons,
-                a_s_median: median(done.iter().map(|o| o.a_s).collect()),
+                a_s_median: median(&done.iter().map(|o| o.a_s).collect::<Vec<_>>()),
                 a_s_max: done.iter().map(|o| o.a_s).fold(f64::NAN, f64::max),
-                rms_cte: median(done.iter().map(|o| o.rms_cte).collect()),
+                rms_cte: median(&done.iter().map(|o| o.rms_cte).collect::<Vec<_>>()),
                 max_cte: done.iter().map(|o| o.max_cte).fold(f64::NAN, f64::max),
-                time_median: median(done.iter().map(|o| o.time).collect()),
+                time_median: median(&done.iter().map(|o| o.time).collect::<Vec<_>>()),
                 corrections: done.iter().map(|o| o.corrections).sum(),
                 replans: done.iter().map(|o| o.replans).sum(),
                 collisions: done.iter().filter(|o| o.collided).count(),

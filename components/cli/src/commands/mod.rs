@@ -1,0 +1,9 @@
+//! One module a command: its options and the few lines that call the library doing the work.
+//! The evaluation commands' options live with their code in `merlin-evaluation`.
+
+pub mod certs;
+pub mod goal;
+pub mod launch;
+pub mod plan;
+pub mod recording;
+pub mod run;

@@ -1,0 +1,124 @@
+//! A running graph on the office scene for the bus benchmarks (`bench-load`, `bench-link`): its
+//! robot drives to the goal and back, again and again, while its drive commands are collected.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, anyhow};
+use merlin_bus::node::Stamper;
+use merlin_bus::{Node, NodeArgs};
+use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Pose2, Status, topics};
+use merlin_launch::{Event, Graph, GraphSettings, NodeSpec, Supervisor};
+
+/// A running graph on the office scene whose robot drives to the goal and back to the start,
+/// again and again, while its drive commands are collected.
+pub struct Live {
+    /// The supervisor of the graph's processes.
+    pub sup: Supervisor,
+    /// The nodes' names.
+    pub names: Vec<String>,
+    /// Goals reached so far.
+    pub reached: u32,
+    watcher: Node,
+    heartbeats: merlin_bus::Sub<Heartbeat>,
+    statuses: merlin_bus::Sub<Status>,
+    drives: merlin_bus::Sub<DriveCommand>,
+    goals: merlin_bus::Pub<Goal>,
+    goal_stamp: Stamper,
+    logs: std::path::PathBuf,
+    started: bool,
+}
+
+impl Live {
+    /// Starts `nodes` on prefix `prefix` (logs under `dir/logs`) and waits for every heartbeat.
+    pub fn start(nodes: Vec<NodeSpec>, prefix: &str, dir: &Path, watcher_name: &str) -> Result<Self> {
+        let names: Vec<String> = nodes.iter().map(|n| n.name.clone()).collect();
+        let graph = Graph { graph: GraphSettings { prefix: prefix.into(), robot: "merlin".into(), stop_timeout: 60.0 }, nodes };
+        let watcher = Node::start(watcher_name, &NodeArgs::local(prefix, "merlin"))?;
+        let mut live = Self {
+            heartbeats: watcher.bus.subscriber(&topics::HEARTBEAT)?,
+            statuses: watcher.bus.subscriber(&topics::STATUS)?,
+            drives: watcher.bus.subscriber(&topics::DRIVE)?,
+            goals: watcher.bus.publisher(&topics::GOAL)?,
+            sup: Supervisor::start(graph, "robot", &dir.join("logs"))?.0,
+            watcher,
+            names,
+            reached: 0,
+            goal_stamp: Stamper::default(),
+            logs: dir.join("logs"),
+            started: false,
+        };
+        let mut up: Vec<String> = Vec::new();
+        let t_up = Instant::now();
+        while !live.names.iter().all(|n| up.contains(n)) {
+            if t_up.elapsed() > Duration::from_secs(60) {
+                return Err(anyhow!("nodes up after 60 s: {up:?} of {:?} (logs in {})", live.names, live.logs.display()));
+            }
+            for hb in live.heartbeats.drain().0 {
+                live.sup.heartbeat(hb.pid);
+                if !up.contains(&hb.node.to_string()) {
+                    up.push(hb.node.to_string());
+                }
+            }
+            live.check()?;
+            live.watcher.tick();
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Ok(live)
+    }
+
+    fn check(&mut self) -> Result<()> {
+        let events = self.sup.poll();
+        match events.iter().find(|e| !matches!(e, Event::Started { .. })) {
+            Some(e) => Err(anyhow!("a node failed: {e:?} (logs in {})", self.logs.display())),
+            None => Ok(()),
+        }
+    }
+
+    fn send_goal(&mut self) -> Result<()> {
+        let ends = [Pose2 { x: 11.2, y: 15.2, theta: 0.0 }, Pose2 { x: 1.5, y: 2.2, theta: 0.0 }];
+        let g = Goal {
+            header: self.goal_stamp.next(Frame::Map),
+            pose: ends[self.reached as usize % 2],
+            pos_tol: 0.5,
+            yaw_tol: 0.785,
+            heading_free: false,
+        };
+        Ok(self.goals.publish(&g)?)
+    }
+
+    /// Drives on for `seconds`; returns the stamps of the drive commands sent meanwhile [ns].
+    pub fn drive_for(&mut self, seconds: f64) -> Result<Vec<u64>> {
+        if !self.started {
+            self.started = true;
+            self.send_goal()?;
+        }
+        let mut stamps = Vec::new();
+        let t0 = Instant::now();
+        while t0.elapsed().as_secs_f64() < seconds {
+            self.watcher.tick();
+            self.goals.serve()?;
+            for hb in self.heartbeats.drain().0 {
+                self.sup.heartbeat(hb.pid);
+            }
+            self.check()?;
+            for st in self.statuses.drain().0 {
+                if st.node == "tracking" && st.code == 2 {
+                    self.reached += 1;
+                    self.send_goal()?;
+                }
+            }
+            stamps.extend(self.drives.drain().0.iter().map(|d| d.header.stamp_ns));
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(stamps)
+    }
+}
+
+/// Period jitter |T - 20 ms| of the tracking loop [ms], sorted, from its drive command stamps.
+pub fn jitter_ms(stamps: &mut [u64]) -> Vec<f64> {
+    stamps.sort_unstable();
+    let mut j: Vec<f64> = stamps.windows(2).map(|w| ((w[1] - w[0]) as f64 - 20e6).abs() / 1e6).collect();
+    j.sort_by(f64::total_cmp);
+    j
+}

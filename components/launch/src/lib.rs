@@ -1,0 +1,17 @@
+//! merlin's process graph at run time: the graph file ([`graph`]), the supervisor that starts,
+//! watches and restarts its processes ([`supervisor`]), what it tells the graph and the terminal
+//! ([`watch`]), and fault injection with its measuring ([`faults`], [`procfs`]).
+//!
+//! The command-line program (`merlin`) only parses and calls in here; the integration tests use
+//! [`procfs`] to check that a killed process left no shared memory behind.
+
+#![warn(missing_docs)]
+
+pub mod faults;
+pub mod graph;
+pub mod procfs;
+pub mod supervisor;
+pub mod watch;
+
+pub use graph::{Graph, GraphSettings, NodeSpec, Restart};
+pub use supervisor::{Event, Supervisor};
