@@ -149,5 +149,12 @@ fn node_settings_files_name_the_file_and_field() {
     let g = dir.path().join("graph.toml");
     std::fs::write(&g, "[graph]\nprefix = 'x'\nrobot = 'y'\n[[node]]\nname = 'a'\nbinary = 'b'\nrestart = 'sometimes'\n").unwrap();
     expect_error(&["launch", g.to_str().unwrap()], &["graph.toml", "restart"]);
+    // a node that says it publishes another node's topic: refused before anything starts
+    std::fs::write(
+        &g,
+        "[graph]\nprefix = 'x'\nrobot = 'y'\n[[node]]\nname = 'mapping'\nbinary = 'merlin-mapping'\noutputs = { drive = 'DriveCommand' }\n",
+    )
+    .unwrap();
+    expect_error(&["launch", g.to_str().unwrap()], &["graph.toml", "node[0].outputs.drive", "published by tracking"]);
     expect_error(&["goal", "1,nope,0"], &["--goal", "Y"]);
 }

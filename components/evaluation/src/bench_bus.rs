@@ -364,22 +364,11 @@ fn graph_timing(seconds: f64, load: usize) -> Result<(Row, Row, usize)> {
     use merlin_bus::node::Stamper;
     use merlin_bus::{Node, NodeArgs};
     use merlin_interfaces::{DriveCommand, Frame, Goal, Pose2, topics};
-    use merlin_launch::graph::{Graph, GraphSettings, NodeSpec, Restart};
     let dir = std::env::temp_dir().join(format!("merlin-bench-bus-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let office = dir.join("office.json");
-    std::fs::write(&office, merlin_presets::OFFICE_SCENE)?;
-    let o = office.display().to_string();
     let prefix = format!("bench-graph-{}", std::process::id());
-    let graph = Graph {
-        graph: GraphSettings { prefix: prefix.clone(), robot: "merlin".into(), stop_timeout: 2.0 },
-        nodes: vec![
-            NodeSpec::new("bridge", "merlin-bridge", vec!["--world".into(), o.clone()], Restart::Never),
-            NodeSpec::new("mapping", "merlin-mapping", vec!["--map".into(), o.clone(), "--fuse-scans".into()], Restart::Never),
-            NodeSpec::new("planning", "merlin-planning", vec![], Restart::Never),
-            NodeSpec::new("tracking", "merlin-tracking", vec![], Restart::Never),
-        ],
-    };
+    let graph = crate::live::office_graph(&dir, &prefix)?;
+    let o = dir.join("office.json").display().to_string();
     let args = NodeArgs::local(&prefix, "merlin");
     let watcher = Node::start("bench-bus", &args)?;
     let mut drives = watcher.bus.subscriber::<DriveCommand>(&topics::DRIVE)?;

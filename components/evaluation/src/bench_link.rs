@@ -14,9 +14,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow};
 use clap::Args;
 
-use crate::live::{Live, jitter_ms};
+use crate::live::{Live, jitter_ms, office_graph};
 use crate::stats::Spread;
-use merlin_launch::graph::{NodeSpec, Restart};
+use merlin_launch::graph::{Graph, Restart};
 
 /// Options of `merlin bench-link`.
 #[derive(Args, Debug, Clone)]
@@ -77,21 +77,17 @@ pub fn run_bench_link(a: &BenchLinkArgs) -> Result<ExitCode> {
     }
     let dir = std::env::temp_dir().join(format!("merlin-bench-link-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| anyhow!("{}: {e}", dir.display()))?;
-    let office = dir.join("office.json");
-    std::fs::write(&office, merlin_presets::OFFICE_SCENE)?;
-    let o = office.display().to_string();
     let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let (mut first, mut arrivals) = laptop(&endpoint)?;
     let prefix = format!("bench-link-{}", std::process::id());
-    let nodes = vec![
-        NodeSpec::new("bridge", "merlin-bridge", vec!["--world".into(), o.clone()], Restart::Never),
-        NodeSpec::new("mapping", "merlin-mapping", vec!["--map".into(), o, "--fuse-scans".into()], Restart::Never),
-        NodeSpec::new("planning", "merlin-planning", vec![], Restart::Never),
-        NodeSpec::new("tracking", "merlin-tracking", vec![], Restart::Never),
-        NodeSpec::new("gateway", "merlin-gateway", vec!["--zenoh-connect".into(), endpoint.clone()], Restart::Never),
-    ];
-    let mut live = Live::start(nodes, &prefix, &dir, "bench-link")?;
+    let mut graph = office_graph(&dir, &prefix)?;
+    // the shipped gateway, connecting to the laptop
+    let mut gateway = Graph::shipped().node_mut("gateway")?.clone();
+    gateway.args = vec!["--zenoh-connect".into(), endpoint.clone()];
+    gateway.restart = Restart::Never;
+    graph.nodes.push(gateway);
+    let mut live = Live::start(graph, &dir, "bench-link")?;
     let mut phases = Vec::new();
     let mut measure = |name: &'static str, live: &mut Live, arrivals: &mpsc::Receiver<Instant>| -> Result<()> {
         let mut stamps = live.drive_for(a.phase_seconds)?;

@@ -20,9 +20,9 @@ use merlin_interfaces::{Frame, Level, Reliability, Status, text, topics};
 use merlin_recorder::file::Recording;
 use merlin_recorder::gaps::GapTracker;
 
-use merlin_launch::graph::{NodeSpec, Restart};
+use merlin_launch::graph::{NodeSpec, Restart, observers};
 
-use crate::live::{Live, jitter_ms};
+use crate::live::{Live, jitter_ms, office_graph};
 use crate::stats::Spread;
 
 /// Options of `merlin bench-load`.
@@ -142,23 +142,19 @@ pub fn run_bench_load(a: &BenchLoadArgs) -> Result<ExitCode> {
     }
     let dir = a.keep.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("merlin-bench-load-{}", std::process::id())));
     std::fs::create_dir_all(&dir).map_err(|e| anyhow!("{}: {e}", dir.display()))?;
-    let office = dir.join("office.json");
-    std::fs::write(&office, merlin_presets::OFFICE_SCENE)?;
     let sim = dir.join("sim.toml");
     let sim_toml = merlin_presets::SIM.1.replace("rate_hz = 100.0", &format!("rate_hz = {:.1}", a.sim_rate));
     std::fs::write(&sim, sim_toml)?;
     let (mcap, rrd) = (dir.join("load.mcap"), dir.join("load.rrd"));
-    let s = |p: &Path| p.display().to_string();
     let prefix = format!("bench-load-{}", std::process::id());
-    let nodes: Vec<NodeSpec> = vec![
-        NodeSpec::new("recorder", "merlin-record", vec![s(&mcap)], Restart::Never),
-        NodeSpec::new("viz", "merlin-viz", vec!["--save-rrd".into(), s(&rrd)], Restart::Never),
-        NodeSpec::new("bridge", "merlin-bridge", vec!["--world".into(), s(&office), "--sim-config".into(), s(&sim)], Restart::Never),
-        NodeSpec::new("mapping", "merlin-mapping", vec!["--map".into(), s(&office), "--fuse-scans".into()], Restart::Never),
-        NodeSpec::new("planning", "merlin-planning", vec!["--tree".into(), "samples".into()], Restart::Never),
-        NodeSpec::new("tracking", "merlin-tracking", vec![], Restart::Never),
-    ];
-    let mut live = Live::start(nodes, &prefix, &dir, "bench-load")?;
+    let mut graph = office_graph(&dir, &prefix)?;
+    graph.node_mut("bridge")?.set("--sim-config", sim.display());
+    graph.node_mut("planning")?.set("--tree", "samples");
+    let viz = ["--save-rrd".to_string(), rrd.display().to_string()];
+    graph
+        .nodes
+        .splice(0..0, observers(Some(&viz), Some(&mcap), &prefix, &[]).into_iter().map(|n| NodeSpec { restart: Restart::Never, ..n }));
+    let mut live = Live::start(graph, &dir, "bench-load")?;
     let stop = Arc::new(AtomicBool::new(false));
     let flooder = (a.flood_rate > 0.0).then(|| {
         let (args, rate, stop) = (NodeArgs::local(&prefix, "merlin"), a.flood_rate, stop.clone());

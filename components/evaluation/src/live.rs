@@ -8,7 +8,24 @@ use anyhow::{Result, anyhow};
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
 use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Pose2, Status, topics};
-use merlin_launch::{Event, Graph, GraphSettings, NodeSpec, Supervisor};
+use merlin_launch::{Event, Graph, Restart, Supervisor};
+
+/// The shipped graph (`config/graph.toml`) on prefix `prefix` with the office scene written into
+/// `dir` as world and map, without the gateway, no node restarted (a benchmark reports a crash).
+pub fn office_graph(dir: &Path, prefix: &str) -> Result<Graph> {
+    let office = dir.join("office.json");
+    std::fs::write(&office, merlin_presets::OFFICE_SCENE).map_err(|e| anyhow!("{}: {e}", office.display()))?;
+    let o = office.display().to_string();
+    let mut g = Graph::shipped();
+    g.graph.prefix = prefix.to_string();
+    g.remove("gateway");
+    g.node_mut("bridge")?.set("--world", &o);
+    g.node_mut("mapping")?.set("--map", &o);
+    for n in &mut g.nodes {
+        n.restart = Restart::Never;
+    }
+    Ok(g)
+}
 
 /// A running graph on the office scene whose robot drives to the goal and back to the start,
 /// again and again, while its drive commands are collected.
@@ -30,11 +47,13 @@ pub struct Live {
 }
 
 impl Live {
-    /// Starts `nodes` on prefix `prefix` (logs under `dir/logs`) and waits for every heartbeat.
-    pub fn start(nodes: Vec<NodeSpec>, prefix: &str, dir: &Path, watcher_name: &str) -> Result<Self> {
-        let names: Vec<String> = nodes.iter().map(|n| n.name.clone()).collect();
-        let graph = Graph { graph: GraphSettings { prefix: prefix.into(), robot: "merlin".into(), stop_timeout: 60.0 }, nodes };
-        let watcher = Node::start(watcher_name, &NodeArgs::local(prefix, "merlin"))?;
+    /// Starts `graph` (logs under `dir/logs`) and waits for every heartbeat; its nodes get a
+    /// minute to write out when it stops (the recorder).
+    pub fn start(mut graph: Graph, dir: &Path, watcher_name: &str) -> Result<Self> {
+        graph.graph.stop_timeout = 60.0;
+        graph.validate()?;
+        let names = graph.names();
+        let watcher = Node::start(watcher_name, &NodeArgs::local(&graph.graph.prefix, &graph.graph.robot))?;
         let mut live = Self {
             heartbeats: watcher.bus.subscriber(&topics::HEARTBEAT)?,
             statuses: watcher.bus.subscriber(&topics::STATUS)?,

@@ -19,15 +19,11 @@ use merlin_maps::LoadOptions;
 use merlin_world::CollisionChecker;
 
 use merlin_launch::faults::{FaultKind, FaultReport, FaultSpec, Faults};
-use merlin_launch::graph::{Graph, GraphSettings, NodeSpec, Restart, observers};
+use merlin_launch::graph::{Graph, observers};
 use merlin_launch::supervisor::{Event, Supervisor};
 use merlin_launch::watch::{announce, print_events, stop_flag, stopped};
 
 use crate::scene::SceneArgs;
-
-fn node(name: &str, binary: &str, args: Vec<String>, restart: Restart) -> NodeSpec {
-    NodeSpec::new(name, binary, args, restart)
-}
 
 /// Options of `merlin run`.
 #[derive(Args, Debug, Clone)]
@@ -132,6 +128,76 @@ struct Outcome {
     stale_shm_at_end: Vec<String>,
 }
 
+/// `merlin run`'s graph: the shipped graph (`config/graph.toml`) with this run's world, map, start,
+/// preset and options; the gateway only when a Zenoh option asks for it.
+pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f64, f64, f64), state_file: &Path) -> Result<Graph> {
+    let mut g = Graph::shipped();
+    g.graph.prefix = prefix.to_string();
+    g.graph.robot = a.robot_id.clone();
+    let bridge = g.node_mut("bridge")?;
+    bridge.set("--backend", "sim").set("--world", path_arg(world)).set("--start", format!("{},{},{}", start.0, start.1, start.2));
+    bridge.set("--state-file", path_arg(state_file));
+    for p in &a.push {
+        bridge.push("--push", p);
+    }
+    let mapping = g.node_mut("mapping")?;
+    mapping.set("--map", path_arg(map)).switch("--fuse-scans");
+    if let Some(c) = a.problem.cell_size {
+        g.node_mut("bridge")?.set("--cell-size", c);
+        g.node_mut("mapping")?.set("--cell-size", c);
+    }
+    let planning = g.node_mut("planning")?;
+    planning.set("--preset", &a.preset).set("--seed", a.seed);
+    if let Some(t) = a.plan_time_limit {
+        planning.set("--time-limit", t);
+    }
+    if let Some(c) = &a.tracking_config {
+        g.node_mut("tracking")?.set("--config", path_arg(c));
+    }
+    for name in ["bridge", "planning", "tracking"] {
+        if let Some(r) = &a.problem.robot {
+            g.node_mut(name)?.set("--robot", path_arg(r));
+        }
+    }
+    if a.problem.unknown_free {
+        g.node_mut("planning")?.switch("--unknown-free");
+        g.node_mut("tracking")?.switch("--unknown-free");
+    }
+    if a.zenoh_listen.is_empty() && a.zenoh_connect.is_empty() && a.gateway_zenoh_config.is_none() {
+        g.remove("gateway");
+    } else {
+        let gateway = g.node_mut("gateway")?;
+        gateway.args.clear();
+        for l in &a.zenoh_listen {
+            gateway.push("--zenoh-listen", l);
+        }
+        for c in &a.zenoh_connect {
+            gateway.push("--zenoh-connect", c);
+        }
+        if let Some(c) = &a.gateway_zenoh_config {
+            gateway.set("--zenoh-config", path_arg(c));
+        }
+    }
+    if a.planning_over_zenoh {
+        let endpoint = a.zenoh_listen.first().ok_or_else(|| anyhow!("--planning-over-zenoh needs --zenoh-listen ENDPOINT"))?;
+        let planning = g.node_mut("planning")?;
+        planning.set("--transport", "zenoh").set("--zenoh-mode", "client").set("--zenoh-connect", endpoint.replace("0.0.0.0", "127.0.0.1"));
+        // a planner on Zenoh is heard through the gateway: its silence may be the gateway's
+        planning.heartbeat_timeout = 0.0;
+        let forward = "state,truth,map,map_update,goal,replan,status,heartbeat";
+        let gateway = g.node_mut("gateway")?;
+        gateway.set("--forward", forward).set("--import", "trajectory,status,heartbeat");
+        gateway.inputs = forward
+            .split(',')
+            .filter_map(merlin_interfaces::topics::by_name)
+            .filter(|t| t.producer != "*")
+            .map(|t| (t.name.to_string(), t.payload.to_string()))
+            .collect();
+    }
+    g.validate()?;
+    Ok(g)
+}
+
 /// Runs `merlin run`.
 pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     std::fs::create_dir_all(&a.log_dir).with_context(|| format!("{}: cannot create the log directory", a.log_dir.display()))?;
@@ -156,88 +222,25 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     let truth_checker = CollisionChecker::new(Arc::new(truth_world.world), robot.footprint);
 
     let prefix = a.prefix.clone().unwrap_or_else(|| format!("merlin-run-{}", std::process::id()));
-    let start_arg = format!("{},{},{}", start.0, start.1, start.2);
     // the simulated rover outlives a killed bridge: a restarted one resumes it from this file
     let state_file = a.log_dir.join("bridge-state.json");
     if state_file.exists() {
         std::fs::remove_file(&state_file).with_context(|| format!("{}: cannot remove the last run's rover state", state_file.display()))?;
     }
-    let mut bridge = vec![
-        "--backend".into(),
-        "sim".into(),
-        "--world".into(),
-        path_arg(&world_path),
-        "--start".into(),
-        start_arg,
-        "--state-file".into(),
-        path_arg(&state_file),
-    ];
-    for p in &a.push {
-        bridge.extend(["--push".into(), p.clone()]);
-    }
-    let mut tracking: Vec<String> = Vec::new();
-    if let Some(c) = &a.tracking_config {
-        tracking.extend(["--config".into(), path_arg(c)]);
-    }
-    let mut mapping = vec!["--map".into(), path_arg(&map_path), "--fuse-scans".into()];
-    if let Some(c) = a.problem.cell_size {
-        bridge.extend(["--cell-size".into(), c.to_string()]);
-        mapping.extend(["--cell-size".into(), c.to_string()]);
-    }
-    let mut planning: Vec<String> = vec!["--preset".into(), a.preset.clone(), "--seed".into(), a.seed.to_string()];
-    if let Some(t) = a.plan_time_limit {
-        planning.extend(["--time-limit".into(), t.to_string()]);
-    }
-    if let Some(r) = &a.problem.robot {
-        for args in [&mut bridge, &mut planning, &mut tracking] {
-            args.extend(["--robot".into(), path_arg(r)]);
-        }
-    }
-    if a.problem.unknown_free {
-        for args in [&mut planning, &mut tracking] {
-            args.push("--unknown-free".into());
-        }
-    }
-    let mut gateway: Vec<String> = a.zenoh_listen.iter().flat_map(|l| ["--zenoh-listen".to_string(), l.clone()]).collect();
-    gateway.extend(a.zenoh_connect.iter().flat_map(|l| ["--zenoh-connect".to_string(), l.clone()]));
-    if let Some(c) = &a.gateway_zenoh_config {
-        gateway.extend(["--zenoh-config".to_string(), path_arg(c)]);
-    }
-    if a.planning_over_zenoh {
-        let endpoint = a.zenoh_listen.first().ok_or_else(|| anyhow!("--planning-over-zenoh needs --zenoh-listen ENDPOINT"))?;
-        planning.extend(["--transport", "zenoh", "--zenoh-mode", "client", "--zenoh-connect"].map(String::from));
-        planning.push(endpoint.replace("0.0.0.0", "127.0.0.1"));
-        gateway.extend(
-            ["--forward", "state,truth,map,map_update,goal,replan,status,heartbeat", "--import", "trajectory,status,heartbeat"]
-                .map(String::from),
-        );
-    }
+    let mut graph = sim_graph(a, &prefix, &map_path, &world_path, start, &state_file)?;
     let config_path = a.log_dir.join("effective-config.json");
+    let args_of = |name: &str| graph.nodes.iter().find(|n| n.name == name).map(|n| n.args.clone()).unwrap_or_default();
     let effective = serde_json::json!({
         "map": path_arg(&map_path), "world": path_arg(&world_path),
         "start": [start.0, start.1, start.2], "goal": [goal.0, goal.1, goal.2], "pos_tol": pos_tol, "yaw_tol": yaw_tol,
         "preset": a.preset, "planner": merlin_presets::planner(&a.preset, None)?, "seed": a.seed,
         "robot": robot, "robot_id": a.robot_id, "prefix": prefix,
-        "planning": planning, "bridge": bridge, "mapping": mapping, "tracking": tracking,
+        "planning": args_of("planning"), "bridge": args_of("bridge"), "mapping": args_of("mapping"), "tracking": args_of("tracking"),
     });
     std::fs::write(&config_path, serde_json::to_string_pretty(&effective)?)
         .with_context(|| format!("{}: cannot write", config_path.display()))?;
-    let mut nodes = observers(viz, a.record.as_deref(), &prefix, &[format!("config={}", path_arg(&config_path))]);
-    nodes.extend([
-        node("bridge", "merlin-bridge", bridge, Restart::OnFailure),
-        node("mapping", "merlin-mapping", mapping, Restart::OnFailure),
-        // a planner on Zenoh is heard through the gateway: its silence may be the gateway's
-        NodeSpec {
-            heartbeat_timeout: if a.planning_over_zenoh { 0.0 } else { 2.0 },
-            ..node("planning", "merlin-planning", planning, Restart::OnFailure)
-        },
-        // restarted after 1 s: longer than cmd_timeout, so a stop after a crash is the bridge's watchdog
-        NodeSpec { backoff: 1.0, ..node("tracking", "merlin-tracking", tracking, Restart::Always) },
-    ]);
-    if !a.zenoh_listen.is_empty() || !a.zenoh_connect.is_empty() || a.gateway_zenoh_config.is_some() {
-        nodes.push(node("gateway", "merlin-gateway", gateway, Restart::Always));
-    }
-    let graph = Graph { graph: GraphSettings { prefix: prefix.clone(), robot: a.robot_id.clone(), stop_timeout: 2.0 }, nodes };
+    let extra = observers(viz, a.record.as_deref(), &prefix, &[format!("config={}", path_arg(&config_path))]);
+    graph.nodes.splice(0..0, extra);
     graph.validate()?;
     let names: Vec<String> = graph.nodes.iter().map(|n| n.name.clone()).collect();
     let specs = a
@@ -475,4 +478,54 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         );
     }
     Ok(if out.reached { ExitCode::SUCCESS } else { ExitCode::from(2) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+    use merlin_launch::graph::Restart;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    fn graph_of(args: &[&str]) -> Result<Graph> {
+        let a = Cli::try_parse_from(std::iter::once("run").chain(args.iter().copied())).unwrap().run;
+        sim_graph(&a, "p", Path::new("m.json"), Path::new("w.json"), (1.0, 2.0, 0.5), Path::new("s.json"))
+    }
+
+    fn arg<'a>(g: &'a Graph, node: &str, flag: &str) -> Option<&'a str> {
+        let n = g.nodes.iter().find(|n| n.name == node)?;
+        n.args.iter().position(|a| a == flag).map(|i| n.args[i + 1].as_str())
+    }
+
+    #[test]
+    fn the_run_graph_is_the_shipped_one_with_the_runs_overrides() {
+        let g = graph_of(&["--preset", "paper", "--seed", "7", "--push", "1,0,0.3,0", "--push", "2,0,0,1"]).unwrap();
+        assert_eq!(g.names(), ["bridge", "mapping", "planning", "tracking"], "no gateway without a Zenoh option");
+        assert_eq!(arg(&g, "bridge", "--world"), Some("w.json"));
+        assert_eq!(arg(&g, "bridge", "--start"), Some("1,2,0.5"));
+        assert_eq!(arg(&g, "mapping", "--map"), Some("m.json"));
+        assert_eq!((arg(&g, "planning", "--preset"), arg(&g, "planning", "--seed")), (Some("paper"), Some("7")));
+        let bridge = &g.nodes[0].args;
+        assert_eq!(bridge.iter().filter(|a| *a == "--push").count(), 2, "{bridge:?}");
+        assert_eq!(bridge.iter().filter(|a| *a == "--world").count(), 1, "the shipped world replaced, not added: {bridge:?}");
+        let tracking = g.nodes.iter().find(|n| n.name == "tracking").unwrap();
+        assert_eq!((tracking.restart, tracking.backoff), (Restart::Always, 1.0), "the file's policy");
+    }
+
+    #[test]
+    fn planning_over_zenoh_goes_through_the_gateway() {
+        let g = graph_of(&["--zenoh-listen", "tcp/0.0.0.0:7447", "--planning-over-zenoh"]).unwrap();
+        assert_eq!(arg(&g, "gateway", "--zenoh-listen"), Some("tcp/0.0.0.0:7447"));
+        assert_eq!(arg(&g, "gateway", "--zenoh-config"), None, "the shipped configuration file is not used");
+        assert_eq!(arg(&g, "planning", "--zenoh-connect"), Some("tcp/127.0.0.1:7447"));
+        let gateway = g.nodes.iter().find(|n| n.name == "gateway").unwrap();
+        assert!(gateway.inputs.contains_key("replan") && gateway.inputs.contains_key("goal"), "{:?}", gateway.inputs);
+        assert_eq!(g.nodes.iter().find(|n| n.name == "planning").unwrap().heartbeat_timeout, 0.0);
+        assert!(graph_of(&["--planning-over-zenoh"]).unwrap_err().to_string().contains("--zenoh-listen"));
+    }
 }

@@ -1,7 +1,11 @@
-//! The process graph file (`config/graph.toml`): per node its binary, arguments, host role and
-//! restart policy; and the observing nodes (recorder, viewer bridge) a run or launch adds to it.
-//! Errors name the file and the field.
+//! The process graph, described once as data (`config/graph.toml`, compiled in as
+//! [`Graph::shipped`]): per node its binary, arguments, the topics it reads and writes, host role
+//! and restart policy. `merlin launch` runs a file as it is; `merlin run` and the benchmarks start
+//! from the shipped graph and override what they change ([`NodeSpec::set`] and friends). Every
+//! graph is checked when it is loaded or built: numbers, unique names, and its wiring against the
+//! topic registry ([`crate::wiring`]). Errors name the file and the field.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -30,6 +34,13 @@ pub struct NodeSpec {
     /// Its arguments; `--prefix` and `--robot-id` are added from the graph.
     #[serde(default)]
     pub args: Vec<String>,
+    /// The topics it reads, each with its payload type (`{ drive = "DriveCommand" }`); `"*"`:
+    /// every topic (an observer). Status and heartbeat are every node's and not listed.
+    #[serde(default)]
+    pub inputs: BTreeMap<String, String>,
+    /// The topics it publishes, each with its payload type.
+    #[serde(default)]
+    pub outputs: BTreeMap<String, String>,
     /// The host role it runs on (`robot`, `remote`, ...).
     #[serde(default = "robot_role")]
     pub host: String,
@@ -60,6 +71,8 @@ impl NodeSpec {
             name: name.into(),
             binary: binary.into(),
             args,
+            inputs: BTreeMap::new(),
+            outputs: BTreeMap::new(),
             host: robot_role(),
             restart,
             max_restarts: 5,
@@ -67,6 +80,36 @@ impl NodeSpec {
             heartbeat_timeout: 2.0,
             startup_timeout: 30.0,
         }
+    }
+
+    /// Sets option `flag` to `value`: the value after the first `flag` is replaced, or both are
+    /// appended.
+    pub fn set(&mut self, flag: &str, value: impl ToString) -> &mut Self {
+        match self.args.iter().position(|a| a == flag) {
+            Some(i) if i + 1 < self.args.len() => self.args[i + 1] = value.to_string(),
+            _ => self.args.extend([flag.to_string(), value.to_string()]),
+        }
+        self
+    }
+
+    /// Adds option `flag` with `value` again (a repeatable option).
+    pub fn push(&mut self, flag: &str, value: impl ToString) -> &mut Self {
+        self.args.extend([flag.to_string(), value.to_string()]);
+        self
+    }
+
+    /// Adds the switch `flag` unless it is there.
+    pub fn switch(&mut self, flag: &str) -> &mut Self {
+        if !self.args.iter().any(|a| a == flag) {
+            self.args.push(flag.to_string());
+        }
+        self
+    }
+
+    /// Reads every topic (an observer).
+    fn observing(mut self) -> Self {
+        self.inputs.insert("*".into(), "*".into());
+        self
     }
 }
 
@@ -83,14 +126,14 @@ pub fn observers(viz: Option<&[String]>, record: Option<&Path>, recording_id: &s
         }
         // never restarted: a new recorder would start the file again
         // observers get 5 s of silence: a recorder writing out, a viewer sink catching up
-        nodes.push(NodeSpec { heartbeat_timeout: 5.0, ..NodeSpec::new("recorder", "merlin-record", args, Restart::Never) });
+        nodes.push(NodeSpec { heartbeat_timeout: 5.0, ..NodeSpec::new("recorder", "merlin-record", args, Restart::Never) }.observing());
     }
     if let Some(viz) = viz {
         let mut args = viz.to_vec();
         if !args.iter().any(|a| a == "--recording-id") {
             args.extend(["--recording-id".to_string(), recording_id.to_string()]);
         }
-        nodes.push(NodeSpec { heartbeat_timeout: 5.0, ..NodeSpec::new("viz", "merlin-viz", args, Restart::OnFailure) });
+        nodes.push(NodeSpec { heartbeat_timeout: 5.0, ..NodeSpec::new("viz", "merlin-viz", args, Restart::OnFailure) }.observing());
     }
     nodes
 }
@@ -143,12 +186,40 @@ impl Graph {
     /// Reads and checks a graph file.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-        let g: Graph = toml::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
-        g.validate().map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        Self::parse(&path.display().to_string(), &text)
+    }
+
+    /// Parses and checks the graph `text` (named `name` in errors).
+    pub fn parse(name: &str, text: &str) -> Result<Self> {
+        let g: Graph = toml::from_str(text).map_err(|e| anyhow!("{name}: {e}"))?;
+        g.validate().map_err(|e| anyhow!("{name}: {e}"))?;
         Ok(g)
     }
 
-    /// Unique names, usable numbers.
+    /// The shipped graph (`config/graph.toml`): the rover with the simulated bridge on the office
+    /// scene, and the gateway.
+    pub fn shipped() -> Self {
+        let (name, text) = merlin_presets::GRAPH;
+        Self::parse(name, text).expect("the shipped graph is checked by the tests")
+    }
+
+    /// Node `name`, to override.
+    pub fn node_mut(&mut self, name: &str) -> Result<&mut NodeSpec> {
+        let names = self.names().join(", ");
+        self.nodes.iter_mut().find(|n| n.name == name).ok_or_else(|| anyhow!("no node {name:?} in the graph (nodes: {names})"))
+    }
+
+    /// Leaves node `name` out (no error when it is not there).
+    pub fn remove(&mut self, name: &str) {
+        self.nodes.retain(|n| n.name != name);
+    }
+
+    /// The nodes' names, in order.
+    pub fn names(&self) -> Vec<String> {
+        self.nodes.iter().map(|n| n.name.clone()).collect()
+    }
+
+    /// Unique names, usable numbers, and wiring that matches the topic registry.
     pub fn validate(&self) -> Result<()> {
         if !(self.graph.stop_timeout.is_finite() && self.graph.stop_timeout > 0.0) {
             bail!("graph.stop_timeout: must be > 0, got {}", self.graph.stop_timeout);
@@ -173,7 +244,7 @@ impl Graph {
                 bail!("node[{i}].startup_timeout: must be > 0, got {}", n.startup_timeout);
             }
         }
-        Ok(())
+        crate::wiring::check(&self.nodes)
     }
 }
 

@@ -12,6 +12,7 @@ pub mod graph;
 pub mod procfs;
 pub mod supervisor;
 pub mod watch;
+pub mod wiring;
 
 pub use graph::{Graph, GraphSettings, NodeSpec, Restart};
 pub use supervisor::{Event, Supervisor};

@@ -1,8 +1,10 @@
 //! Occupancy grids between `merlin-world` and the bus: ROS cell values (0 free, 100 occupied,
 //! -1 unknown), row 0 at the bottom, origin at the lower-left corner of cell (0, 0).
 
+use std::sync::Arc;
+
 use merlin_interfaces::{Grid, GridHeader, Header, Invalid, Pose2};
-use merlin_world::{Cell, OccupancyGrid};
+use merlin_world::{Cell, CollisionChecker, Footprint, OccupancyGrid, World};
 
 /// The ROS value of a cell.
 fn value(c: Cell) -> i8 {
@@ -47,6 +49,15 @@ pub fn grid_from_message(m: &Grid) -> Result<OccupancyGrid, Invalid> {
         .collect();
     OccupancyGrid::new(m.info.width as usize, m.info.height as usize, m.info.resolution, [m.info.origin.x, m.info.origin.y], cells)
         .map_err(|e| Invalid::new("Grid", "cells", e.to_string()))
+}
+
+/// A map message as the collision checker of `footprint`: the grid checked, the world and its
+/// distance field built (unknown cells blocked when `unknown_is_obstacle`). Planning and
+/// tracking turn every map they receive into a checker this one way.
+pub fn checker_from_message(m: &Grid, unknown_is_obstacle: bool, footprint: Footprint) -> Result<CollisionChecker, String> {
+    let grid = grid_from_message(m).map_err(|e| e.to_string())?;
+    let world = World::from_grid(grid, unknown_is_obstacle).map_err(|e| e.to_string())?;
+    Ok(CollisionChecker::new(Arc::new(world), footprint))
 }
 
 #[cfg(test)]

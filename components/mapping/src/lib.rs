@@ -8,4 +8,4 @@ pub mod fusion;
 pub mod grid;
 
 pub use fusion::{FusionConfig, ScanFuser};
-pub use grid::{grid_from_message, grid_to_message};
+pub use grid::{checker_from_message, grid_from_message, grid_to_message};

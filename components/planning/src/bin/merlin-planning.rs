@@ -16,7 +16,6 @@
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
 use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
 
@@ -28,7 +27,7 @@ use merlin_interfaces::{Frame, Goal, Grid, Level, PlanTree, PlanTreeHeader, Pose
 use merlin_planner::{PlanOutcome, Planner, PlannerConfig, Problem, Robot, State};
 use merlin_planning::tree::{Grown, tree_edges};
 use merlin_planning::{first_collision, goal_of, progress, start_state, to_points};
-use merlin_world::{CollisionChecker, World};
+use merlin_world::CollisionChecker;
 
 /// Plan on goals, replan on map changes and tracker requests.
 #[derive(Parser, Debug)]
@@ -179,11 +178,9 @@ fn run(a: &Args) -> Result<()> {
             }
         }
         if let Some(g) = new_grid {
-            match merlin_mapping::grid_from_message(&g).map_err(|e| e.to_string()).and_then(|grid| {
-                let world = World::from_grid(grid, !a.unknown_free).map_err(|e| e.to_string())?;
-                let checker = CollisionChecker::new(Arc::new(world), robot.collision_footprint());
-                Planner::new(robot.clone(), cfg.clone(), checker).map_err(|e| e.to_string())
-            }) {
+            match merlin_mapping::checker_from_message(&g, !a.unknown_free, robot.collision_footprint())
+                .and_then(|checker| Planner::new(robot.clone(), cfg.clone(), checker).map_err(|e| e.to_string()))
+            {
                 Ok(p) => {
                     if let Some(t) = &current
                         && let Some(i) =

@@ -21,7 +21,7 @@ use merlin_bus::node::{Stamper, now_ns};
 use merlin_bus::{Node, NodeArgs};
 use merlin_interfaces::{DriveCommand, Frame, Grid, Level, TrackingPhase, TrackingState, Trajectory, VehicleState, topics, validate};
 use merlin_tracking::{Controller, Input, Phase, Tracker, TrackerConfig, Vehicle};
-use merlin_world::{CollisionChecker, World};
+use merlin_world::CollisionChecker;
 
 /// Follow the trajectory.
 #[derive(Parser, Debug)]
@@ -68,10 +68,8 @@ fn map_worker(footprint: merlin_world::Footprint, unknown_is_obstacle: bool) -> 
             while let Ok(newer) = grid_rx.try_recv() {
                 g = newer;
             }
-            let built = merlin_mapping::grid_from_message(&g)
-                .map_err(|e| e.to_string())
-                .and_then(|grid| World::from_grid(grid, unknown_is_obstacle).map_err(|e| e.to_string()))
-                .map(|w| (g.info.header.stamp_ns, Arc::new(CollisionChecker::new(Arc::new(w), footprint))));
+            let built =
+                merlin_mapping::checker_from_message(&g, unknown_is_obstacle, footprint).map(|c| (g.info.header.stamp_ns, Arc::new(c)));
             if out_tx.send(built).is_err() {
                 break;
             }

@@ -45,6 +45,10 @@ pub const TRACKING: Shipped = ("config/nodes/tracking.toml", include_str!("../..
 /// The simulated rover's settings (`config/nodes/sim.toml`, table `[sim]`).
 pub const SIM: Shipped = ("config/nodes/sim.toml", include_str!("../../../config/nodes/sim.toml"));
 
+/// The process graph (`config/graph.toml`): the rover with the simulated bridge on the office
+/// scene; `merlin run` and the benchmarks start from it.
+pub const GRAPH: Shipped = ("config/graph.toml", include_str!("../../../config/graph.toml"));
+
 /// Reads table `[table]` of `path`, or of the shipped file when no path is given.
 pub fn node_table<T: serde::de::DeserializeOwned>(path: Option<&Path>, table_name: &str, shipped: Shipped) -> Result<T> {
     table(path, table_name, shipped.0, shipped.1)
