@@ -8,7 +8,9 @@
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::messages::{DriveCommand, Goal, Grid, Heartbeat, PlanTree, Scan, Status, TrackingState, Trajectory, VehicleState};
+use crate::messages::{
+    DriveCommand, Goal, Grid, Heartbeat, PlanTree, ReplanRequest, Scan, Status, TrackingState, Trajectory, VehicleState,
+};
 
 fn cbor<T: Serialize>(m: &T) -> Vec<u8> {
     let mut out = Vec::new();
@@ -49,7 +51,12 @@ pub fn cbor_message(data: &[u8]) {
     one::<PlanTree>(data, |m| {
         let _ = m.validate();
     });
-    one::<Trajectory>(data, |_| {});
+    one::<Trajectory>(data, |m| {
+        let _ = m.validate(1.0, 0.5);
+    });
+    one::<ReplanRequest>(data, |m| {
+        let _ = m.validate();
+    });
     one::<TrackingState>(data, |_| {});
     one::<Status>(data, |_| {});
     one::<Heartbeat>(data, |_| {});

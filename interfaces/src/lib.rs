@@ -17,9 +17,14 @@
 pub mod fuzz;
 pub mod messages;
 pub mod schema;
+pub mod status;
 pub mod topics;
 pub mod validate;
 
 pub use messages::*;
+pub use status::{
+    BridgeStatus, BusStatus, GatewayStatus, MappingStatus, PlanningStatus, RecorderStatus, StatusCode, SupervisorStatus, TrackingStatus,
+    VizStatus,
+};
 pub use topics::{Priority, Qos, Reliability, Topic};
 pub use validate::Invalid;

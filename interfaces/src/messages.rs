@@ -184,6 +184,10 @@ pub struct TrajectoryHeader {
     pub goal: Pose2,
     /// The seed it was planned with.
     pub seed: u64,
+    /// Stand still where you are: the planner is replanning. A hold has no points, and a
+    /// trajectory without points is a hold or invalid.
+    #[serde(default)]
+    pub hold: bool,
 }
 
 /// The fixed part of a range scan; the ranges [m] follow as an `[f32]` slice (infinite: no return).
@@ -230,6 +234,39 @@ pub enum TrackingPhase {
     Holding = 4,
     /// Stopped at the end of the trajectory.
     Reached = 5,
+}
+
+/// Why the tracker asks for a new trajectory (stage 3).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ZeroCopySend, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ReplanReason {
+    /// It deviated, and no collision-free manoeuvre leads back onto the trajectory.
+    #[default]
+    NoManoeuvre = 0,
+    /// It left the correction manoeuvre it was driving.
+    LeftManoeuvre = 1,
+    /// It deviated again after as many manoeuvres as one trajectory may take.
+    DeviatedAgain = 2,
+}
+
+/// The tracker's request for a new trajectory from where the robot stands (stopped).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend, Default)]
+pub struct ReplanRequest {
+    /// Stamp (when asked: the planner plans from the first standing state at or after it),
+    /// sequence, frame (`map`).
+    pub header: Header,
+    /// Where it stands.
+    pub pose: Pose2,
+    /// Its steering angle [rad].
+    pub phi: f64,
+    /// The trajectory it gives up.
+    pub plan_id: u64,
+    /// Why.
+    pub reason: ReplanReason,
+    /// 1 for the first request, 2, 3, ... for each repetition while no trajectory came.
+    pub attempt: u32,
 }
 
 /// The tracker's stage and errors, every control cycle (so Rerun and recordings show them).

@@ -43,6 +43,12 @@ pub fn json_schema(payload: &str) -> Option<Value> {
             "header": header(), "pose": pose(), "pos_tol": number("position tolerance [m]"),
             "yaw_tol": number("heading tolerance [rad]"), "heading_free": { "type": "boolean", "description": "any heading will do" },
         })),
+        "ReplanRequest" => object(json!({
+            "header": header(), "pose": pose(), "phi": number("steering angle [rad]"),
+            "plan_id": integer("the trajectory given up"),
+            "reason": { "type": "string", "enum": ["no_manoeuvre", "left_manoeuvre", "deviated_again"] },
+            "attempt": integer("1 for the first request, more for its repetitions"),
+        })),
         "DriveCommand" => object(json!({ "header": header(), "speed": number("speed [m/s]"), "steer": number("steering angle [rad]") })),
         "Status" => object(json!({
             "header": header(), "node": string("the reporting node"),
@@ -69,6 +75,7 @@ pub fn json_schema(payload: &str) -> Option<Value> {
         "Trajectory" => object(json!({
             "info": object(json!({
                 "header": header(), "plan_id": integer("the plan"), "goal": pose(), "seed": integer("the planner's seed"),
+                "hold": { "type": "boolean", "description": "stand still: the planner is replanning (no points)" },
             })),
             "points": { "type": "array", "items": object(json!({
                 "t": number("time since the start [s]"), "x": number("x [m]"), "y": number("y [m]"), "theta": number("heading [rad]"),
@@ -161,6 +168,7 @@ mod tests {
         check("VehicleState", &VehicleState { header: h, pose: Pose2 { x: 1.5, y: 2.0, theta: 0.1 }, v: 0.3, phi: -0.1 });
         check("Goal", &Goal { header: h, pose: Pose2::default(), pos_tol: 0.5, yaw_tol: 0.7, heading_free: false });
         check("DriveCommand", &DriveCommand { header: h, speed: 0.5, steer: 0.1 });
+        check("ReplanRequest", &ReplanRequest { header: h, reason: ReplanReason::LeftManoeuvre, attempt: 2, ..Default::default() });
         check("Status", &Status { header: h, node: text("planning"), level: Level::Warn, code: 3, reason: text("why") });
         check("TrackingState", &TrackingState { header: h, phase: TrackingPhase::Correcting, stage: 2, ..Default::default() });
         check("Heartbeat", &Heartbeat { header: h, node: text("bridge"), pid: 42 });

@@ -142,11 +142,11 @@ pub const DRIVE: Topic = Topic {
     initial_slice_len: 0,
     qos: qos(0, 256, Reliability::BestEffort, Priority::Control),
 };
-/// Requests of the tracker for a replan from the current state.
+/// Requests of the tracker for a replan from where the robot stands, with the reason.
 pub const REPLAN: Topic = Topic {
     name: "replan",
     producer: "tracking",
-    payload: "VehicleState",
+    payload: "ReplanRequest",
     initial_slice_len: 0,
     qos: qos(0, 8, Reliability::Reliable, Priority::Data),
 };

@@ -1,7 +1,7 @@
 //! Checks at the door: every message is validated where it enters a node, and a rejected one
 //! says why (which field, what is wrong).
 
-use crate::messages::{DriveCommand, Goal, GridHeader, Pose2, ScanHeader, TrajectoryPoint, VehicleState};
+use crate::messages::{DriveCommand, Goal, GridHeader, Pose2, ReplanRequest, ScanHeader, Trajectory, TrajectoryPoint, VehicleState};
 
 /// Why a message was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -53,6 +53,18 @@ impl VehicleState {
         pose("VehicleState", "pose", &self.pose)?;
         finite("VehicleState", "v", self.v)?;
         finite("VehicleState", "phi", self.phi)
+    }
+}
+
+impl ReplanRequest {
+    /// Finite numbers, a first attempt numbered 1.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        pose("ReplanRequest", "pose", &self.pose)?;
+        finite("ReplanRequest", "phi", self.phi)?;
+        if self.attempt == 0 {
+            return Err(Invalid { message: "ReplanRequest", field: "attempt".into(), reason: "attempts count from 1".into() });
+        }
+        Ok(())
     }
 }
 
@@ -124,6 +136,20 @@ impl ScanHeader {
             });
         }
         Ok(())
+    }
+}
+
+impl Trajectory {
+    /// A hold without points, or a trajectory whose points pass [`trajectory`].
+    pub fn validate(&self, max_speed: f64, max_steer: f64) -> Result<(), Invalid> {
+        match (self.info.hold, self.points.is_empty()) {
+            (true, true) => Ok(()),
+            (true, false) => Err(Invalid { message: "Trajectory", field: "info.hold".into(), reason: "a hold has no points".into() }),
+            (false, true) => {
+                Err(Invalid { message: "Trajectory", field: "points".into(), reason: "empty, and not a hold (info.hold)".into() })
+            }
+            (false, false) => trajectory(&self.points, max_speed, max_steer),
+        }
     }
 }
 

@@ -35,7 +35,9 @@ fn seeds() -> Vec<Vec<u8>> {
         points: vec![TrajectoryPoint { t: 0.5, x: 1.0, ..Default::default() }; 3],
     };
     let tracking = TrackingState { header, stage: 2, cross_track: 0.1, ..Default::default() };
-    vec![cbor(&goal), cbor(&state), cbor(&drive), cbor(&grid), cbor(&scan), cbor(&traj), cbor(&tracking)]
+    let replan = ReplanRequest { header, plan_id: 3, reason: ReplanReason::LeftManoeuvre, attempt: 2, ..Default::default() };
+    let hold = Trajectory { info: TrajectoryHeader { header, hold: true, ..Default::default() }, points: Vec::new() };
+    vec![cbor(&goal), cbor(&state), cbor(&drive), cbor(&grid), cbor(&scan), cbor(&traj), cbor(&tracking), cbor(&replan), cbor(&hold)]
 }
 
 fn corpus() -> Vec<Vec<u8>> {

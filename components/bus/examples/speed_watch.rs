@@ -1,6 +1,6 @@
 //! A minimal merlin node: it reads the rover's `state`, and says on `status` when the speed
-//! passes a limit (and when it is back under). Its heartbeat, stop signal (Ctrl-C) and transport
-//! options come with [`Node`], as in every merlin process.
+//! passes a limit (and when it is back under), with status codes of its own. Its heartbeat, stop
+//! signal (Ctrl-C) and transport options come with [`Node`], as in every merlin process.
 //!
 //! ```sh
 //! target/debug/merlin run --prefix demo --remote-goal &        # a graph to watch
@@ -12,7 +12,15 @@ use std::time::{Duration, Instant};
 
 use clap::Parser;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{Level, VehicleState, topics};
+use merlin_interfaces::{Level, VehicleState, status_codes, topics};
+
+status_codes! {
+    /// What this node reports.
+    SpeedStatus for ["speed-watch"] {
+        Under = 0: "at or under the limit",
+        Over = 1: "over the limit",
+    }
+}
 
 #[derive(Parser)]
 struct Args {
@@ -36,8 +44,8 @@ fn main() -> anyhow::Result<()> {
         for s in received.iter().filter(|s| s.validate().is_ok()) {
             if (s.v.abs() > a.limit) != over {
                 over = !over;
-                let (level, what) = if over { (Level::Warn, "over") } else { (Level::Ok, "back under") };
-                node.status_always(level, 1, &format!("{:.2} m/s: {what} the limit of {} m/s", s.v, a.limit));
+                let (level, code) = if over { (Level::Warn, SpeedStatus::Over) } else { (Level::Ok, SpeedStatus::Under) };
+                node.status_always(level, code, &format!("{:.2} m/s: {code:?} the limit of {} m/s", s.v, a.limit));
             }
         }
         node.sleep_until(Instant::now() + Duration::from_millis(20));

@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use merlin_interfaces::{Frame, Header, Heartbeat, Level, Status, text, topics};
+use merlin_interfaces::{BusStatus, Frame, Header, Heartbeat, Level, Status, StatusCode, text, topics};
 
 use crate::{Bus, BusError, LocalBus, Pub, ZenohBus, ZenohOptions};
 
@@ -178,17 +178,22 @@ impl Node {
         }
     }
 
-    /// Publishes a status (and logs it to stderr); a status equal to the last one is sent
-    /// again only by [`Node::status_always`].
-    pub fn status(&mut self, level: Level, code: u32, reason: &str) {
+    /// Publishes a status with one of the node's codes (`merlin_interfaces::status`) and logs
+    /// it to stderr; a status equal to the last one is sent again only by [`Node::status_always`].
+    pub fn status(&mut self, level: Level, code: impl StatusCode, reason: &str) {
+        let code = code.code();
         let same = self.last_status.as_ref().is_some_and(|(l, c, r)| *l == level && *c == code && r == reason);
         if !same {
-            self.status_always(level, code, reason);
+            self.publish_status(level, code, reason);
         }
     }
 
     /// Publishes a status even if it repeats the last one.
-    pub fn status_always(&mut self, level: Level, code: u32, reason: &str) {
+    pub fn status_always(&mut self, level: Level, code: impl StatusCode, reason: &str) {
+        self.publish_status(level, code.code(), reason);
+    }
+
+    fn publish_status(&mut self, level: Level, code: u32, reason: &str) {
         eprintln!("{}: {:?}: {reason}", self.name, level);
         let s = Status { header: self.status_stamp.next(Frame::Map), node: text(&self.name), level, code, reason: text(reason) };
         if let Err(e) = self.status.publish(&s) {
@@ -200,7 +205,7 @@ impl Node {
     /// Reports a bus error (a message that could not be read or sent) as a warning status; the
     /// node goes on.
     pub fn report(&mut self, e: &BusError) {
-        self.status_always(Level::Warn, 900, &e.to_string());
+        self.status_always(Level::Warn, BusStatus::BadMessage, &e.to_string());
     }
 
     /// Reports the error of a failed send or serve, if any, as a warning status; the node goes on

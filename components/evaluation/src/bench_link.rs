@@ -83,7 +83,7 @@ pub fn run_bench_link(a: &BenchLinkArgs) -> Result<ExitCode> {
     let prefix = format!("bench-link-{}", std::process::id());
     let mut graph = office_graph(&dir, &prefix)?;
     // the shipped gateway, connecting to the laptop
-    let mut gateway = Graph::shipped().node_mut("gateway")?.clone();
+    let mut gateway = Graph::shipped()?.node_mut("gateway")?.clone();
     gateway.args = vec!["--zenoh-connect".into(), endpoint.clone()];
     gateway.restart = Restart::Never;
     graph.nodes.push(gateway);

@@ -8,7 +8,8 @@
 //! - the genetic algorithm's tuning run ([`tune`]);
 //! - the bus benchmarks: transport latency, a minute under load, a stalled link ([`bench_bus`],
 //!   [`bench_load`], [`bench_link`], over a [`live`] graph);
-//! - `merlin run`: the whole graph with the simulated rover, judged by its ground truth ([`run`]).
+//! - `merlin run`: the whole graph with the simulated rover, judged by its ground truth ([`run`],
+//!   [`judge`]).
 //!
 //! Every figure is reported with the one rank rule of [`stats`]; CPU time comes from [`clock`].
 
@@ -21,6 +22,7 @@ pub mod bench_load;
 pub mod bench_track;
 pub mod clock;
 pub mod closed_loop;
+pub mod judge;
 pub mod live;
 pub mod ompl_log;
 pub mod report;

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Result, anyhow};
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Pose2, Status, topics};
+use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Pose2, Status, TrackingStatus, topics};
 use merlin_launch::{Event, Graph, Restart, Supervisor};
 
 /// The shipped graph (`config/graph.toml`) on prefix `prefix` with the office scene written into
@@ -16,7 +16,7 @@ pub fn office_graph(dir: &Path, prefix: &str) -> Result<Graph> {
     let office = dir.join("office.json");
     std::fs::write(&office, merlin_presets::OFFICE_SCENE).map_err(|e| anyhow!("{}: {e}", office.display()))?;
     let o = office.display().to_string();
-    let mut g = Graph::shipped();
+    let mut g = Graph::shipped()?;
     g.graph.prefix = prefix.to_string();
     g.remove("gateway");
     g.node_mut("bridge")?.set("--world", &o);
@@ -122,7 +122,7 @@ impl Live {
             }
             self.check()?;
             for st in self.statuses.drain().0 {
-                if st.node == "tracking" && st.code == 2 {
+                if st.is(TrackingStatus::Reached) {
                     self.reached += 1;
                     self.send_goal()?;
                 }

@@ -14,7 +14,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Level, Pose2, Status, Trajectory, VehicleState, topics};
+use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Pose2, Status, Trajectory, VehicleState, topics};
 use merlin_maps::LoadOptions;
 use merlin_world::CollisionChecker;
 
@@ -23,6 +23,7 @@ use merlin_launch::graph::{Graph, observers};
 use merlin_launch::supervisor::{Event, Supervisor};
 use merlin_launch::watch::{announce, print_events, stop_flag, stopped};
 
+use crate::judge::{Counts, Judge, Verdict};
 use crate::scene::SceneArgs;
 
 /// Options of `merlin run`.
@@ -112,13 +113,9 @@ struct Outcome {
     a_s: Option<f64>,
     heading_error: Option<f64>,
     time: f64,
-    plans: u64,
-    replans: u64,
-    /// Correction manoeuvres the tracker started (stage 2).
-    corrections: u64,
-    /// Replans the tracker asked for (stage 3).
-    tracker_replans: u64,
-    collisions: u64,
+    /// Plans, replans, manoeuvres, the tracker's replan requests, collisions.
+    #[serde(flatten)]
+    counts: Counts,
     reason: String,
     /// The faults injected (`--kill`, `--hang`), measured.
     faults: Vec<FaultReport>,
@@ -131,7 +128,7 @@ struct Outcome {
 /// `merlin run`'s graph: the shipped graph (`config/graph.toml`) with this run's world, map, start,
 /// preset and options; the gateway only when a Zenoh option asks for it.
 pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f64, f64, f64), state_file: &Path) -> Result<Graph> {
-    let mut g = Graph::shipped();
+    let mut g = Graph::shipped()?;
     g.graph.prefix = prefix.to_string();
     g.graph.robot = a.robot_id.clone();
     let bridge = g.node_mut("bridge")?;
@@ -219,7 +216,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     let (pos_tol, yaw_tol) = (ends.goal.pos_tol, ends.goal.yaw_tol);
     // the nodes get the same robot file; a scene's robot block is the planner's alone
     let robot = merlin_presets::robot(a.problem.robot.as_deref())?;
-    let truth_checker = CollisionChecker::new(Arc::new(truth_world.world), robot.footprint);
+    let mut judge = Judge::new(CollisionChecker::new(Arc::new(truth_world.world), robot.footprint), a.remote_goal);
 
     let prefix = a.prefix.clone().unwrap_or_else(|| format!("merlin-run-{}", std::process::id()));
     // the simulated rover outlives a killed bridge: a restarted one resumes it from this file
@@ -278,18 +275,12 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     goal_msg.validate().map_err(|e| anyhow!("--goal: {e}"))?;
     let mut alive: Vec<String> = Vec::new();
     let mut goal_sent = false;
-    let mut last_truth: Option<VehicleState> = None;
-    let mut in_collision = false;
     let mut out = Outcome {
         reached: false,
         a_s: None,
         heading_error: None,
         time: 0.0,
-        plans: 0,
-        replans: 0,
-        corrections: 0,
-        tracker_replans: 0,
-        collisions: 0,
+        counts: Counts::default(),
         reason: String::new(),
         faults: Vec::new(),
         shm_files_checked: 0,
@@ -373,39 +364,29 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
                 continue;
             }
             eprintln!("[{:7.2} s] {node}: {}", t0.elapsed().as_secs_f64(), s.reason);
-            match (node.as_str(), s.level, s.code) {
-                ("tracking", _, 2) => reached_status = true,
-                ("tracking", _, 6) => out.corrections += 1,
-                ("tracking", _, 4) => out.tracker_replans += 1,
-                // a goal from elsewhere that planning refused: wait for the next one
-                ("planning", Level::Error, _) if !a.remote_goal => failed = Some(format!("planning: {}", s.reason)),
-                ("planning", _, 3) | ("planning", _, 4) => out.replans += 1,
-                _ => {}
+            match judge.on_status(&s) {
+                Verdict::TrackerReached => reached_status = true,
+                Verdict::Failed(why) => failed = Some(why),
+                Verdict::Going => {}
             }
         }
         for t in trajectories.drain().0 {
-            if !t.points.is_empty() {
-                out.plans += 1;
-            }
+            judge.on_trajectory(&t);
         }
         for s in truth.drain().0 {
             faults.on_truth(s.header.stamp_ns, s.v);
             if moving_since.is_none() && s.v.abs() > 0.05 {
                 moving_since = Some(Instant::now());
             }
-            let hit = !truth_checker.is_valid(s.pose.x, s.pose.y, s.pose.theta);
-            if hit && !in_collision {
-                out.collisions += 1;
+            if judge.on_truth(s) {
                 eprintln!("[{:7.2} s] run: COLLISION at ({:.2}, {:.2})", t0.elapsed().as_secs_f64(), s.pose.x, s.pose.y);
             }
-            in_collision = hit;
-            last_truth = Some(s);
         }
         if let Some(f) = failed {
             break f;
         }
         if Instant::now() >= next_progress
-            && let Some(s) = last_truth
+            && let Some(s) = judge.last_truth()
         {
             next_progress = Instant::now() + Duration::from_secs(2);
             let d = (s.pose.x - goal_msg.pose.x).hypot(s.pose.y - goal_msg.pose.y);
@@ -421,29 +402,18 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         if reached_status {
             // let the robot settle on its last command, then judge by the ground truth
             std::thread::sleep(Duration::from_millis(200));
-            if let (Some(s), _) = truth.latest() {
-                last_truth = Some(s);
+            for s in truth.drain().0 {
+                judge.on_truth(s);
             }
-            let s = last_truth.ok_or_else(|| anyhow!("no ground truth received from the bridge"))?;
-            let g = goal_msg;
-            let a_s = (s.pose.x - g.pose.x).hypot(s.pose.y - g.pose.y);
-            let dh = merlin_planner::state::wrap_angle(s.pose.theta - g.pose.theta).abs();
-            out.a_s = Some(a_s);
-            out.heading_error = Some(dh);
-            out.reached = a_s <= g.pos_tol && (g.heading_free || dh <= g.yaw_tol) && out.collisions == 0;
-            break if out.reached {
-                "goal reached".to_string()
-            } else {
-                format!(
-                    "tracking stopped outside the goal region (A_S {a_s:.3} m, heading error {dh:.3} rad, {} collisions)",
-                    out.collisions
-                )
-            };
+            let v = judge.judge(&goal_msg).ok_or_else(|| anyhow!("no ground truth received from the bridge"))?;
+            (out.a_s, out.heading_error, out.reached) = (Some(v.a_s), Some(v.heading_error), v.reached);
+            break v.reason;
         }
         std::thread::sleep(Duration::from_millis(10));
     };
     out.time = t0.elapsed().as_secs_f64();
     out.reason = finished;
+    out.counts = judge.counts;
     // the last fault's measuring ends (its node resumed, its shared memory checked)
     let settle = Instant::now() + Duration::from_secs(5);
     while !faults.settled() && Instant::now() < settle {
@@ -471,10 +441,10 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
             out.a_s.map_or("-".into(), |v| format!("{v:.3}")),
             out.heading_error.map_or("-".into(), |v| format!("{v:.3}")),
             out.time,
-            out.plans,
-            out.replans,
-            out.corrections,
-            out.collisions
+            out.counts.plans,
+            out.counts.replans,
+            out.counts.corrections,
+            out.counts.collisions
         );
     }
     Ok(if out.reached { ExitCode::SUCCESS } else { ExitCode::from(2) })

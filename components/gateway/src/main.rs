@@ -4,8 +4,7 @@
 //! graph after validating them. It is a process of its own, so the local control loop never
 //! waits on the network: a slow or absent remote side only ever slows the gateway.
 //!
-//! Status codes: 0 forwarding, 10 remote goal accepted, 20 remote message rejected, 900 bad
-//! message.
+//! Status codes: `merlin_interfaces::GatewayStatus`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -15,7 +14,9 @@ use anyhow::{Result, anyhow};
 use clap::Parser;
 use merlin_bus::remote::{ZenohPublisher, ZenohSubscriber};
 use merlin_bus::{Bus, BusError, LocalBus, Message, Node, NodeArgs, Pub, Sub, ZenohBus};
-use merlin_interfaces::{DriveCommand, Goal, Grid, Heartbeat, Level, Scan, Status, Topic, Trajectory, VehicleState, topics};
+use merlin_interfaces::{
+    DriveCommand, GatewayStatus, Goal, Grid, Heartbeat, Level, ReplanRequest, Scan, Status, Topic, Trajectory, VehicleState, topics,
+};
 
 /// Forward local topics to Zenoh; take goals from it.
 #[derive(Parser, Debug)]
@@ -94,7 +95,7 @@ fn mover(local: &Bus, zenoh: &ZenohBus, t: &Topic, import: bool) -> Result<Box<d
         };
     }
     by_type!("Grid" => Grid, "VehicleState" => VehicleState, "Scan" => Scan, "Goal" => Goal, "Trajectory" => Trajectory,
-        "Status" => Status, "Heartbeat" => Heartbeat, "DriveCommand" => DriveCommand)
+        "Status" => Status, "Heartbeat" => Heartbeat, "DriveCommand" => DriveCommand, "ReplanRequest" => ReplanRequest)
 }
 
 struct Forwarder<M: Message> {
@@ -144,7 +145,11 @@ fn run(a: &Args) -> Result<()> {
         if a.allow_teleop { Some((zenoh.subscriber_on(&teleop_key, false)?, local.publisher(&topics::DRIVE)?)) } else { None };
     let imports = if a.import.is_empty() { "nothing".to_string() } else { a.import.join(",") };
     let goal_key = topics::GOAL.zenoh_key(&a.node.robot_id);
-    node.status(Level::Ok, 0, &format!("forwarding {} to Zenoh; importing {imports}; goals from {goal_key}", a.forward.join(",")));
+    node.status(
+        Level::Ok,
+        GatewayStatus::Forwarding,
+        &format!("forwarding {} to Zenoh; importing {imports}; goals from {goal_key}", a.forward.join(",")),
+    );
     let max_speed = robot.v_max.max(robot.reverse_speed());
     while node.running() {
         node.tick();
@@ -162,14 +167,14 @@ fn run(a: &Args) -> Result<()> {
                         node.check(goal_pub.publish(&g));
                         node.status_always(
                             Level::Ok,
-                            10,
+                            GatewayStatus::GoalAccepted,
                             &format!("remote goal ({:.2}, {:.2}, {:.2}) accepted", g.pose.x, g.pose.y, g.pose.theta),
                         );
                     }
-                    Err(e) => node.status_always(Level::Warn, 20, &format!("remote goal rejected: {e}")),
+                    Err(e) => node.status_always(Level::Warn, GatewayStatus::Rejected, &format!("remote goal rejected: {e}")),
                 },
                 Ok(None) => break,
-                Err(e) => node.status_always(Level::Warn, 20, &format!("remote goal rejected: {e}")),
+                Err(e) => node.status_always(Level::Warn, GatewayStatus::Rejected, &format!("remote goal rejected: {e}")),
             }
         }
         if let Some((sub, publ)) = teleop.as_mut() {
@@ -177,10 +182,10 @@ fn run(a: &Args) -> Result<()> {
                 match sub.receive() {
                     Ok(Some(c)) => match c.validate(max_speed, robot.max_steer) {
                         Ok(()) => node.check(publ.publish(&c)),
-                        Err(e) => node.status_always(Level::Warn, 20, &format!("teleop command rejected: {e}")),
+                        Err(e) => node.status_always(Level::Warn, GatewayStatus::Rejected, &format!("teleop command rejected: {e}")),
                     },
                     Ok(None) => break,
-                    Err(e) => node.status_always(Level::Warn, 20, &format!("teleop command rejected: {e}")),
+                    Err(e) => node.status_always(Level::Warn, GatewayStatus::Rejected, &format!("teleop command rejected: {e}")),
                 }
             }
         }

@@ -196,11 +196,11 @@ impl Graph {
         Ok(g)
     }
 
-    /// The shipped graph (`config/graph.toml`): the rover with the simulated bridge on the office
-    /// scene, and the gateway.
-    pub fn shipped() -> Self {
+    /// The shipped graph (`config/graph.toml`, compiled in): the rover with the simulated bridge
+    /// on the office scene, and the gateway. (The tests check that it loads.)
+    pub fn shipped() -> Result<Self> {
         let (name, text) = merlin_presets::GRAPH;
-        Self::parse(name, text).expect("the shipped graph is checked by the tests")
+        Self::parse(name, text)
     }
 
     /// Node `name`, to override.

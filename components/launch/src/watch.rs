@@ -6,19 +6,9 @@ use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 
 use merlin_bus::Node;
-use merlin_interfaces::Level;
+use merlin_interfaces::{Level, SupervisorStatus};
 
 use crate::supervisor::Event;
-
-/// Status codes of the supervising node (`launch`, `run`).
-pub mod code {
-    /// A node sent no heartbeat for its timeout: killed, restarted by its policy.
-    pub const HUNG: u32 = 30;
-    /// A node exited and is restarted.
-    pub const RESTARTING: u32 = 31;
-    /// A node exited and is not restarted.
-    pub const GIVEN_UP: u32 = 32;
-}
 
 /// Installs the Ctrl-C handler once; the flag it sets.
 pub fn stop_flag() -> Arc<AtomicBool> {
@@ -55,20 +45,20 @@ pub fn print_events(events: &[Event], t0: Instant) {
 }
 
 /// Tells the graph what the supervisor saw (status of node `watcher`): a hang, a node that
-/// exited and is restarted or given up ([`code`]).
+/// exited and is restarted or given up ([`SupervisorStatus`]).
 pub fn announce(watcher: &mut Node, events: &[Event]) {
     for e in events {
         match e {
             Event::Hung { node, pid, silent_s } => watcher.status_always(
                 Level::Error,
-                code::HUNG,
+                SupervisorStatus::Hung,
                 &format!("node {node} hung: no heartbeat from pid {pid} for {silent_s:.2} s; killed, restarted by its policy"),
             ),
             Event::Exited { node, status, restarting: true } => {
-                watcher.status_always(Level::Warn, code::RESTARTING, &format!("node {node}: {status}; restarting"))
+                watcher.status_always(Level::Warn, SupervisorStatus::Restarting, &format!("node {node}: {status}; restarting"))
             }
             Event::Exited { node, status, restarting: false } => {
-                watcher.status_always(Level::Error, code::GIVEN_UP, &format!("node {node}: {status}; not restarted"))
+                watcher.status_always(Level::Error, SupervisorStatus::GivenUp, &format!("node {node}: {status}; not restarted"))
             }
             Event::Started { .. } => {}
         }

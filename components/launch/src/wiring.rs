@@ -61,7 +61,7 @@ mod tests {
 
     #[test]
     fn the_shipped_graph_is_wired_as_the_registry_says() {
-        let g = Graph::shipped();
+        let g = Graph::shipped().unwrap();
         check(&g.nodes).unwrap();
         let tracking = g.nodes.iter().find(|n| n.name == "tracking").unwrap();
         assert_eq!(tracking.outputs.get("drive").map(String::as_str), Some("DriveCommand"));

@@ -4,6 +4,7 @@
 
 #![warn(missing_docs)]
 
+pub mod node;
 pub mod tree;
 
 use merlin_interfaces::{TrajectoryPoint, VehicleState};

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{Heartbeat, Level, Topic, topics};
+use merlin_interfaces::{Heartbeat, Level, RecorderStatus, Topic, topics};
 
 use crate::file::Recording;
 use crate::record::{RecordReport, Recorder};
@@ -87,13 +87,17 @@ pub fn run_record(a: &RecordArgs) -> Result<RecordReport> {
     let mut node = Node::start("recorder", &a.node)?;
     let mut rec = Recorder::start(&node.bus, &a.file, &topics, &meta).with_context(|| format!("{}: cannot record", a.file.display()))?;
     let end = a.duration.map(|d| Instant::now() + Duration::from_secs_f64(d));
-    node.status(Level::Ok, 1, &format!("recording {} topics to {}", topics.len(), a.file.display()));
+    node.status(Level::Ok, RecorderStatus::Recording, &format!("recording {} topics to {}", topics.len(), a.file.display()));
     while node.running() && end.is_none_or(|e| Instant::now() < e) {
         node.tick();
         let (gaps, errors) = rec.poll()?;
         errors.iter().for_each(|e| node.report(e));
         for g in gaps {
-            node.status_always(Level::Warn, 2, &format!("gap: {} from {} lost {} after seq {}", g.topic, g.publisher, g.missing, g.after));
+            node.status_always(
+                Level::Warn,
+                RecorderStatus::Gap,
+                &format!("gap: {} from {} lost {} after seq {}", g.topic, g.publisher, g.missing, g.after),
+            );
         }
         std::thread::sleep(Duration::from_millis(1));
     }

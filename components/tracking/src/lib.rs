@@ -22,6 +22,7 @@ pub mod baselines;
 pub mod config;
 pub mod feedback;
 pub mod manoeuvre;
+pub mod node;
 pub mod path;
 mod tracker;
 

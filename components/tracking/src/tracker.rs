@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use merlin_interfaces::TrajectoryPoint;
+use merlin_interfaces::{ReplanReason, TrajectoryPoint};
 use merlin_world::CollisionChecker;
 
 use crate::config::TrackerConfig;
@@ -29,6 +29,10 @@ pub struct Tracker {
     waiting: f64,
     /// Why the last replan was asked for.
     reason: String,
+    /// The same, for the request.
+    cause: ReplanReason,
+    /// Requests sent for the current replan (1 the first, more for repetitions).
+    asks: u32,
 }
 
 impl Tracker {
@@ -46,6 +50,8 @@ impl Tracker {
             counts: Counts::default(),
             waiting: 0.0,
             reason: String::new(),
+            cause: ReplanReason::default(),
+            asks: 0,
         }
     }
 
@@ -59,9 +65,14 @@ impl Tracker {
         self.manoeuvre.as_ref().map(|(m, _)| m)
     }
 
-    /// Why the last replan was asked for (stage 3).
+    /// Why the last replan was asked for (stage 3), for a person.
     pub fn replan_reason(&self) -> &str {
         &self.reason
+    }
+
+    /// Why the last replan was asked for, and how many requests it has sent (1 the first).
+    pub fn replan_request(&self) -> (ReplanReason, u32) {
+        (self.cause, self.asks)
     }
 
     fn stop(&self, steer: f64, errors: Errors, replan: bool) -> Output {
@@ -69,12 +80,14 @@ impl Tracker {
     }
 
     /// Stage 3: stop and ask for a replan.
-    fn replan(&mut self, steer: f64, errors: Errors, reason: String) -> Output {
+    fn replan(&mut self, steer: f64, errors: Errors, cause: ReplanReason, reason: String) -> Output {
         self.phase = Phase::Replanning;
         self.manoeuvre = None;
         self.counts.replans += 1;
         self.waiting = 0.0;
         self.reason = reason;
+        self.cause = cause;
+        self.asks = 1;
         self.stop(steer, errors, true)
     }
 
@@ -113,6 +126,7 @@ impl Controller for Tracker {
                 let again = self.waiting >= self.cfg.replan.retry;
                 if again {
                     self.waiting = 0.0;
+                    self.asks += 1;
                 }
                 return self.stop(phi, Errors::default(), again);
             }
@@ -127,7 +141,7 @@ impl Controller for Tracker {
             if Self::beyond(&errors, self.cfg.replan.cross_track, self.cfg.replan.heading) {
                 let why =
                     format!("left the correction manoeuvre (cross-track {:.2} m, heading {:.2} rad)", errors.cross_track, errors.heading);
-                return self.replan(phi, errors, why);
+                return self.replan(phi, errors, ReplanReason::LeftManoeuvre, why);
             }
             match r.waypoint(x, y, phi, tol) {
                 Waypoint::Drive => {}
@@ -155,7 +169,7 @@ impl Controller for Tracker {
             if Self::beyond(&errors, c.cross_track, c.heading) || off > c.cross_track.max(self.cfg.replan.cross_track) {
                 if self.on_trajectory >= c.max_per_trajectory {
                     let why = format!("deviated again after {} manoeuvres on this trajectory", self.on_trajectory);
-                    return self.replan(phi, errors, why);
+                    return self.replan(phi, errors, ReplanReason::DeviatedAgain, why);
                 }
                 match manoeuvre::plan(&self.main, (x, y, theta), &self.vehicle, &c, self.checker.as_deref()) {
                     Ok(m) => {
@@ -170,7 +184,7 @@ impl Controller for Tracker {
                     }
                     Err(e) => {
                         let why = format!("deviated (cross-track {:.2} m, heading {:.2} rad) and {e}", errors.cross_track, errors.heading);
-                        return self.replan(phi, errors, why);
+                        return self.replan(phi, errors, ReplanReason::NoManoeuvre, why);
                     }
                 }
             } else {

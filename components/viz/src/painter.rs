@@ -3,7 +3,9 @@
 //! tracking error; the driven path) and nothing else.
 
 use merlin_bus::any::AnyMessage;
-use merlin_interfaces::{DriveCommand, Goal, Grid, Level, PlanTree, Scan, Status, Topic, TrackingState, Trajectory, VehicleState, topics};
+use merlin_interfaces::{
+    DriveCommand, Goal, Grid, Level, PlanTree, ReplanRequest, Scan, Status, Topic, TrackingState, Trajectory, VehicleState, topics,
+};
 use merlin_world::Footprint;
 use re_sdk::RecordingStream;
 use re_sdk_types::archetypes::{Arrows3D, Clear, GridMap, LineStrips3D, Points3D, Scalars, TextLog, Transform3D, ViewCoordinates};
@@ -171,6 +173,10 @@ impl Painter {
             },
             AnyMessage::DriveCommand(d) => self.drive(d),
             AnyMessage::TrackingState(t) => self.tracking(t),
+            AnyMessage::ReplanRequest(r) => match r.validate() {
+                Ok(()) => self.replan(r),
+                Err(e) => return self.reject(topic, &e.to_string()),
+            },
             AnyMessage::Status(s) => self.status(s),
             AnyMessage::Heartbeat(_) => Ok(()),
         };
@@ -339,6 +345,12 @@ impl Painter {
         self.rec.log("plots/tracker/cross_track", &Scalars::single(t.cross_track))?;
         self.rec.log("plots/tracker/heading", &Scalars::single(t.heading))?;
         self.rec.log("plots/tracker/along", &Scalars::single(t.along))
+    }
+
+    fn replan(&mut self, r: &ReplanRequest) -> re_sdk::RecordingStreamResult<()> {
+        let text =
+            format!("replan asked at ({:.2}, {:.2}): {:?}, attempt {}, trajectory {}", r.pose.x, r.pose.y, r.reason, r.attempt, r.plan_id);
+        self.rec.log("log/replan", &TextLog::new(text).with_level(level(Level::Warn)))
     }
 
     fn status(&mut self, s: &Status) -> re_sdk::RecordingStreamResult<()> {

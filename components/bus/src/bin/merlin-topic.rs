@@ -11,7 +11,8 @@ use merlin_bus::any::AnyMessage;
 use merlin_bus::node::Stamper;
 use merlin_bus::{LocalBus, Message, Node, NodeArgs, serialized_bytes};
 use merlin_interfaces::{
-    DriveCommand, Frame, Goal, Grid, GridHeader, Header, Heartbeat, Pose2, Scan, Status, Trajectory, VehicleState, topics,
+    DriveCommand, Frame, Goal, Grid, GridHeader, Header, Heartbeat, Pose2, ReplanRequest, Scan, Status, TrackingState, Trajectory,
+    VehicleState, topics,
 };
 
 /// Publish or echo merlin topics on the local (iceoryx2) bus.
@@ -118,6 +119,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 "Goal" => echo::<Goal>(&node, t, count, timeout),
                 "Trajectory" => echo::<Trajectory>(&node, t, count, timeout),
                 "DriveCommand" => echo::<DriveCommand>(&node, t, count, timeout),
+                "ReplanRequest" => echo::<ReplanRequest>(&node, t, count, timeout),
+                "TrackingState" => echo::<TrackingState>(&node, t, count, timeout),
                 "Status" => echo::<Status>(&node, t, count, timeout),
                 "Heartbeat" => echo::<Heartbeat>(&node, t, count, timeout),
                 other => Err(anyhow::anyhow!("topic {} carries {other}, which echo cannot print", t.name)),

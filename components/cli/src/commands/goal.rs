@@ -8,7 +8,7 @@ use anyhow::{Result, anyhow};
 use clap::Args;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{Frame, Goal, Level, Pose2, Status, topics};
+use merlin_interfaces::{Frame, GatewayStatus, Goal, PlanningStatus, Pose2, Status, topics};
 use merlin_presets::parse_pose;
 
 /// Options of `merlin goal`.
@@ -56,13 +56,11 @@ pub fn run(a: &GoalArgs) -> Result<ExitCode> {
         }
         // statuses kept from before this goal (the topic's history) say nothing about it
         for s in status.drain().0.into_iter().filter(|s| s.header.stamp_ns >= sent_from) {
-            let who = s.node.to_string();
-            let reason = s.reason.to_string();
-            let ack = (who == "planning" && ((s.code == 1 && reason.contains("received")) || s.code == 20))
-                || (who == "gateway" && (s.code == 10 || s.code == 20));
-            if ack {
-                println!("{who}: {reason}");
-                return Ok(if s.level == Level::Error || s.code == 20 { ExitCode::from(2) } else { ExitCode::SUCCESS });
+            let accepted = s.is(PlanningStatus::GoalAccepted) || s.is(GatewayStatus::GoalAccepted);
+            let refused = s.is(PlanningStatus::GoalRejected) || s.is(GatewayStatus::Rejected);
+            if accepted || refused {
+                println!("{}: {}", s.node, s.reason);
+                return Ok(if refused { ExitCode::from(2) } else { ExitCode::SUCCESS });
             }
         }
         std::thread::sleep(Duration::from_millis(10));

@@ -2,7 +2,7 @@
 //! occupancy grid on `map` (kept for late joiners), and with `--fuse-scans` fuses the range scans
 //! into it, publishing the grid on `map_update` whenever a scan added obstacles.
 //!
-//! Status codes: 0 map published, 1 map updated, 2 waiting for odometry, 900 bad message.
+//! Status codes: `merlin_interfaces::MappingStatus`.
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -13,7 +13,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{Frame, Grid, Level, Scan, VehicleState, topics};
+use merlin_interfaces::{BusStatus, Frame, Grid, Level, MappingStatus, Scan, VehicleState, topics};
 use merlin_mapping::{FusionConfig, ScanFuser, grid_to_message};
 use merlin_maps::LoadOptions;
 
@@ -65,7 +65,11 @@ fn run(a: &Args) -> Result<()> {
     let mut scans = node.bus.subscriber::<Scan>(&topics::SCAN)?;
     let mut stamp = Stamper::default();
     map_pub.publish(&grid_to_message(&grid, stamp.next(Frame::Map)))?;
-    node.status(Level::Ok, 0, &format!("map {} published: {} x {} cells of {resolution} m", a.map.display(), grid.width, grid.height));
+    node.status(
+        Level::Ok,
+        MappingStatus::MapPublished,
+        &format!("map {} published: {} x {} cells of {resolution} m", a.map.display(), grid.width, grid.height),
+    );
     if a.min_hits == 0 {
         anyhow::bail!("--min-hits: must be at least 1");
     }
@@ -94,7 +98,7 @@ fn run(a: &Args) -> Result<()> {
                     }
                     history.push_back(s);
                 }
-                Err(e) => node.status_always(Level::Warn, 900, &format!("state rejected: {e}")),
+                Err(e) => node.status_always(Level::Warn, BusStatus::BadMessage, &format!("state rejected: {e}")),
             }
         }
         if a.fuse_scans {
@@ -104,16 +108,16 @@ fn run(a: &Args) -> Result<()> {
             }
             for scan in all {
                 if let Err(e) = scan.info.validate() {
-                    node.status_always(Level::Warn, 900, &format!("scan rejected: {e}"));
+                    node.status_always(Level::Warn, BusStatus::BadMessage, &format!("scan rejected: {e}"));
                     continue;
                 }
                 let stamp = scan.info.header.stamp_ns;
                 let Some(p) = history.iter().min_by_key(|s| s.header.stamp_ns.abs_diff(stamp)).copied() else {
-                    node.status(Level::Warn, 2, "scans arrive but no odometry yet: not fused");
+                    node.status(Level::Warn, MappingStatus::NoOdometry, "scans arrive but no odometry yet: not fused");
                     continue;
                 };
                 if p.header.stamp_ns.abs_diff(stamp) > MAX_SKEW_NS {
-                    node.status(Level::Warn, 2, "no odometry within 20 ms of a scan: not fused");
+                    node.status(Level::Warn, MappingStatus::NoOdometry, "no odometry within 20 ms of a scan: not fused");
                     continue;
                 }
                 let added = fuser.fuse(p.pose.x, p.pose.y, p.pose.theta, &scan);
@@ -124,7 +128,11 @@ fn run(a: &Args) -> Result<()> {
             }
             if dirty && last_update.elapsed().as_secs_f64() >= a.update_period {
                 node.check(update_pub.publish(&grid_to_message(fuser.grid(), update_stamp.next(Frame::Map))));
-                node.status_always(Level::Ok, 1, &format!("map updated: {added_total} cells found by the range sensor"));
+                node.status_always(
+                    Level::Ok,
+                    MappingStatus::MapUpdated,
+                    &format!("map updated: {added_total} cells found by the range sensor"),
+                );
                 dirty = false;
                 last_update = Instant::now();
             }

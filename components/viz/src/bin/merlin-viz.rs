@@ -11,7 +11,7 @@ use clap::Parser;
 use merlin_bus::any::TopicSubscriber;
 use merlin_bus::node::now_ns;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{Level, topics};
+use merlin_interfaces::{Level, VizStatus, topics};
 use merlin_viz::Painter;
 use merlin_viz::sinks::{SinkArgs, open};
 
@@ -38,7 +38,7 @@ fn run(a: &Args) -> Result<()> {
     let mut painter = Painter::new(rec, robot.footprint).context("cannot start the Rerun stream")?;
     let mut node = Node::start("viz", &a.node)?;
     let mut subs = topics::ALL.iter().map(|t| TopicSubscriber::new(&node.bus, t)).collect::<Result<Vec<_>, _>>()?;
-    node.status(Level::Ok, 1, "streaming to Rerun");
+    node.status(Level::Ok, VizStatus::Streaming, "streaming to Rerun");
     let mut failures = 0u64;
     while node.running() {
         node.tick();
@@ -49,7 +49,7 @@ fn run(a: &Args) -> Result<()> {
             for m in ms {
                 if let Err(e) = painter.show(&sub.topic, &m, t) {
                     failures += 1;
-                    node.status_always(Level::Warn, 2, &format!("Rerun: {e} ({failures} messages not drawn)"));
+                    node.status_always(Level::Warn, VizStatus::NotDrawn, &format!("Rerun: {e} ({failures} messages not drawn)"));
                 }
             }
         }

@@ -8,9 +8,7 @@
 //! Publishes `state` (sim: the localised pose in `map`; serial: wheel odometry in `odom`),
 //! `scan` (sim), `truth` (sim: the true state, for evaluation only) and its status.
 //!
-//! Status codes: 0 driving, 1 stopped by the watchdog, 2 command clamped to the limits,
-//! 3 controller error, 4 sim: pushed (`--push`), 5 sim: the state file cannot be written,
-//! 900 bad message.
+//! Status codes: `merlin_interfaces::BridgeStatus`.
 
 mod serial_port;
 
@@ -24,7 +22,7 @@ use merlin_bridge::serial::{DeadReckoning, FromController, ToController};
 use merlin_bridge::{Actuation, Limits, SimConfig, SimSnapshot, SimVehicle, Watchdog};
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs, Pub};
-use merlin_interfaces::{DriveCommand, Frame, Header, Level, Pose2, Scan, ScanHeader, VehicleState, topics};
+use merlin_interfaces::{BridgeStatus, BusStatus, DriveCommand, Frame, Header, Level, Pose2, Scan, ScanHeader, VehicleState, topics};
 use merlin_maps::LoadOptions;
 use merlin_planner::State;
 
@@ -125,18 +123,26 @@ impl Commands {
         for c in cmds {
             let a = self.limits.clamp(c.speed, c.steer);
             if !(c.speed.is_finite() && c.steer.is_finite()) {
-                node.status_always(Level::Warn, 900, &format!("drive command {} rejected: not finite; stopping", c.header.seq));
+                node.status_always(
+                    Level::Warn,
+                    BusStatus::BadMessage,
+                    &format!("drive command {} rejected: not finite; stopping", c.header.seq),
+                );
             } else if (a.speed - c.speed).abs() > 1e-9 || (a.steer - c.steer).abs() > 1e-9 {
-                node.status(Level::Warn, 2, &format!("command ({:.3} m/s, {:.3} rad) clamped to the limits", c.speed, c.steer));
+                node.status(
+                    Level::Warn,
+                    BridgeStatus::Clamped,
+                    &format!("command ({:.3} m/s, {:.3} rad) clamped to the limits", c.speed, c.steer),
+                );
             }
             self.watchdog.command(now, a);
         }
         let out = self.watchdog.output(now);
         let tripped = self.watchdog.tripped();
         if tripped && !self.stopped {
-            node.status_always(Level::Warn, 1, "no fresh drive command within cmd_timeout: stopped (latched)");
+            node.status_always(Level::Warn, BridgeStatus::Stopped, "no fresh drive command within cmd_timeout: stopped (latched)");
         } else if !tripped && self.stopped {
-            node.status_always(Level::Ok, 0, "driving");
+            node.status_always(Level::Ok, BridgeStatus::Driving, "driving");
         }
         self.stopped = tripped;
         out
@@ -198,7 +204,11 @@ fn run_sim(a: &Args) -> Result<()> {
     };
     let at = sim.truth();
     let whence = if resumed.is_some() { "resumed from the state file" } else { "at its start" };
-    node.status(Level::Warn, 1, &format!("sim rover {whence} ({:.2}, {:.2}, {:.2}), waiting for drive commands", at.x, at.y, at.theta));
+    node.status(
+        Level::Warn,
+        BridgeStatus::Stopped,
+        &format!("sim rover {whence} ({:.2}, {:.2}, {:.2}), waiting for drive commands", at.x, at.y, at.theta),
+    );
     let mut next = Instant::now();
     let mut step = 0u64;
     while node.running() {
@@ -214,14 +224,14 @@ fn run_sim(a: &Args) -> Result<()> {
             let p = pushes.remove(i);
             sim.push(p.dx, p.dy, p.dtheta);
             let what = format!("sim: pushed by ({:.2} m, {:.2} m, {:.2} rad) {:.1} s after the start", p.dx, p.dy, p.dtheta, p.at);
-            node.status_always(Level::Warn, 4, &what);
+            node.status_always(Level::Warn, BridgeStatus::Pushed, &what);
         }
         sim.step(out);
         step += 1;
         if let Some(p) = &a.state_file
             && let Err(e) = write_snapshot(p, sim.snapshot())
         {
-            node.status(Level::Warn, 5, &format!("{}: cannot save the rover's state: {e}", p.display()));
+            node.status(Level::Warn, BridgeStatus::StateNotSaved, &format!("{}: cannot save the rover's state: {e}", p.display()));
         }
         let truth = sim.truth();
         let state = state_msg(&mut state_stamp, Frame::Map, sim.localised(), sim.wheel_speed());
@@ -279,7 +289,7 @@ fn run_serial(a: &Args) -> Result<()> {
     let mut seq = 0u64;
     let mut serial_errors = 0u32;
     let mut next = Instant::now();
-    node.status(Level::Warn, 1, &format!("serial bridge on {}, waiting for drive commands", device.display()));
+    node.status(Level::Warn, BridgeStatus::Stopped, &format!("serial bridge on {}, waiting for drive commands", device.display()));
     while node.running() {
         node.tick();
         next += period;
@@ -294,7 +304,11 @@ fn run_serial(a: &Args) -> Result<()> {
             }
             Err(e) => {
                 serial_errors += 1;
-                node.status_always(Level::Error, 3, &format!("{}: {e} ({serial_errors} in a row)", device.display()));
+                node.status_always(
+                    Level::Error,
+                    BridgeStatus::ControllerError,
+                    &format!("{}: {e} ({serial_errors} in a row)", device.display()),
+                );
                 if serial_errors >= MAX_SERIAL_ERRORS {
                     let _ = port.write_line(&ToController::Stop(seq + 1).encode());
                     bail!("{}: {serial_errors} serial errors in a row: {e}", device.display());
@@ -310,9 +324,9 @@ fn run_serial(a: &Args) -> Result<()> {
                 }
                 Ok(FromController::Accepted(_)) => {}
                 Ok(FromController::Error { code, text }) => {
-                    node.status_always(Level::Error, 3, &format!("controller error {code}: {text}"))
+                    node.status_always(Level::Error, BridgeStatus::ControllerError, &format!("controller error {code}: {text}"))
                 }
-                Err(e) => node.status_always(Level::Warn, 900, &e.to_string()),
+                Err(e) => node.status_always(Level::Warn, BusStatus::BadMessage, &e.to_string()),
             }
         }
         node.sleep_until(next);

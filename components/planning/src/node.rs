@@ -1,0 +1,419 @@
+//! The planning node's decisions, as an event handler without I/O: the process hands it every
+//! message (`on_map`, `on_state`, `on_goal`, `on_replan`), asks it once per cycle what to start
+//! (`on_tick`), and gives it each finished search (`on_search_done`); it answers with
+//! [`Action`]s for the process to carry out (publish, report, search on a worker thread).
+//!
+//! The decisions it owns: which map and which state a plan starts from (by stamp, so a replay
+//! reproduces it), a goal that supersedes a running search, a map change that makes the rest of
+//! the trajectory collide (a hold first, then a replan from where the robot stands), the
+//! tracker's request, a start that lies only within the extra margin, retries (unguided, twice
+//! the time) and the seed of each attempt (the first seed plus the trajectories and attempts
+//! before it), giving up.
+
+use std::collections::VecDeque;
+
+use merlin_interfaces::{Goal, Grid, Level, PlanningStatus, ReplanRequest, Trajectory, TrajectoryHeader, VehicleState};
+use merlin_planner::{Failure, PlanOutcome, Planner, PlannerConfig, Problem, Robot, State};
+use merlin_world::{CollisionChecker, Footprint};
+
+use crate::{first_collision, goal_of, progress, start_state, to_points};
+
+/// Maps kept to choose a plan's map from by stamp.
+const MAPS_KEPT: usize = 8;
+
+/// States kept to choose a plan's start from by stamp [ns].
+const STATE_HISTORY_NS: u64 = 4_000_000_000;
+
+/// A goal stamped further ahead of the newest state than this [ns] (another machine's clock) is
+/// treated as stamped now.
+const CLOCK_SKEW_NS: u64 = 500_000_000;
+
+/// The node's settings, checked by the process.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// The robot the plans are for (steering reserve and extra margin applied).
+    pub robot: Robot,
+    /// The planner's settings.
+    pub planner: PlannerConfig,
+    /// The first plan's seed.
+    pub seed: u64,
+    /// Unknown map cells are free.
+    pub unknown_free: bool,
+    /// Clearance added to the robot's own margin [m], dropped for a start that lies in it.
+    pub extra_margin: f64,
+    /// Plans end within this fraction of the goal's tolerances.
+    pub goal_margin: f64,
+    /// Attempts before a goal is given up.
+    pub attempts: u32,
+}
+
+/// What the process must do.
+#[derive(Debug)]
+pub enum Action {
+    /// Report a status (`always`: even if it repeats the last one).
+    Status {
+        /// Severity.
+        level: Level,
+        /// What it means.
+        code: PlanningStatus,
+        /// Why, for a person.
+        reason: String,
+        /// Sent even when it repeats the last status.
+        always: bool,
+    },
+    /// Publish this trajectory (its header's stamp is the process's to set); a hold has no points.
+    Publish(Trajectory),
+    /// Run this search on a worker thread and hand its outcome to [`PlanningNode::on_search_done`].
+    Search(Box<Search>),
+}
+
+/// A search to run.
+#[derive(Debug)]
+pub struct Search {
+    /// The planner (its map, robot and settings for this attempt).
+    pub planner: Planner,
+    /// From where to where.
+    pub problem: Problem,
+    /// The seed.
+    pub seed: u64,
+    /// Its plan id: the trajectory it makes gets this id.
+    pub plan_id: u64,
+}
+
+/// Why a plan is wanted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Why {
+    /// A goal arrived.
+    Goal,
+    /// The map changed under the trajectory.
+    MapChanged,
+    /// The tracker asked.
+    TrackerAsked,
+}
+
+/// The search that runs.
+#[derive(Debug, Clone, Copy)]
+struct Job {
+    goal: Goal,
+    seed: u64,
+    why: Why,
+    trigger_ns: u64,
+    start: VehicleState,
+    /// The footprint the search checked (the extra margin dropped when the start lay in it).
+    footprint: Footprint,
+}
+
+/// The planning node's state.
+pub struct PlanningNode {
+    s: Settings,
+    /// The planner on each of the last maps, by the map's stamp (newest last).
+    planners: VecDeque<(u64, Planner)>,
+    states: VecDeque<VehicleState>,
+    goal: Option<Goal>,
+    wanted: Option<(Why, u64)>,
+    /// A retry starts where the failed search did (by then its state may have left the history).
+    retry_from: Option<VehicleState>,
+    job: Option<Job>,
+    attempts: u32,
+    plan_id: u64,
+    current: Option<Trajectory>,
+    /// The footprint the current trajectory was planned for: a new map is checked against it.
+    current_footprint: Footprint,
+    /// The robot's place on the current trajectory.
+    at: usize,
+}
+
+fn status(level: Level, code: PlanningStatus, reason: impl Into<String>, always: bool) -> Action {
+    Action::Status { level, code, reason: reason.into(), always }
+}
+
+/// The same goal region (a goal sent again has a new header, not a new meaning).
+fn same_goal(a: &Goal, b: &Goal) -> bool {
+    a.pose == b.pose && a.pos_tol == b.pos_tol && a.yaw_tol == b.yaw_tol && a.heading_free == b.heading_free
+}
+
+impl PlanningNode {
+    /// A node without map, state or goal.
+    pub fn new(s: Settings) -> Self {
+        let current_footprint = s.robot.collision_footprint();
+        Self {
+            s,
+            planners: VecDeque::new(),
+            states: VecDeque::new(),
+            goal: None,
+            wanted: None,
+            retry_from: None,
+            job: None,
+            attempts: 0,
+            plan_id: 0,
+            current: None,
+            current_footprint,
+            at: 0,
+        }
+    }
+
+    /// The status to start with.
+    pub fn on_start(&self) -> Vec<Action> {
+        vec![status(Level::Warn, PlanningStatus::Waiting, "waiting for the map and odometry", false)]
+    }
+
+    /// Whether a search runs.
+    pub fn searching(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// The id of the last trajectory (or hold) made; a search's result gets the next.
+    pub fn plan_id(&self) -> u64 {
+        self.plan_id
+    }
+
+    /// The planner on the newest map.
+    pub fn newest_planner(&self) -> Option<&Planner> {
+        self.planners.back().map(|(_, p)| p)
+    }
+
+    fn hold(&self) -> Trajectory {
+        let goal = self.goal.map(|g| g.pose).unwrap_or_default();
+        Trajectory { info: TrajectoryHeader { plan_id: self.plan_id, goal, hold: true, ..Default::default() }, points: Vec::new() }
+    }
+
+    fn want(&mut self, why: Why, trigger_ns: u64) {
+        self.wanted = Some((why, trigger_ns));
+        self.retry_from = None;
+        self.attempts = 0;
+    }
+
+    /// A map (or map update): a new world; when the rest of the trajectory now collides, a hold
+    /// and a replan.
+    pub fn on_map(&mut self, g: &Grid) -> Vec<Action> {
+        let built = merlin_mapping::checker_from_message(g, !self.s.unknown_free, self.s.robot.collision_footprint())
+            .and_then(|c| Planner::new(self.s.robot.clone(), self.s.planner.clone(), c).map_err(|e| e.to_string()));
+        let p = match built {
+            Ok(p) => p,
+            Err(e) => return vec![status(Level::Warn, PlanningStatus::MapRejected, format!("map rejected: {e}"), true)],
+        };
+        let mut out = Vec::new();
+        if let Some(t) = &self.current
+            && let Some(i) =
+                first_collision(&CollisionChecker::new(p.checker().world().clone(), self.current_footprint), &t.points, self.at)
+        {
+            let (x, y) = (t.points[i].x, t.points[i].y);
+            out.push(status(
+                Level::Warn,
+                PlanningStatus::ReplanMapChanged,
+                format!("map changed: trajectory {} collides at ({x:.2}, {y:.2}); replanning", self.plan_id),
+                true,
+            ));
+            self.plan_id += 1;
+            out.push(Action::Publish(self.hold()));
+            self.current = None;
+            self.want(Why::MapChanged, g.info.header.stamp_ns);
+        }
+        self.planners.push_back((g.info.header.stamp_ns, p));
+        if self.planners.len() > MAPS_KEPT {
+            self.planners.pop_front();
+        }
+        out
+    }
+
+    /// A state (odometry): kept by stamp for the starts of plans; the robot's place on the
+    /// trajectory follows it. The process has validated it.
+    pub fn on_state(&mut self, s: VehicleState) {
+        if let Some(t) = &self.current {
+            self.at = progress(&t.points, self.at, s.pose.x, s.pose.y);
+        }
+        self.states.push_back(s);
+        let newest = s.header.stamp_ns;
+        while self.states.front().is_some_and(|o| o.header.stamp_ns + STATE_HISTORY_NS < newest) {
+            self.states.pop_front();
+        }
+    }
+
+    fn newest_ns(&self) -> u64 {
+        self.states.back().map_or(0, |s| s.header.stamp_ns)
+    }
+
+    /// A goal (validated by the process): it replaces any other, and is planned from the first
+    /// state stamped at or after it.
+    pub fn on_goal(&mut self, g: Goal) -> Vec<Action> {
+        let mut out = vec![status(
+            Level::Ok,
+            PlanningStatus::GoalAccepted,
+            format!("goal ({:.2}, {:.2}, {:.2}) received", g.pose.x, g.pose.y, g.pose.theta),
+            true,
+        )];
+        self.goal = Some(g);
+        let mut trigger = g.header.stamp_ns;
+        let newest = self.newest_ns();
+        if newest > 0 && trigger > newest + CLOCK_SKEW_NS {
+            out.push(status(
+                Level::Warn,
+                PlanningStatus::GoalAheadOfClock,
+                "goal stamped ahead of the robot's clock: planning from the newest state",
+                true,
+            ));
+            trigger = newest;
+        }
+        self.want(Why::Goal, trigger);
+        out
+    }
+
+    /// The tracker asks for a new trajectory from where the robot stands (validated by the
+    /// process); without a goal there is nothing to plan.
+    pub fn on_replan(&mut self, r: ReplanRequest) -> Vec<Action> {
+        if self.goal.is_none() {
+            return Vec::new();
+        }
+        self.want(Why::TrackerAsked, r.header.stamp_ns);
+        self.current = None;
+        vec![status(
+            Level::Warn,
+            PlanningStatus::ReplanAsked,
+            format!(
+                "tracker asks for a replan at ({:.2}, {:.2}): {:?}, request {} for trajectory {}",
+                r.pose.x, r.pose.y, r.reason, r.attempt, r.plan_id
+            ),
+            true,
+        )]
+    }
+
+    /// Once per cycle: starts the search that is wanted when the map and the state it needs are
+    /// there (for a replan, a standing state), and no search runs.
+    pub fn on_tick(&mut self) -> Vec<Action> {
+        let (Some((why, trigger_ns)), Some(g), None) = (self.wanted, self.goal, self.job) else {
+            return Vec::new();
+        };
+        if self.planners.is_empty() || self.states.is_empty() {
+            return vec![status(Level::Warn, PlanningStatus::Waiting, "waiting for the map and odometry", false)];
+        }
+        let Some(s) = self.retry_from.or_else(|| start_state(&self.states, trigger_ns, why != Why::Goal)) else {
+            return Vec::new();
+        };
+        let Some((map_ns, p)) = self.planners.iter().rev().find(|(t, _)| *t <= s.header.stamp_ns).or(self.planners.front()) else {
+            return Vec::new();
+        };
+        let (map_ns, p) = (*map_ns, p.clone());
+        let mut out = Vec::new();
+        let mut target = goal_of(&g);
+        target.pos_tol *= self.s.goal_margin;
+        target.yaw_tol = target.yaw_tol.map(|t| t * self.s.goal_margin);
+        // the servo may stand beyond the planner's steering range (the tracker's reserve)
+        let phi = s.phi.clamp(-self.s.robot.max_steer, self.s.robot.max_steer);
+        let problem = Problem { start: State::new(s.pose.x, s.pose.y, s.pose.theta, phi), goal: target };
+        let p = match p.validate_problem(&problem) {
+            Ok(()) => p,
+            // a start that collides only within the extra margin (the robot stands there, and its
+            // own safety margin is free) is planned from with the robot's own margin
+            Err(f @ Failure::StartInCollision(..)) if self.s.extra_margin > 0.0 => match self.own_margin(&p) {
+                Some(q) if q.validate_problem(&problem).is_ok() => {
+                    out.push(status(
+                        Level::Warn,
+                        PlanningStatus::OwnMarginOnly,
+                        "the start lies within the extra margin only: this plan keeps the robot's own safety margin",
+                        true,
+                    ));
+                    q
+                }
+                _ => return self.reject(out, f),
+            },
+            Err(f) => return self.reject(out, f),
+        };
+        let seed = self.s.seed + self.plan_id;
+        // a retry searches without the geodesic guide (whose corridor may run through a passage
+        // too narrow to drive) and with twice the time
+        let planner = if self.attempts > 0 { unguided(&p).unwrap_or(p) } else { p };
+        let how = if self.attempts > 0 { ", unguided retry" } else { "" };
+        out.push(status(
+            Level::Ok,
+            PlanningStatus::Planning,
+            format!("planning (seed {seed}{how}; start stamped {}, map stamped {map_ns})", s.header.stamp_ns),
+            false,
+        ));
+        let footprint = *planner.checker().footprint();
+        self.job = Some(Job { goal: g, seed, why, trigger_ns, start: s, footprint });
+        self.wanted = None;
+        self.retry_from = None;
+        out.push(Action::Search(Box::new(Search { planner, problem, seed, plan_id: self.plan_id + 1 })));
+        out
+    }
+
+    fn reject(&mut self, mut out: Vec<Action>, f: Failure) -> Vec<Action> {
+        out.push(status(Level::Error, PlanningStatus::GoalRejected, format!("goal rejected: {f}"), true));
+        self.wanted = None;
+        self.goal = None;
+        out
+    }
+
+    fn own_margin(&self, p: &Planner) -> Option<Planner> {
+        let mut r = p.robot().clone();
+        r.safety_margin = (r.safety_margin - self.s.extra_margin).max(0.0);
+        let checker = CollisionChecker::new(p.checker().world().clone(), r.collision_footprint());
+        Planner::new(r, p.config().clone(), checker).ok()
+    }
+
+    /// A finished search: its trajectory published, or a retry, or the goal given up; a result
+    /// for a goal since replaced is dropped, one that crosses a map updated meanwhile replanned.
+    /// `seconds`: the search's wall time, for the report.
+    pub fn on_search_done(&mut self, out: PlanOutcome, seconds: f64) -> Vec<Action> {
+        let Some(j) = self.job.take() else {
+            return Vec::new();
+        };
+        self.plan_id += 1;
+        let Some(p) = self.planners.back().map(|(_, p)| p.clone()) else {
+            return Vec::new();
+        };
+        if !self.goal.is_some_and(|g| same_goal(&g, &j.goal)) {
+            return vec![status(Level::Ok, PlanningStatus::Superseded, "a search for a superseded goal ended: result dropped", false)];
+        }
+        match out.result {
+            Ok(traj) => {
+                let points = to_points(&traj.samples(p.robot(), p.config().dt));
+                if first_collision(&CollisionChecker::new(p.checker().world().clone(), j.footprint), &points, 0).is_some() {
+                    // the map changed while this search ran, and the result crosses what was found:
+                    // on the newest map, from the first state after it
+                    self.wanted = Some((j.why, self.planners.back().map_or(j.trigger_ns, |(t, _)| *t)));
+                    let reason = format!("plan {} collides with the map updated meanwhile; replanning", self.plan_id);
+                    return vec![status(Level::Warn, PlanningStatus::ReplanMapChanged, reason, true)];
+                }
+                let length = traj.length(p.robot(), p.config().dt);
+                let info = TrajectoryHeader { plan_id: self.plan_id, goal: j.goal.pose, seed: j.seed, ..Default::default() };
+                let msg = Trajectory { info, points };
+                let reason = format!(
+                    "trajectory {} published ({:?}): {length:.2} m, {:.1} s, {} points, planned in {:.3} s",
+                    self.plan_id,
+                    j.why,
+                    traj.duration(),
+                    msg.points.len(),
+                    seconds,
+                );
+                self.at = 0;
+                self.current = Some(msg.clone());
+                self.current_footprint = j.footprint;
+                vec![Action::Publish(msg), status(Level::Ok, PlanningStatus::Published, reason, true)]
+            }
+            Err(f) => {
+                self.attempts += 1;
+                if self.attempts < self.s.attempts && !f.is_bad_input() {
+                    self.wanted = Some((j.why, j.trigger_ns));
+                    self.retry_from = Some(j.start);
+                    vec![status(Level::Warn, PlanningStatus::Retrying, format!("no solution ({f}); trying again"), true)]
+                } else {
+                    self.goal = None;
+                    let reason = format!("no solution after {} attempts: {f}", self.attempts);
+                    vec![status(Level::Error, PlanningStatus::NoSolution, reason, true)]
+                }
+            }
+        }
+    }
+}
+
+/// The planner of a retry: no guide, twice the time.
+fn unguided(p: &Planner) -> Option<Planner> {
+    let mut c = p.config().clone();
+    c.guidance = None;
+    c.time_limit *= 2.0;
+    Planner::new(p.robot().clone(), c, p.checker().clone()).ok()
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,193 @@
+//! The planning node's decisions, driven event by event with real searches on small maps.
+
+use super::*;
+use merlin_interfaces::{Frame, GridHeader, Header, Pose2, ReplanReason};
+use merlin_planner::Robot;
+
+fn settings() -> Settings {
+    let robot: Robot = merlin_presets::robot(None).unwrap();
+    let mut planner = merlin_presets::planner("default", None).unwrap();
+    planner.time_limit = 2.0;
+    Settings { robot, planner, seed: 10, unknown_free: false, extra_margin: 0.05, goal_margin: 0.5, attempts: 3 }
+}
+
+fn header(stamp_ns: u64) -> Header {
+    Header { stamp_ns, seq: 0, frame: Frame::Map }
+}
+
+/// A free 10 × 6 m map at 0.1 m with a wall at x = 5 from y = `wall_from` up (none when >= 6).
+fn map(stamp_ns: u64, wall_from: f64) -> Grid {
+    let (w, h) = (100u32, 60u32);
+    let cells = (0..h)
+        .flat_map(|r| (0..w).map(move |c| (r, c)))
+        .map(|(r, c)| if c == 50 && r as f64 * 0.1 >= wall_from { 100 } else { 0 })
+        .collect();
+    Grid { info: GridHeader { header: header(stamp_ns), width: w, height: h, resolution: 0.1, origin: Pose2::default() }, cells }
+}
+
+fn state(stamp_ns: u64, x: f64, y: f64, v: f64) -> VehicleState {
+    VehicleState { header: header(stamp_ns), pose: Pose2 { x, y, theta: 0.0 }, v, phi: 0.0 }
+}
+
+fn goal(stamp_ns: u64, x: f64, y: f64) -> Goal {
+    Goal { header: header(stamp_ns), pose: Pose2 { x, y, theta: 0.0 }, pos_tol: 0.5, yaw_tol: 0.785, heading_free: false }
+}
+
+fn codes(actions: &[Action]) -> Vec<PlanningStatus> {
+    actions.iter().filter_map(|a| if let Action::Status { code, .. } = a { Some(*code) } else { None }).collect()
+}
+
+fn search(actions: Vec<Action>) -> Option<Search> {
+    actions.into_iter().find_map(|a| if let Action::Search(s) = a { Some(*s) } else { None })
+}
+
+fn published(actions: &[Action]) -> Option<&Trajectory> {
+    actions.iter().find_map(|a| if let Action::Publish(t) = a { Some(t) } else { None })
+}
+
+fn run(s: &Search) -> PlanOutcome {
+    s.planner.plan(&s.problem, s.seed)
+}
+
+/// A node with a map and a state at (1, 3), standing.
+fn ready() -> PlanningNode {
+    let mut n = PlanningNode::new(settings());
+    assert!(n.on_map(&map(100, 9.0)).is_empty());
+    n.on_state(state(200, 1.0, 3.0, 0.0));
+    n
+}
+
+#[test]
+fn a_goal_is_planned_from_the_first_state_after_it_and_published() {
+    let mut n = PlanningNode::new(settings());
+    n.on_goal(goal(150, 8.0, 3.0));
+    assert_eq!(codes(&n.on_tick()), [PlanningStatus::Waiting], "no map yet");
+    n.on_map(&map(100, 9.0));
+    n.on_state(state(120, 0.5, 3.0, 0.0));
+    assert!(n.on_tick().is_empty(), "the only state is older than the goal");
+    n.on_state(state(200, 1.0, 3.0, 0.0));
+    let s = search(n.on_tick()).expect("a search");
+    assert_eq!((s.problem.start.x, s.seed, s.plan_id), (1.0, 10, 1), "start from the state after the goal, the first seed");
+    assert_eq!(s.problem.goal.pos_tol, 0.25, "plans end within half the goal's tolerance");
+    assert!(n.searching() && n.on_tick().is_empty(), "one search at a time");
+    let out = n.on_search_done(run(&s), 0.1);
+    let t = published(&out).expect("a trajectory");
+    assert!(!t.info.hold && t.points.len() > 10 && t.info.plan_id == 1);
+    assert_eq!(codes(&out), [PlanningStatus::Published]);
+}
+
+#[test]
+fn a_new_goal_supersedes_the_running_search() {
+    let mut n = ready();
+    n.on_goal(goal(300, 8.0, 3.0));
+    n.on_state(state(310, 1.0, 3.0, 0.0));
+    let first = search(n.on_tick()).unwrap();
+    assert_eq!(codes(&n.on_goal(goal(400, 8.0, 1.0))), [PlanningStatus::GoalAccepted]);
+    n.on_state(state(410, 1.0, 3.0, 0.0));
+    let out = n.on_search_done(run(&first), 0.1);
+    assert_eq!(codes(&out), [PlanningStatus::Superseded]);
+    assert!(published(&out).is_none(), "the old goal's trajectory is dropped");
+    let second = search(n.on_tick()).unwrap();
+    assert_eq!((second.problem.goal.y, second.seed), (1.0, 11), "the next seed: one plan before it");
+}
+
+#[test]
+fn a_map_change_under_the_trajectory_holds_then_replans_from_standing() {
+    let mut n = ready();
+    n.on_goal(goal(300, 8.0, 3.0));
+    n.on_state(state(310, 1.0, 3.0, 0.0));
+    let s = search(n.on_tick()).unwrap();
+    n.on_search_done(run(&s), 0.1);
+    // a wall across the whole height: the trajectory collides
+    let out = n.on_map(&map(500, 0.0));
+    assert_eq!(codes(&out), [PlanningStatus::ReplanMapChanged]);
+    let hold = published(&out).expect("a hold first");
+    assert!(hold.info.hold && hold.points.is_empty() && hold.info.plan_id == 2);
+    n.on_state(state(510, 2.0, 3.0, 0.3));
+    assert!(search(n.on_tick()).is_none(), "a replan waits for the robot to stand");
+    n.on_state(state(520, 2.1, 3.0, 0.0));
+    let again = search(n.on_tick()).expect("replanned");
+    assert_eq!(again.problem.start.x, 2.1);
+    // a map that does not touch the trajectory changes nothing
+    let mut m = ready();
+    m.on_goal(goal(300, 4.0, 3.0));
+    m.on_state(state(310, 1.0, 3.0, 0.0));
+    let s = search(m.on_tick()).unwrap();
+    m.on_search_done(run(&s), 0.1);
+    assert!(m.on_map(&map(600, 5.5)).is_empty(), "the wall beyond the goal: no replan");
+}
+
+#[test]
+fn the_trackers_request_replans_from_where_the_robot_stands() {
+    let mut n = ready();
+    let r = ReplanRequest { header: header(300), plan_id: 1, reason: ReplanReason::NoManoeuvre, attempt: 1, ..Default::default() };
+    assert!(n.on_replan(r).is_empty(), "no goal: nothing to replan");
+    n.on_goal(goal(300, 8.0, 3.0));
+    n.on_state(state(310, 1.0, 3.0, 0.0));
+    let s = search(n.on_tick()).unwrap();
+    n.on_search_done(run(&s), 0.1);
+    assert_eq!(codes(&n.on_replan(ReplanRequest { header: header(700), ..r })), [PlanningStatus::ReplanAsked]);
+    n.on_state(state(710, 3.0, 3.2, 0.0));
+    let again = search(n.on_tick()).expect("replanned");
+    assert_eq!((again.problem.start.x, again.problem.start.y), (3.0, 3.2));
+}
+
+#[test]
+fn failed_searches_retry_unguided_then_give_up() {
+    let mut n = ready();
+    // the goal behind a wall of the whole height: no solution, ever
+    n.on_map(&map(250, 0.0));
+    n.on_goal(goal(300, 8.0, 3.0));
+    n.on_state(state(310, 1.0, 3.0, 0.0));
+    let mut seeds = Vec::new();
+    let mut last = Vec::new();
+    for attempt in 0..3 {
+        let mut s = search(n.on_tick()).unwrap_or_else(|| panic!("attempt {attempt} starts"));
+        assert_eq!(s.problem.start.x, 1.0, "a retry starts where the failed search did");
+        assert_eq!(s.planner.config().guidance.is_none(), attempt > 0, "retries search unguided");
+        seeds.push(s.seed);
+        let mut cfg = s.planner.config().clone();
+        cfg.max_iterations = 300;
+        s.planner = Planner::new(s.planner.robot().clone(), cfg, s.planner.checker().clone()).unwrap();
+        last = n.on_search_done(run(&s), 0.1);
+    }
+    assert_eq!(seeds, [10, 11, 12], "each attempt the next seed");
+    assert_eq!(codes(&last), [PlanningStatus::NoSolution]);
+    assert!(search(n.on_tick()).is_none(), "given up");
+}
+
+#[test]
+fn a_goal_inside_an_obstacle_is_rejected() {
+    let mut n = ready();
+    n.on_map(&map(250, 0.0));
+    n.on_goal(goal(300, 5.0, 3.0));
+    n.on_state(state(310, 1.0, 3.0, 0.0));
+    let out = n.on_tick();
+    assert_eq!(codes(&out), [PlanningStatus::GoalRejected]);
+    assert!(search(out).is_none() && n.on_tick().is_empty(), "and forgotten");
+}
+
+#[test]
+fn a_start_inside_the_extra_margin_only_keeps_the_robots_own() {
+    let mut n = PlanningNode::new(settings());
+    n.on_map(&map(100, 0.0));
+    // a place facing the wall where the footprint with the extra margin collides, without it not
+    let with = n.newest_planner().unwrap().checker().clone();
+    let mut own = n.s.robot.clone();
+    own.safety_margin -= n.s.extra_margin;
+    let without = CollisionChecker::new(with.world().clone(), own.collision_footprint());
+    let x = (0..100).map(|i| 4.0 + i as f64 * 0.01).find(|&x| !with.is_valid(x, 3.0, 0.0) && without.is_valid(x, 3.0, 0.0)).unwrap();
+    n.on_goal(goal(150, 2.0, 3.0));
+    n.on_state(state(200, x, 3.0, 0.0));
+    let out = n.on_tick();
+    assert_eq!(codes(&out), [PlanningStatus::OwnMarginOnly, PlanningStatus::Planning]);
+    let s = search(out).expect("planned with the robot's own margin");
+    assert!((s.planner.robot().safety_margin - own.safety_margin).abs() < 1e-12);
+    // a step further in, the robot's own margin collides too: refused
+    let mut m = PlanningNode::new(settings());
+    m.on_map(&map(100, 0.0));
+    let x = (0..100).map(|i| 4.0 + i as f64 * 0.01).find(|&x| !without.is_valid(x, 3.0, 0.0)).unwrap();
+    m.on_goal(goal(150, 2.0, 3.0));
+    m.on_state(state(200, x, 3.0, 0.0));
+    assert_eq!(codes(&m.on_tick()), [PlanningStatus::GoalRejected]);
+}

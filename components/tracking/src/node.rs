@@ -1,0 +1,260 @@
+//! The tracking node's decisions, as an event handler without I/O: the process hands it each
+//! trajectory (`on_trajectory`), each collision checker built from a map (`on_map`), each state
+//! (`on_state`), and runs one control cycle at its rate (`on_cycle`); it answers with what to
+//! publish and report. What it owns: a hold is held, an invalid trajectory (or an empty one that
+//! is not a hold) is refused and the robot holds still, stale odometry stops the robot, stage 3's
+//! request goes out with its reason and attempt, every change of stage is reported.
+
+use std::sync::Arc;
+
+use merlin_interfaces::{
+    DriveCommand, Header, Level, ReplanRequest, TrackingPhase, TrackingState, TrackingStatus, Trajectory, VehicleState,
+};
+use merlin_world::CollisionChecker;
+
+use crate::{Controller, Input, Phase, Tracker};
+
+/// What the process must do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    /// Report a status (`always`: even if it repeats the last one).
+    Status {
+        /// Severity.
+        level: Level,
+        /// What it means.
+        code: TrackingStatus,
+        /// Why, for a person.
+        reason: String,
+        /// Sent even when it repeats the last status.
+        always: bool,
+    },
+    /// Ask the planner for a new trajectory (the process stamps the header).
+    Replan(ReplanRequest),
+    /// The stage and errors of this cycle (the process stamps the header).
+    Tracking(TrackingState),
+}
+
+fn status(level: Level, code: TrackingStatus, reason: impl Into<String>, always: bool) -> Action {
+    Action::Status { level, code, reason: reason.into(), always }
+}
+
+fn phase_message(p: Phase) -> TrackingPhase {
+    match p {
+        Phase::Idle => TrackingPhase::Idle,
+        Phase::Following => TrackingPhase::Following,
+        Phase::Correcting => TrackingPhase::Correcting,
+        Phase::Replanning => TrackingPhase::Replanning,
+        Phase::Holding => TrackingPhase::Holding,
+        Phase::Reached => TrackingPhase::Reached,
+    }
+}
+
+/// The tracking node's state.
+pub struct TrackingNode {
+    tracker: Tracker,
+    /// The fastest a trajectory may ask for [m/s], forward or reverse.
+    max_speed: f64,
+    /// The largest steering angle a trajectory may ask for [rad].
+    max_steer: f64,
+    /// Odometry older than this [s] stops the robot.
+    state_timeout: f64,
+    state: Option<VehicleState>,
+    plan_id: u64,
+}
+
+impl TrackingNode {
+    /// A node around `tracker`, for trajectories within `max_speed` and `max_steer`.
+    pub fn new(tracker: Tracker, max_speed: f64, max_steer: f64, state_timeout: f64) -> Self {
+        Self { tracker, max_speed, max_steer, state_timeout, state: None, plan_id: 0 }
+    }
+
+    /// The status to start with.
+    pub fn on_start(&self) -> Vec<Action> {
+        vec![status(Level::Ok, TrackingStatus::Idle, "idle: no trajectory", false)]
+    }
+
+    /// A trajectory: followed, held (a hold), or refused (and the robot holds still: the one
+    /// before it is not followed either).
+    pub fn on_trajectory(&mut self, t: Trajectory) -> Vec<Action> {
+        let id = t.info.plan_id;
+        if let Err(e) = t.validate(self.max_speed, self.max_steer) {
+            self.tracker.set_trajectory(Vec::new());
+            return vec![status(Level::Error, TrackingStatus::TrajectoryRejected, format!("trajectory {id} rejected, holding: {e}"), true)];
+        }
+        self.plan_id = id;
+        let n = t.points.len();
+        self.tracker.set_trajectory(t.points);
+        if t.info.hold {
+            vec![status(Level::Warn, TrackingStatus::Holding, format!("holding: trajectory {id} is a hold (planner replanning)"), true)]
+        } else {
+            vec![status(Level::Ok, TrackingStatus::Following, format!("following trajectory {id} ({n} points)"), true)]
+        }
+    }
+
+    /// A collision checker built from a map, or why the map was refused.
+    pub fn on_map(&mut self, built: Result<Arc<CollisionChecker>, String>) -> Vec<Action> {
+        match built {
+            Ok(checker) => {
+                self.tracker.set_map(checker);
+                Vec::new()
+            }
+            Err(e) => vec![status(
+                Level::Error,
+                TrackingStatus::MapRejected,
+                format!("map rejected (manoeuvres checked against the previous one): {e}"),
+                true,
+            )],
+        }
+    }
+
+    /// A state (validated by the process).
+    pub fn on_state(&mut self, s: VehicleState) {
+        self.state = Some(s);
+    }
+
+    /// One control cycle at `now_ns`, `dt` [s] after the last: the drive command and what to
+    /// publish and report.
+    pub fn on_cycle(&mut self, now_ns: u64, dt: f64) -> (DriveCommand, Vec<Action>) {
+        let command = |speed, steer| DriveCommand { header: Header::default(), speed, steer };
+        let fresh = self.state.filter(|s| now_ns.saturating_sub(s.header.stamp_ns) as f64 * 1e-9 <= self.state_timeout);
+        let Some(s) = fresh else {
+            let actions = match self.state {
+                Some(_) => vec![status(Level::Warn, TrackingStatus::OdometryStale, "odometry stale: stopped", false)],
+                None => Vec::new(),
+            };
+            return (command(0.0, self.state.map_or(0.0, |s| s.phi)), actions);
+        };
+        let before = self.tracker.phase();
+        let out = self.tracker.update(&Input { x: s.pose.x, y: s.pose.y, theta: s.pose.theta, phi: s.phi, dt });
+        let e = out.errors;
+        let mut actions = Vec::new();
+        if out.replan {
+            let (reason, attempt) = self.tracker.replan_request();
+            actions.push(Action::Replan(ReplanRequest {
+                header: Header::default(),
+                pose: s.pose,
+                phi: s.phi,
+                plan_id: self.plan_id,
+                reason,
+                attempt,
+            }));
+            let why =
+                format!("stage 3 at point {}: {}; stopped, replan asked (request {attempt})", out.index, self.tracker.replan_reason());
+            actions.push(status(Level::Warn, TrackingStatus::ReplanAsked, why, true));
+        }
+        if out.new_manoeuvre
+            && let Some(m) = self.tracker.manoeuvre()
+        {
+            let why = format!(
+                "stage 2: deviated (cross-track {:.2} m, heading {:.2} rad), manoeuvre of {:.2} m back to point {}",
+                e.cross_track, e.heading, m.length, m.rejoin
+            );
+            actions.push(status(Level::Warn, TrackingStatus::Correcting, why, true));
+        }
+        if out.phase == Phase::Reached && before != Phase::Reached {
+            let why = format!("goal reached: trajectory {} done at ({:.3}, {:.3}, {:.3})", self.plan_id, s.pose.x, s.pose.y, s.pose.theta);
+            actions.push(status(Level::Ok, TrackingStatus::Reached, why, true));
+        }
+        if out.phase == Phase::Following && before != Phase::Following {
+            actions.push(status(Level::Ok, TrackingStatus::Following, "following", false));
+        }
+        let counts = self.tracker.counts();
+        actions.push(Action::Tracking(TrackingState {
+            header: Header::default(),
+            plan_id: self.plan_id,
+            phase: phase_message(out.phase),
+            stage: out.phase.stage(),
+            cross_track: e.cross_track,
+            heading: e.heading,
+            along: e.along,
+            index: out.index as u32,
+            corrections: counts.corrections,
+            replans: counts.replans,
+        }));
+        (command(out.speed, out.steer), actions)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{TrackerConfig, Vehicle};
+    use merlin_interfaces::{Frame, Pose2, TrajectoryHeader, TrajectoryPoint};
+
+    fn node() -> TrackingNode {
+        let robot = merlin_presets::robot(None).unwrap();
+        let cfg: TrackerConfig = merlin_presets::node_table(None, "tracking", merlin_presets::TRACKING).unwrap();
+        TrackingNode::new(Tracker::new(cfg, Vehicle::of(&robot)), 1.0, robot.max_steer, cfg.state_timeout)
+    }
+
+    fn straight(plan_id: u64) -> Trajectory {
+        let points = (0..50).map(|i| TrajectoryPoint { t: i as f64 * 0.1, x: i as f64 * 0.05, v: 0.5, ..Default::default() }).collect();
+        Trajectory { info: TrajectoryHeader { plan_id, ..Default::default() }, points }
+    }
+
+    fn at(stamp_ns: u64, x: f64, y: f64) -> VehicleState {
+        VehicleState { header: Header { stamp_ns, seq: 0, frame: Frame::Map }, pose: Pose2 { x, y, theta: 0.0 }, v: 0.0, phi: 0.0 }
+    }
+
+    fn codes(a: &[Action]) -> Vec<TrackingStatus> {
+        a.iter().filter_map(|a| if let Action::Status { code, .. } = a { Some(*code) } else { None }).collect()
+    }
+
+    const S: u64 = 1_000_000_000;
+
+    #[test]
+    fn a_trajectory_is_followed_a_hold_held_and_a_bad_one_refused() {
+        let mut n = node();
+        assert_eq!(codes(&n.on_trajectory(straight(1))), [TrackingStatus::Following]);
+        n.on_state(at(S, 0.0, 0.0));
+        let (cmd, _) = n.on_cycle(S, 0.02);
+        assert!(cmd.speed > 0.0, "driving: {cmd:?}");
+        let hold = Trajectory { info: TrajectoryHeader { plan_id: 2, hold: true, ..Default::default() }, points: Vec::new() };
+        assert_eq!(codes(&n.on_trajectory(hold)), [TrackingStatus::Holding]);
+        assert_eq!(n.on_cycle(S, 0.02).0.speed, 0.0, "a hold stands still");
+        n.on_trajectory(straight(3));
+        // an empty trajectory that is not a hold, and one over the speed limit: refused, holding
+        let empty = Trajectory { info: TrajectoryHeader { plan_id: 4, ..Default::default() }, points: Vec::new() };
+        assert_eq!(codes(&n.on_trajectory(empty)), [TrackingStatus::TrajectoryRejected]);
+        assert_eq!(n.on_cycle(S, 0.02).0.speed, 0.0);
+        n.on_trajectory(straight(5));
+        let mut fast = straight(6);
+        fast.points[3].v = 5.0;
+        assert_eq!(codes(&n.on_trajectory(fast)), [TrackingStatus::TrajectoryRejected]);
+        assert_eq!(n.on_cycle(S, 0.02).0.speed, 0.0, "the one before a refused trajectory is not followed either");
+    }
+
+    #[test]
+    fn stale_odometry_stops_the_robot() {
+        let mut n = node();
+        n.on_trajectory(straight(1));
+        n.on_state(at(S, 0.0, 0.0));
+        assert!(n.on_cycle(S, 0.02).0.speed > 0.0);
+        let (cmd, a) = n.on_cycle(S + 2 * S, 0.02);
+        assert_eq!((cmd.speed, codes(&a)), (0.0, vec![TrackingStatus::OdometryStale]));
+    }
+
+    #[test]
+    fn a_deviation_without_a_manoeuvre_asks_for_a_replan_with_its_reason_and_again() {
+        let mut n = node();
+        n.on_trajectory(straight(7));
+        // far off the path, and no map: no manoeuvre can be checked, so stage 3
+        n.on_state(at(S, 0.5, 1.0));
+        let (cmd, a) = n.on_cycle(S, 0.02);
+        assert_eq!(cmd.speed, 0.0);
+        let r = a.iter().find_map(|a| if let Action::Replan(r) = a { Some(*r) } else { None }).expect("a request");
+        assert_eq!((r.plan_id, r.attempt, r.reason, r.pose.y), (7, 1, merlin_interfaces::ReplanReason::NoManoeuvre, 1.0));
+        assert!(codes(&a).contains(&TrackingStatus::ReplanAsked));
+        // no answer: asked again after the retry period, numbered
+        let mut again = None;
+        for i in 1..400 {
+            let (_, a) = n.on_cycle(S + i * 20_000_000, 0.02);
+            if let Some(r) = a.iter().find_map(|a| if let Action::Replan(r) = a { Some(*r) } else { None }) {
+                again = Some(r);
+                break;
+            }
+            n.on_state(at(S + i * 20_000_000, 0.5, 1.0));
+        }
+        assert_eq!(again.expect("asked again").attempt, 2);
+    }
+}
