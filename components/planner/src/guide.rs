@@ -34,8 +34,9 @@ pub struct Guide {
 
 impl Guide {
     /// Computes the guide from `start` to `goal` (x, y) for a disc of radius `clearance` (the
-    /// inscribed radius of the footprint the checker uses, margin included); `None` when the
-    /// start is not connected to the goal on the grid, down to the distance field's own cells.
+    /// inscribed radius of the footprint the checker uses, margin included; where no path is
+    /// certainly that wide, the widest the field cannot tell from it: a cell diagonal less);
+    /// `None` when the start is not connected to the goal on the grid, down to the field's cells.
     pub fn new(checker: &CollisionChecker, start: (f64, f64), goal: (f64, f64), clearance: f64) -> Option<Self> {
         Self::refined(checker, start, goal, clearance, CENTERING)
     }
@@ -51,17 +52,24 @@ impl Guide {
         // distance field's own cells
         let w = checker.world();
         let extent = w.bounds.width().max(w.bounds.height());
-        let mut cells = GUIDE_CELLS;
-        loop {
-            let cell = (extent / cells).max(w.field.resolution);
-            if let Some(g) = Self::on_grid(checker, start, goal, clearance, cell, centering) {
-                return Some(g);
+        let search = |clearance: f64| {
+            let mut cells = GUIDE_CELLS;
+            loop {
+                let cell = (extent / cells).max(w.field.resolution);
+                if let Some(g) = Self::on_grid(checker, start, goal, clearance, cell, centering) {
+                    return Some(g);
+                }
+                if cell <= w.field.resolution || cells >= MAX_GUIDE_CELLS {
+                    return None;
+                }
+                cells *= 2.0;
             }
-            if cell <= w.field.resolution || cells >= MAX_GUIDE_CELLS {
-                return None;
-            }
-            cells *= 2.0;
-        }
+        };
+        // The field's lower bound is up to a cell diagonal below the true distance, so a passage
+        // the footprint just fits may have no certainly-free cell centre. Then the guide takes the
+        // corridors within that uncertainty band (still clear of every blocked cell): it only
+        // guides, and the search checks every state exactly.
+        search(clearance).or_else(|| search((clearance - w.field.resolution * std::f64::consts::SQRT_2).max(0.0)))
     }
 
     fn on_grid(checker: &CollisionChecker, start: (f64, f64), goal: (f64, f64), clearance: f64, cell: f64, centering: f64) -> Option<Self> {

@@ -296,6 +296,29 @@ fn the_guide_goes_through_the_door_of_a_one_pixel_wall() {
     }
 }
 
+#[test]
+fn the_guide_finds_a_door_the_footprint_just_fits() {
+    // a 10 m x 6 m room at 5 cm cells split at x = 5 m by a wall one cell thin, with a door 0.75 m
+    // wide: a 0.35 m disc fits (0.05 m to spare), but no cell centre is certainly 0.35 m clear by
+    // the field's bound (up to a cell diagonal conservative); the guide must still find the door
+    // (the office's passages for the paper's disc with bench-track's margin were that case)
+    use merlin_world::{Cell, Footprint, OccupancyGrid};
+    let (w, h, res) = (200usize, 120usize, 0.05);
+    let mut cells = vec![Cell::Free; w * h];
+    for r in 0..h {
+        let y = (r as f64 + 0.5) * res;
+        if !(2.6..=3.35).contains(&y) {
+            cells[r * w + 100] = Cell::Occupied;
+        }
+    }
+    let grid = OccupancyGrid::new(w, h, res, [0.0, 0.0], cells).unwrap();
+    let world = World::from_grid(grid, true).unwrap();
+    let checker = CollisionChecker::new(Arc::new(world), Footprint::Disc { radius: 0.35 });
+    assert!(checker.is_valid(5.025, 2.975, 0.0), "the disc fits the door");
+    let len = assert_guide_off_walls(&checker, (1.0, 3.0), (9.0, 3.0), "through the tight door").expect("a guide through the door");
+    assert!(len < 8.5, "straight through the door: {len:.2} m");
+}
+
 /// Checks a returned trajectory against the vehicle model (eq. 1) by code of its own: every pair
 /// of consecutive samples δt apart moves along the midpoint heading by v·δt and turns by
 /// v·tan φ / l·δt; φ stays within its limit and, while moving, within its rate; speeds within
