@@ -70,6 +70,7 @@ status_codes! {
         ControllerError = 3: "the motor controller (serial) reported an error or cannot be reached",
         Pushed = 4: "sim: the rover was pushed (--push)",
         StateNotSaved = 5: "sim: the rover's state file cannot be written",
+        CommandRejected = 20: "a drive command was refused (not finite): stopping",
     }
 }
 

@@ -4,10 +4,12 @@
 
 #![warn(missing_docs)]
 
+pub mod gate;
 pub mod serial;
 pub mod sim;
 pub mod watchdog;
 
+pub use gate::CommandGate;
 pub use sim::{Push, SimConfig, SimSnapshot, SimVehicle};
 pub use watchdog::Watchdog;
 

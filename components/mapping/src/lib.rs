@@ -6,6 +6,7 @@
 
 pub mod fusion;
 pub mod grid;
+pub mod node;
 
 pub use fusion::{FusionConfig, ScanFuser};
 pub use grid::{checker_from_message, grid_from_message, grid_to_message};

@@ -2,9 +2,9 @@
 //! occupancy grid on `map` (kept for late joiners), and with `--fuse-scans` fuses the range scans
 //! into it, publishing the grid on `map_update` whenever a scan added obstacles.
 //!
-//! Status codes: `merlin_interfaces::MappingStatus`.
+//! The decisions are `merlin_mapping::node::MappingNode`'s (unit-tested there). Status codes:
+//! `merlin_interfaces::MappingStatus`.
 
-use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -14,13 +14,9 @@ use clap::Parser;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
 use merlin_interfaces::{BusStatus, Frame, Grid, Level, MappingStatus, Scan, VehicleState, topics};
+use merlin_mapping::node::{Action, MappingNode};
 use merlin_mapping::{FusionConfig, ScanFuser, grid_to_message};
 use merlin_maps::LoadOptions;
-
-/// States kept to match scans against (1 s of a 100 Hz bridge).
-const HISTORY: usize = 100;
-/// A scan is fused only at a state stamped within this of it [ns].
-const MAX_SKEW_NS: u64 = 20_000_000;
 
 /// Publish the map; fuse range scans into it.
 #[derive(Parser, Debug)]
@@ -76,65 +72,40 @@ fn run(a: &Args) -> Result<()> {
     if !(a.update_period.is_finite() && a.update_period >= 0.0) {
         anyhow::bail!("--update-period: must be a finite number >= 0 [s], got {}", a.update_period);
     }
-    let mut fuser = ScanFuser::new(grid, FusionConfig { min_hits: a.min_hits, ..FusionConfig::default() });
-    // recent states, to fuse each scan at the pose it was taken from (matched by stamp)
-    let mut history: VecDeque<VehicleState> = VecDeque::with_capacity(HISTORY);
-    let (mut dirty, mut added_total, mut last_update) = (false, 0usize, Instant::now() - Duration::from_secs(3600));
+    let fuser = ScanFuser::new(grid, FusionConfig { min_hits: a.min_hits, ..FusionConfig::default() });
+    let mut mapping = MappingNode::new(fuser, a.update_period);
     let mut update_stamp = Stamper::default();
+    let epoch = Instant::now();
     while node.running() {
         node.tick();
         node.check(map_pub.serve());
         node.check(update_pub.serve());
         let cycle = Instant::now() + Duration::from_millis(20);
         let (all, errors) = states.drain();
-        for e in errors {
-            node.report(&e);
-        }
+        errors.iter().for_each(|e| node.report(e));
         for s in all {
             match s.validate() {
-                Ok(()) => {
-                    if history.len() == HISTORY {
-                        history.pop_front();
-                    }
-                    history.push_back(s);
-                }
+                Ok(()) => mapping.on_state(s),
                 Err(e) => node.status_always(Level::Warn, BusStatus::BadMessage, &format!("state rejected: {e}")),
             }
         }
+        let mut actions = Vec::new();
         if a.fuse_scans {
             let (all, errors) = scans.drain();
-            for e in errors {
-                node.report(&e);
-            }
+            errors.iter().for_each(|e| node.report(e));
             for scan in all {
-                if let Err(e) = scan.info.validate() {
-                    node.status_always(Level::Warn, BusStatus::BadMessage, &format!("scan rejected: {e}"));
-                    continue;
-                }
-                let stamp = scan.info.header.stamp_ns;
-                let Some(p) = history.iter().min_by_key(|s| s.header.stamp_ns.abs_diff(stamp)).copied() else {
-                    node.status(Level::Warn, MappingStatus::NoOdometry, "scans arrive but no odometry yet: not fused");
-                    continue;
-                };
-                if p.header.stamp_ns.abs_diff(stamp) > MAX_SKEW_NS {
-                    node.status(Level::Warn, MappingStatus::NoOdometry, "no odometry within 20 ms of a scan: not fused");
-                    continue;
-                }
-                let added = fuser.fuse(p.pose.x, p.pose.y, p.pose.theta, &scan);
-                if !added.is_empty() {
-                    added_total += added.len();
-                    dirty = true;
+                match scan.info.validate() {
+                    Ok(()) => actions.extend(mapping.on_scan(&scan)),
+                    Err(e) => node.status_always(Level::Warn, BusStatus::BadMessage, &format!("scan rejected: {e}")),
                 }
             }
-            if dirty && last_update.elapsed().as_secs_f64() >= a.update_period {
-                node.check(update_pub.publish(&grid_to_message(fuser.grid(), update_stamp.next(Frame::Map))));
-                node.status_always(
-                    Level::Ok,
-                    MappingStatus::MapUpdated,
-                    &format!("map updated: {added_total} cells found by the range sensor"),
-                );
-                dirty = false;
-                last_update = Instant::now();
+            actions.extend(mapping.on_tick(epoch.elapsed().as_secs_f64()));
+        }
+        for action in actions {
+            match action {
+                Action::Status { level, code, reason, always: true } => node.status_always(level, code, &reason),
+                Action::Status { level, code, reason, always: false } => node.status(level, code, &reason),
+                Action::PublishUpdate => node.check(update_pub.publish(&grid_to_message(mapping.grid(), update_stamp.next(Frame::Map)))),
             }
         }
         node.sleep_until(cycle);

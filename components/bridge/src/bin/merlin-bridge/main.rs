@@ -18,8 +18,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
+use merlin_bridge::gate::Report;
 use merlin_bridge::serial::{DeadReckoning, FromController, ToController};
-use merlin_bridge::{Actuation, Limits, SimConfig, SimSnapshot, SimVehicle, Watchdog};
+use merlin_bridge::{Actuation, CommandGate, Limits, SimConfig, SimSnapshot, SimVehicle};
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs, Pub};
 use merlin_interfaces::{BridgeStatus, BusStatus, DriveCommand, Frame, Header, Level, Pose2, Scan, ScanHeader, VehicleState, topics};
@@ -94,9 +95,7 @@ fn parse_pose(s: &str) -> Result<(f64, f64, f64)> {
 /// The commands side, shared by both backends: limits, watchdog, status.
 struct Commands {
     sub: merlin_bus::Sub<DriveCommand>,
-    limits: Limits,
-    watchdog: Watchdog,
-    stopped: bool,
+    gate: CommandGate,
     /// The watchdog's monotonic clock: a step of the wall clock never keeps a command fresh.
     epoch: Instant,
 }
@@ -106,46 +105,29 @@ impl Commands {
         if !(cmd_timeout.is_finite() && cmd_timeout > 0.0) {
             bail!("--cmd-timeout: must be a number > 0 [s], got {cmd_timeout}");
         }
-        Ok(Self {
-            sub: node.bus.subscriber(&topics::DRIVE)?,
-            limits,
-            watchdog: Watchdog::new((cmd_timeout * 1e9) as u64),
-            stopped: true,
-            epoch: Instant::now(),
-        })
+        Ok(Self { sub: node.bus.subscriber(&topics::DRIVE)?, gate: CommandGate::new(limits, cmd_timeout), epoch: Instant::now() })
     }
 
-    /// What the actuators get now.
+    /// What the actuators get now (the decisions are the gate's: `merlin_bridge::gate`).
     fn output(&mut self, node: &mut Node) -> Actuation {
         let now = self.epoch.elapsed().as_nanos() as u64;
         let (cmds, errors) = self.sub.drain();
         errors.iter().for_each(|e| node.report(e));
-        for c in cmds {
-            let a = self.limits.clamp(c.speed, c.steer);
-            if !(c.speed.is_finite() && c.steer.is_finite()) {
-                node.status_always(
-                    Level::Warn,
-                    BusStatus::BadMessage,
-                    &format!("drive command {} rejected: not finite; stopping", c.header.seq),
-                );
-            } else if (a.speed - c.speed).abs() > 1e-9 || (a.steer - c.steer).abs() > 1e-9 {
-                node.status(
-                    Level::Warn,
-                    BridgeStatus::Clamped,
-                    &format!("command ({:.3} m/s, {:.3} rad) clamped to the limits", c.speed, c.steer),
-                );
+        let mut reports: Vec<Report> = cmds.iter().filter_map(|c| self.gate.on_command(now, c)).collect();
+        let (out, report) = self.gate.output(now);
+        reports.extend(report);
+        for r in reports {
+            if r.always {
+                node.status_always(r.level, r.code, &r.reason);
+            } else {
+                node.status(r.level, r.code, &r.reason);
             }
-            self.watchdog.command(now, a);
         }
-        let out = self.watchdog.output(now);
-        let tripped = self.watchdog.tripped();
-        if tripped && !self.stopped {
-            node.status_always(Level::Warn, BridgeStatus::Stopped, "no fresh drive command within cmd_timeout: stopped (latched)");
-        } else if !tripped && self.stopped {
-            node.status_always(Level::Ok, BridgeStatus::Driving, "driving");
-        }
-        self.stopped = tripped;
         out
+    }
+
+    fn stopped(&self) -> bool {
+        self.gate.stopped()
     }
 }
 
@@ -295,7 +277,7 @@ fn run_serial(a: &Args) -> Result<()> {
         next += period;
         let out = commands.output(&mut node);
         seq += 1;
-        let line = if commands.stopped { ToController::Stop(seq) } else { ToController::Drive { seq, cmd: out } };
+        let line = if commands.stopped() { ToController::Stop(seq) } else { ToController::Drive { seq, cmd: out } };
         let lines = port.write_line(&line.encode()).and_then(|()| port.read_lines());
         let lines = match lines {
             Ok(l) => {
