@@ -25,8 +25,9 @@ mod commands;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use commands::{certs, goal, launch, plan, recording, run};
+use commands::{goal, launch, plan, recording, run};
 use merlin_evaluation::{bench, bench_bus, bench_link, bench_load, bench_track, tune};
+use merlin_launch::certs;
 
 /// merlin: kinodynamic RRT planning for car-like robots (Hess, Kempf, Schilling 2013) and the
 /// navigation stack around it.

@@ -1,12 +1,14 @@
 //! merlin's process graph at run time: the graph file ([`graph`]), the supervisor that starts,
 //! watches and restarts its processes ([`supervisor`]), what it tells the graph and the terminal
-//! ([`watch`]), and fault injection with its measuring ([`faults`], [`procfs`]).
+//! ([`watch`]), fault injection with its measuring ([`faults`], [`procfs`]), and the test
+//! certificates and Zenoh configurations for TLS with access control (`merlin certs`, [`certs`]).
 //!
 //! The command-line program (`merlin`) only parses and calls in here; the integration tests use
 //! [`procfs`] to check that a killed process left no shared memory behind.
 
 #![warn(missing_docs)]
 
+pub mod certs;
 pub mod faults;
 pub mod graph;
 pub mod procfs;

@@ -1,7 +1,7 @@
 //! One module a command: its options and the few lines that call the library doing the work.
-//! The evaluation commands' options live with their code in `merlin-evaluation`.
+//! The evaluation commands' options live with their code in `merlin-evaluation`, `merlin certs`'
+//! in `merlin-launch`.
 
-pub mod certs;
 pub mod goal;
 pub mod launch;
 pub mod plan;
