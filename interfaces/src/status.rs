@@ -6,7 +6,7 @@
 //! The numbering keeps the families every node shares: 0-9 what it is doing, 10-19 waiting or
 //! accepting, 20-29 refusals and failures, 30-39 the supervisor's findings.
 
-use crate::messages::Status;
+use crate::messages::{Level, Status};
 
 /// A node's status codes.
 pub trait StatusCode: Copy + Sized + 'static {
@@ -148,6 +148,32 @@ status_codes! {
         Hung = 30: "a node sent no heartbeat for its timeout: killed, restarted by its policy",
         Restarting = 31: "a node exited and is restarted",
         GivenUp = 32: "a node exited and is not restarted",
+    }
+}
+
+/// A status for a node to send, with one of its codes: what a node's event handler answers and
+/// its process publishes (`merlin_bus::Node::say`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report<C> {
+    /// Severity.
+    pub level: Level,
+    /// What it means.
+    pub code: C,
+    /// Why, for a person.
+    pub reason: String,
+    /// Sent even when it repeats the node's last status.
+    pub always: bool,
+}
+
+impl<C> Report<C> {
+    /// A status sent only when it differs from the node's last one.
+    pub fn new(level: Level, code: C, reason: impl Into<String>) -> Self {
+        Self { level, code, reason: reason.into(), always: false }
+    }
+
+    /// A status sent even when it repeats the node's last one.
+    pub fn always(level: Level, code: C, reason: impl Into<String>) -> Self {
+        Self { level, code, reason: reason.into(), always: true }
     }
 }
 

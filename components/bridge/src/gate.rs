@@ -3,22 +3,9 @@
 //! and fed to the watchdog; each actuator cycle asks what the actuators get now, and the change
 //! between driving and stopped (no fresh command within `cmd_timeout`, latched) is reported.
 
-use merlin_interfaces::{BridgeStatus, DriveCommand, Level};
+use merlin_interfaces::{BridgeStatus, DriveCommand, Level, Report};
 
 use crate::{Actuation, Limits, Watchdog};
-
-/// A status for the process to report (`always`: even if it repeats the last one).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Report {
-    /// Severity.
-    pub level: Level,
-    /// What it means.
-    pub code: BridgeStatus,
-    /// Why, for a person.
-    pub reason: String,
-    /// Sent even when it repeats the last status.
-    pub always: bool,
-}
 
 /// The limits and the watchdog between the drive commands and the actuators.
 #[derive(Debug, Clone)]
@@ -40,22 +27,20 @@ impl CommandGate {
     }
 
     /// A drive command at `now_ns` of the process's monotonic clock.
-    pub fn on_command(&mut self, now_ns: u64, c: &DriveCommand) -> Option<Report> {
+    pub fn on_command(&mut self, now_ns: u64, c: &DriveCommand) -> Option<Report<BridgeStatus>> {
         let a = self.limits.clamp(c.speed, c.steer);
         let report = if !(c.speed.is_finite() && c.steer.is_finite()) {
-            Some(Report {
-                level: Level::Warn,
-                code: BridgeStatus::CommandRejected,
-                reason: format!("drive command {} rejected: not finite; stopping", c.header.seq),
-                always: true,
-            })
+            Some(Report::always(
+                Level::Warn,
+                BridgeStatus::CommandRejected,
+                format!("drive command {} rejected: not finite; stopping", c.header.seq),
+            ))
         } else if (a.speed - c.speed).abs() > 1e-9 || (a.steer - c.steer).abs() > 1e-9 {
-            Some(Report {
-                level: Level::Warn,
-                code: BridgeStatus::Clamped,
-                reason: format!("command ({:.3} m/s, {:.3} rad) clamped to the limits", c.speed, c.steer),
-                always: false,
-            })
+            Some(Report::new(
+                Level::Warn,
+                BridgeStatus::Clamped,
+                format!("command ({:.3} m/s, {:.3} rad) clamped to the limits", c.speed, c.steer),
+            ))
         } else {
             None
         };
@@ -64,17 +49,14 @@ impl CommandGate {
     }
 
     /// What the actuators get at `now_ns`, and the report when the robot starts or stops driving.
-    pub fn output(&mut self, now_ns: u64) -> (Actuation, Option<Report>) {
+    pub fn output(&mut self, now_ns: u64) -> (Actuation, Option<Report<BridgeStatus>>) {
         let out = self.watchdog.output(now_ns);
         let tripped = self.watchdog.tripped();
         let report = match (tripped, self.stopped) {
-            (true, false) => Some(Report {
-                level: Level::Warn,
-                code: BridgeStatus::Stopped,
-                reason: "no fresh drive command within cmd_timeout: stopped (latched)".into(),
-                always: true,
-            }),
-            (false, true) => Some(Report { level: Level::Ok, code: BridgeStatus::Driving, reason: "driving".into(), always: true }),
+            (true, false) => {
+                Some(Report::always(Level::Warn, BridgeStatus::Stopped, "no fresh drive command within cmd_timeout: stopped (latched)"))
+            }
+            (false, true) => Some(Report::always(Level::Ok, BridgeStatus::Driving, "driving")),
             _ => None,
         };
         self.stopped = tripped;

@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use merlin_interfaces::{BusStatus, Frame, Header, Heartbeat, Level, Status, StatusCode, text, topics};
+use merlin_interfaces::{BusStatus, Frame, Header, Heartbeat, Level, Report, Status, StatusCode, text, topics};
 
 use crate::{Bus, BusError, LocalBus, Pub, ZenohBus, ZenohOptions};
 
@@ -103,7 +103,9 @@ impl Stamper {
     }
 }
 
-fn stop_flag() -> Arc<AtomicBool> {
+/// The process's stop flag, set by SIGINT/SIGTERM; the handler is installed on the first call.
+/// Every node of the process, and a supervising command, share it.
+pub fn stop_flag() -> Arc<AtomicBool> {
     static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
     FLAG.get_or_init(|| {
         let flag = Arc::new(AtomicBool::new(false));
@@ -185,6 +187,16 @@ impl Node {
         let same = self.last_status.as_ref().is_some_and(|(l, c, r)| *l == level && *c == code && r == reason);
         if !same {
             self.publish_status(level, code, reason);
+        }
+    }
+
+    /// Publishes what a node's event handler reported ([`Report::always`]: even if it repeats
+    /// the last status).
+    pub fn say<C: StatusCode>(&mut self, r: &Report<C>) {
+        if r.always {
+            self.status_always(r.level, r.code, &r.reason);
+        } else {
+            self.status(r.level, r.code, &r.reason);
         }
     }
 

@@ -368,7 +368,7 @@ fn graph_timing(seconds: f64, load: usize) -> Result<(Row, Row, usize)> {
     std::fs::create_dir_all(&dir)?;
     let prefix = format!("bench-graph-{}", std::process::id());
     let graph = crate::live::office_graph(&dir, &prefix)?;
-    let o = dir.join("office.json").display().to_string();
+    let o = crate::live::office_file(&dir).display().to_string();
     let args = NodeArgs::local(&prefix, "merlin");
     let watcher = Node::start("bench-bus", &args)?;
     let mut drives = watcher.bus.subscriber::<DriveCommand>(&topics::DRIVE)?;

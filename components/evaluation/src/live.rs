@@ -1,7 +1,7 @@
 //! A running graph on the office scene for the bus benchmarks (`bench-load`, `bench-link`): its
 //! robot drives to the goal and back, again and again, while its drive commands are collected.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Result, anyhow};
@@ -10,10 +10,15 @@ use merlin_bus::{Node, NodeArgs};
 use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Pose2, Status, TrackingStatus, topics};
 use merlin_launch::{Event, Graph, Restart, Supervisor};
 
+/// Where [`office_graph`] writes the office scene in `dir`.
+pub fn office_file(dir: &Path) -> PathBuf {
+    dir.join("office.json")
+}
+
 /// The shipped graph (`config/graph.toml`) on prefix `prefix` with the office scene written into
 /// `dir` as world and map, without the gateway, no node restarted (a benchmark reports a crash).
 pub fn office_graph(dir: &Path, prefix: &str) -> Result<Graph> {
-    let office = dir.join("office.json");
+    let office = office_file(dir);
     std::fs::write(&office, merlin_presets::OFFICE_SCENE).map_err(|e| anyhow!("{}: {e}", office.display()))?;
     let o = office.display().to_string();
     let mut g = Graph::shipped()?;

@@ -205,8 +205,9 @@ impl Graph {
 
     /// Node `name`, to override.
     pub fn node_mut(&mut self, name: &str) -> Result<&mut NodeSpec> {
-        let names = self.names().join(", ");
-        self.nodes.iter_mut().find(|n| n.name == name).ok_or_else(|| anyhow!("no node {name:?} in the graph (nodes: {names})"))
+        let i = self.nodes.iter().position(|n| n.name == name);
+        let i = i.ok_or_else(|| anyhow!("no node {name:?} in the graph (nodes: {})", self.names().join(", ")))?;
+        Ok(&mut self.nodes[i])
     }
 
     /// Leaves node `name` out (no error when it is not there).

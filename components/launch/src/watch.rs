@@ -1,8 +1,8 @@
 //! What a supervising command does with the supervisor's events: print them with the time since
 //! start, and tell the graph (status messages of its own node); and the Ctrl-C flag that ends it.
 
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 
 use merlin_bus::Node;
@@ -10,16 +10,9 @@ use merlin_interfaces::{Level, SupervisorStatus};
 
 use crate::supervisor::Event;
 
-/// Installs the Ctrl-C handler once; the flag it sets.
+/// Installs the Ctrl-C handler once (the one every merlin process has); the flag it sets.
 pub fn stop_flag() -> Arc<AtomicBool> {
-    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
-    FLAG.get_or_init(|| {
-        let f = Arc::new(AtomicBool::new(false));
-        let g = f.clone();
-        let _ = ctrlc::set_handler(move || g.store(true, Ordering::SeqCst));
-        f
-    })
-    .clone()
+    merlin_bus::node::stop_flag()
 }
 
 /// Whether Ctrl-C was pressed (after [`stop_flag`] installed the handler).

@@ -6,7 +6,7 @@
 
 use std::collections::VecDeque;
 
-use merlin_interfaces::{Level, MappingStatus, Scan, VehicleState};
+use merlin_interfaces::{Level, MappingStatus, Report, Scan, VehicleState};
 use merlin_world::OccupancyGrid;
 
 use crate::ScanFuser;
@@ -19,17 +19,8 @@ const MAX_SKEW_NS: u64 = 20_000_000;
 /// What the process must do.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Action {
-    /// Report a status (`always`: even if it repeats the last one).
-    Status {
-        /// Severity.
-        level: Level,
-        /// What it means.
-        code: MappingStatus,
-        /// Why, for a person.
-        reason: String,
-        /// Sent even when it repeats the last status.
-        always: bool,
-    },
+    /// Report a status.
+    Status(Report<MappingStatus>),
     /// Publish the fused grid on `map_update`.
     PublishUpdate,
 }
@@ -68,20 +59,18 @@ impl MappingNode {
     pub fn on_scan(&mut self, scan: &Scan) -> Vec<Action> {
         let stamp = scan.info.header.stamp_ns;
         let Some(p) = self.history.iter().min_by_key(|s| s.header.stamp_ns.abs_diff(stamp)).copied() else {
-            return vec![Action::Status {
-                level: Level::Warn,
-                code: MappingStatus::NoOdometry,
-                reason: "scans arrive but no odometry yet: not fused".into(),
-                always: false,
-            }];
+            return vec![Action::Status(Report::new(
+                Level::Warn,
+                MappingStatus::NoOdometry,
+                "scans arrive but no odometry yet: not fused",
+            ))];
         };
         if p.header.stamp_ns.abs_diff(stamp) > MAX_SKEW_NS {
-            return vec![Action::Status {
-                level: Level::Warn,
-                code: MappingStatus::NoOdometry,
-                reason: "no odometry within 20 ms of a scan: not fused".into(),
-                always: false,
-            }];
+            return vec![Action::Status(Report::new(
+                Level::Warn,
+                MappingStatus::NoOdometry,
+                "no odometry within 20 ms of a scan: not fused",
+            ))];
         }
         let added = self.fuser.fuse(p.pose.x, p.pose.y, p.pose.theta, scan);
         if !added.is_empty() {
@@ -101,12 +90,11 @@ impl MappingNode {
         self.last_update_s = Some(now_s);
         vec![
             Action::PublishUpdate,
-            Action::Status {
-                level: Level::Ok,
-                code: MappingStatus::MapUpdated,
-                reason: format!("map updated: {} cells found by the range sensor", self.added_total),
-                always: true,
-            },
+            Action::Status(Report::always(
+                Level::Ok,
+                MappingStatus::MapUpdated,
+                format!("map updated: {} cells found by the range sensor", self.added_total),
+            )),
         ]
     }
 }
@@ -147,7 +135,7 @@ mod tests {
     }
 
     fn codes(a: &[Action]) -> Vec<MappingStatus> {
-        a.iter().filter_map(|a| if let Action::Status { code, .. } = a { Some(*code) } else { None }).collect()
+        a.iter().filter_map(|a| if let Action::Status(r) = a { Some(r.code) } else { None }).collect()
     }
 
     #[test]

@@ -12,7 +12,7 @@
 
 use std::collections::VecDeque;
 
-use merlin_interfaces::{Goal, Grid, Level, PlanningStatus, ReplanRequest, Trajectory, TrajectoryHeader, VehicleState};
+use merlin_interfaces::{Goal, Grid, Level, PlanningStatus, ReplanRequest, Report, Trajectory, TrajectoryHeader, VehicleState};
 use merlin_planner::{Failure, PlanOutcome, Planner, PlannerConfig, Problem, Robot, State};
 use merlin_world::{CollisionChecker, Footprint};
 
@@ -50,17 +50,8 @@ pub struct Settings {
 /// What the process must do.
 #[derive(Debug)]
 pub enum Action {
-    /// Report a status (`always`: even if it repeats the last one).
-    Status {
-        /// Severity.
-        level: Level,
-        /// What it means.
-        code: PlanningStatus,
-        /// Why, for a person.
-        reason: String,
-        /// Sent even when it repeats the last status.
-        always: bool,
-    },
+    /// Report a status.
+    Status(Report<PlanningStatus>),
     /// Publish this trajectory (its header's stamp is the process's to set); a hold has no points.
     Publish(Trajectory),
     /// Run this search on a worker thread and hand its outcome to [`PlanningNode::on_search_done`].
@@ -124,7 +115,7 @@ pub struct PlanningNode {
 }
 
 fn status(level: Level, code: PlanningStatus, reason: impl Into<String>, always: bool) -> Action {
-    Action::Status { level, code, reason: reason.into(), always }
+    Action::Status(if always { Report::always(level, code, reason) } else { Report::new(level, code, reason) })
 }
 
 /// The same goal region (a goal sent again has a new header, not a new meaning).
@@ -160,11 +151,6 @@ impl PlanningNode {
     /// Whether a search runs.
     pub fn searching(&self) -> bool {
         self.job.is_some()
-    }
-
-    /// The id of the last trajectory (or hold) made; a search's result gets the next.
-    pub fn plan_id(&self) -> u64 {
-        self.plan_id
     }
 
     /// The planner on the newest map.

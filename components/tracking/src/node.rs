@@ -8,7 +8,7 @@
 use std::sync::Arc;
 
 use merlin_interfaces::{
-    DriveCommand, Header, Level, ReplanRequest, TrackingPhase, TrackingState, TrackingStatus, Trajectory, VehicleState,
+    DriveCommand, Header, Level, ReplanRequest, Report, TrackingPhase, TrackingState, TrackingStatus, Trajectory, VehicleState,
 };
 use merlin_world::CollisionChecker;
 
@@ -17,17 +17,8 @@ use crate::{Controller, Input, Phase, Tracker};
 /// What the process must do.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Action {
-    /// Report a status (`always`: even if it repeats the last one).
-    Status {
-        /// Severity.
-        level: Level,
-        /// What it means.
-        code: TrackingStatus,
-        /// Why, for a person.
-        reason: String,
-        /// Sent even when it repeats the last status.
-        always: bool,
-    },
+    /// Report a status.
+    Status(Report<TrackingStatus>),
     /// Ask the planner for a new trajectory (the process stamps the header).
     Replan(ReplanRequest),
     /// The stage and errors of this cycle (the process stamps the header).
@@ -35,7 +26,7 @@ pub enum Action {
 }
 
 fn status(level: Level, code: TrackingStatus, reason: impl Into<String>, always: bool) -> Action {
-    Action::Status { level, code, reason: reason.into(), always }
+    Action::Status(if always { Report::always(level, code, reason) } else { Report::new(level, code, reason) })
 }
 
 fn phase_message(p: Phase) -> TrackingPhase {
@@ -197,7 +188,7 @@ mod tests {
     }
 
     fn codes(a: &[Action]) -> Vec<TrackingStatus> {
-        a.iter().filter_map(|a| if let Action::Status { code, .. } = a { Some(*code) } else { None }).collect()
+        a.iter().filter_map(|a| if let Action::Status(r) = a { Some(r.code) } else { None }).collect()
     }
 
     const S: u64 = 1_000_000_000;

@@ -103,8 +103,7 @@ fn run(a: &Args) -> Result<()> {
         }
         for action in actions {
             match action {
-                Action::Status { level, code, reason, always: true } => node.status_always(level, code, &reason),
-                Action::Status { level, code, reason, always: false } => node.status(level, code, &reason),
+                Action::Status(r) => node.say(&r),
                 Action::PublishUpdate => node.check(update_pub.publish(&grid_to_message(mapping.grid(), update_stamp.next(Frame::Map)))),
             }
         }

@@ -115,10 +115,13 @@ fn settings(a: &Args) -> Result<Settings> {
 struct Running {
     result: Receiver<(PlanOutcome, Vec<Grown>)>,
     started: Instant,
+    /// The id its trajectory gets (its tree's too).
+    plan_id: u64,
 }
 
 fn spawn(s: Search, keep_tree: bool) -> Running {
     let (tx, rx) = channel();
+    let plan_id = s.plan_id;
     std::thread::spawn(move || {
         let mut grown = Vec::new();
         let t0 = Instant::now();
@@ -130,7 +133,7 @@ fn spawn(s: Search, keep_tree: bool) -> Running {
         });
         let _ = tx.send((out, grown));
     });
-    Running { result: rx, started: Instant::now() }
+    Running { result: rx, started: Instant::now(), plan_id }
 }
 
 fn run(a: &Args) -> Result<()> {
@@ -185,7 +188,7 @@ fn run(a: &Args) -> Result<()> {
         if let Some(r) = &search
             && let Ok((out, grown)) = r.result.try_recv()
         {
-            let seconds = r.started.elapsed().as_secs_f64();
+            let (seconds, plan_id) = (r.started.elapsed().as_secs_f64(), r.plan_id);
             search = None;
             if a.tree != "none"
                 && let Some(p) = planning.newest_planner()
@@ -193,7 +196,7 @@ fn run(a: &Args) -> Result<()> {
                 let edges = tree_edges(&grown, p.robot(), p.config().dt, a.tree_max_edges, a.tree == "samples");
                 let info = PlanTreeHeader {
                     header: tree_stamp.next(Frame::Map),
-                    plan_id: planning.plan_id() + 1,
+                    plan_id,
                     iterations: out.stats.iterations,
                     edges_total: grown.len() as u64,
                     with_samples: a.tree == "samples",
@@ -205,8 +208,7 @@ fn run(a: &Args) -> Result<()> {
         actions.extend(planning.on_tick());
         for action in actions.drain(..) {
             match action {
-                Action::Status { level, code, reason, always: true } => node.status_always(level, code, &reason),
-                Action::Status { level, code, reason, always: false } => node.status(level, code, &reason),
+                Action::Status(r) => node.say(&r),
                 Action::Publish(mut t) => {
                     t.info.header = stamp.next(Frame::Map);
                     node.check(traj_pub.publish(&t));

@@ -34,7 +34,7 @@ fn goal(stamp_ns: u64, x: f64, y: f64) -> Goal {
 }
 
 fn codes(actions: &[Action]) -> Vec<PlanningStatus> {
-    actions.iter().filter_map(|a| if let Action::Status { code, .. } = a { Some(*code) } else { None }).collect()
+    actions.iter().filter_map(|a| if let Action::Status(r) = a { Some(r.code) } else { None }).collect()
 }
 
 fn search(actions: Vec<Action>) -> Option<Search> {

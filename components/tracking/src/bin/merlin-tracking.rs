@@ -118,8 +118,7 @@ fn run(a: &Args) -> Result<()> {
         actions.extend(cycle);
         for action in actions.drain(..) {
             match action {
-                Action::Status { level, code, reason, always: true } => node.status_always(level, code, &reason),
-                Action::Status { level, code, reason, always: false } => node.status(level, code, &reason),
+                Action::Status(r) => node.say(&r),
                 Action::Replan(r) => node.check(replan.publish(&ReplanRequest { header: replan_stamp.next(Frame::Map), ..r })),
                 Action::Tracking(t) => node.check(tracking.publish(&TrackingState { header: tracking_stamp.next(Frame::Map), ..t })),
             }

@@ -18,7 +18,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
-use merlin_bridge::gate::Report;
 use merlin_bridge::serial::{DeadReckoning, FromController, ToController};
 use merlin_bridge::{Actuation, CommandGate, Limits, SimConfig, SimSnapshot, SimVehicle};
 use merlin_bus::node::Stamper;
@@ -83,15 +82,6 @@ fn main() -> ExitCode {
     merlin_bus::node::exit_code("merlin-bridge", r)
 }
 
-fn parse_pose(s: &str) -> Result<(f64, f64, f64)> {
-    let v: Vec<f64> =
-        s.split(',').map(|t| t.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| anyhow!("--start: {s:?} is not X,Y,THETA"))?;
-    match v[..] {
-        [x, y, t] if v.iter().all(|n| n.is_finite()) => Ok((x, y, t)),
-        _ => bail!("--start: {s:?} is not X,Y,THETA of finite numbers"),
-    }
-}
-
 /// The commands side, shared by both backends: limits, watchdog, status.
 struct Commands {
     sub: merlin_bus::Sub<DriveCommand>,
@@ -113,15 +103,12 @@ impl Commands {
         let now = self.epoch.elapsed().as_nanos() as u64;
         let (cmds, errors) = self.sub.drain();
         errors.iter().for_each(|e| node.report(e));
-        let mut reports: Vec<Report> = cmds.iter().filter_map(|c| self.gate.on_command(now, c)).collect();
+        for r in cmds.iter().filter_map(|c| self.gate.on_command(now, c)) {
+            node.say(&r);
+        }
         let (out, report) = self.gate.output(now);
-        reports.extend(report);
-        for r in reports {
-            if r.always {
-                node.status_always(r.level, r.code, &r.reason);
-            } else {
-                node.status(r.level, r.code, &r.reason);
-            }
+        if let Some(r) = report {
+            node.say(&r);
         }
         out
     }
@@ -154,7 +141,7 @@ fn run_sim(a: &Args) -> Result<()> {
     let path = a.world.as_ref().ok_or_else(|| anyhow!("--world FILE is required for the sim backend (the ground truth)"))?;
     let world = merlin_maps::load(path, LoadOptions { unknown_is_obstacle: true, cell_size: a.cell_size })?;
     let start = match (&a.start, &world.scene) {
-        (Some(s), _) => parse_pose(s)?,
+        (Some(s), _) => merlin_presets::parse_pose("start", s)?,
         (None, Some(sc)) => (sc.start.x, sc.start.y, sc.start.theta),
         (None, None) => bail!("--start X,Y,THETA is required for a world without its own start"),
     };
@@ -256,7 +243,7 @@ fn run_serial(a: &Args) -> Result<()> {
     let mut port =
         serial_port::SerialPort::open(device, a.baud).with_context(|| format!("{}: cannot open the serial device", device.display()))?;
     let start = match &a.start {
-        Some(s) => parse_pose(s)?,
+        Some(s) => merlin_presets::parse_pose("start", s)?,
         None => (0.0, 0.0, 0.0),
     };
     let mut odom = DeadReckoning::new(State::new(start.0, start.1, start.2, 0.0), robot.wheelbase, robot.max_steer);
