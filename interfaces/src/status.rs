@@ -80,6 +80,7 @@ status_codes! {
         MapPublished = 0: "the map is published",
         MapUpdated = 1: "range scans added obstacles: map_update published",
         NoOdometry = 2: "scans arrive without odometry close in time: not fused",
+        FootprintCleared = 3: "obstacles found under the robot's own footprint were cleared",
     }
 }
 
@@ -90,11 +91,13 @@ status_codes! {
         Published = 2: "a trajectory was published",
         ReplanMapChanged = 3: "replanning: the map changed under the trajectory (a hold was published first)",
         ReplanAsked = 4: "replanning: the tracker asked",
-        OwnMarginOnly = 5: "the start lies within the extra margin only: this plan keeps the robot's own safety margin",
+        StartInMargin = 5: "the start lies within the safety margin (its real footprint free): planned out of it, the margin growing back over the first metres",
+        GoalInMargin = 6: "the goal lies within the safety margin (its real footprint free): planned into it, the margin shrinking over the last metres",
         Waiting = 10: "waiting for the map and odometry",
         GoalAccepted = 11: "a goal was accepted",
         GoalAheadOfClock = 12: "the goal is stamped ahead of the robot's clock: planned from the newest state",
         Superseded = 13: "a search for a goal since replaced ended: its result was dropped",
+        StartBlocked = 14: "the start's real footprint collides with the map: waiting for a map update that clears it",
         GoalRejected = 20: "the goal was refused (invalid, or its start or goal cannot be planned from)",
         NoSolution = 21: "no solution after every attempt: the goal is given up",
         Retrying = 22: "no solution: trying again (unguided, twice the time)",

@@ -1,11 +1,14 @@
 //! Range scans into the occupancy grid: a beam's end point votes for its cell, and a free cell
 //! that gathers `min_hits` votes becomes occupied. Hits close to an obstacle the map already holds
 //! are that obstacle seen again (odometry drift moves them by a few centimetres) and do not vote;
-//! hits outside the grid, or near its edge, are the map's edge. Cells are only ever added: a scan never erases an
-//! obstacle of the loaded map.
+//! hits outside the grid, or near its edge, are the map's edge. A scan never erases an obstacle
+//! of the loaded map. What the robot's own footprint covers is cleared of found obstacles, as
+//! costmaps clear the footprint: the robot stands there, so nothing found there is real (a hit
+//! fused at a noisy pose, the robot's own wheel seen); a loaded obstacle under the robot is the
+//! map's mistake or the pose's, and stays for the planner to refuse with that reason.
 
 use merlin_interfaces::Scan;
-use merlin_world::{Cell, OccupancyGrid};
+use merlin_world::{Cell, Footprint, OccupancyGrid};
 
 /// Settings of the fusion.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,6 +35,8 @@ pub struct ScanFuser {
     grid: OccupancyGrid,
     votes: Vec<u16>,
     near_known: Vec<bool>,
+    /// Occupied in the loaded map (never cleared).
+    loaded: Vec<bool>,
     cfg: FusionConfig,
 }
 
@@ -66,7 +71,52 @@ impl ScanFuser {
                 }
             }
         }
-        Self { votes: vec![0; w * h], near_known, grid, cfg }
+        let loaded = grid.cells.iter().map(|c| *c == Cell::Occupied).collect();
+        Self { votes: vec![0; w * h], near_known, loaded, grid, cfg }
+    }
+
+    /// Clears the found obstacles (and their votes) in every cell that `footprint` at (x, y,
+    /// theta) touches; returns the cells cleared.
+    pub fn clear_footprint(&mut self, footprint: &Footprint, x: f64, y: f64, theta: f64) -> Vec<(usize, usize)> {
+        let res = self.grid.resolution;
+        // a cell's square touches the footprint when its centre lies within the footprint grown
+        // by half the square's diagonal (a superset: the cells cleared are the robot's or next to it)
+        let grown = footprint.grown(res * std::f64::consts::FRAC_1_SQRT_2);
+        let corners = grown.world_corners(x, y, theta);
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for p in &corners {
+            (x0, y0, x1, y1) = (x0.min(p.x), y0.min(p.y), x1.max(p.x), y1.max(p.y));
+        }
+        let (Some((c0, r0)), Some((c1, r1))) = (self.grid.clamped_cell_of(x0, y0), self.grid.clamped_cell_of(x1, y1)) else {
+            return Vec::new();
+        };
+        let (off, (s, c)) = (grown.center_offset(), theta.sin_cos());
+        let (cx, cy) = (x + off * c, y + off * s);
+        let (half_l, half_w) = match grown {
+            Footprint::Disc { radius } => (radius, radius),
+            Footprint::Rectangle { length, width, .. } => (length / 2.0, width / 2.0),
+        };
+        let mut cleared = Vec::new();
+        for r in r0..=r1 {
+            for col in c0..=c1 {
+                let k = r * self.grid.width + col;
+                if self.grid.cells[k] != Cell::Occupied || self.loaded[k] {
+                    continue;
+                }
+                let [qx, qy] = self.grid.cell_center(col, r);
+                let (dx, dy) = (qx - cx, qy - cy);
+                let inside = match grown {
+                    Footprint::Disc { radius } => dx.hypot(dy) <= radius,
+                    Footprint::Rectangle { .. } => (dx * c + dy * s).abs() <= half_l && (-dx * s + dy * c).abs() <= half_w,
+                };
+                if inside {
+                    self.grid.cells[k] = Cell::Free;
+                    self.votes[k] = 0;
+                    cleared.push((col, r));
+                }
+            }
+        }
+        cleared
     }
 
     /// The grid with every obstacle found so far.
@@ -168,6 +218,28 @@ mod tests {
         // out of range and outside the grid: ignored
         let far = scan(vec![f32::INFINITY, 9.0, f32::INFINITY]);
         assert!(f.fuse(0.5, 1.05, 0.0, &far).is_empty());
+    }
+
+    #[test]
+    fn the_footprint_clears_found_obstacles_but_not_loaded_ones() {
+        // a loaded wall along x = 2.55 m; found obstacles at x = 2.05 m, under the robot
+        let (w, h) = (40, 40);
+        let mut cells = vec![Cell::Free; w * h];
+        for r in 0..h {
+            cells[r * w + 25] = Cell::Occupied;
+        }
+        let grid = OccupancyGrid::new(w, h, 0.1, [0.0, 0.0], cells).unwrap();
+        let mut f = ScanFuser::new(grid, FusionConfig { min_hits: 1, known_guard: 0.15, inflate: 0.0 });
+        let s = scan(vec![f32::INFINITY, 1.95, f32::INFINITY]);
+        assert_eq!(f.fuse(0.0, 2.05, 0.0, &s), vec![(20, 20)]);
+        let robot = Footprint::Rectangle { length: 0.45, width: 0.3, rear_overhang: 0.075 };
+        assert!(f.clear_footprint(&robot, 1.0, 2.05, 0.0).is_empty(), "nothing found under the robot 1 m before it");
+        let cleared = f.clear_footprint(&robot, 1.8, 2.05, 0.0);
+        assert_eq!(cleared, vec![(20, 20)], "the robot stands on it now");
+        assert_eq!(f.grid().get(20, 20), Cell::Free);
+        assert!(f.clear_footprint(&robot, 2.3, 2.05, 0.0).is_empty(), "the loaded wall under the robot stays");
+        assert_eq!(f.grid().get(25, 20), Cell::Occupied);
+        assert_eq!(f.fuse(0.0, 2.05, 0.0, &s), vec![(20, 20)], "its votes start again from none (one needed here)");
     }
 
     #[test]

@@ -1,13 +1,14 @@
 //! The mapping node's decisions, as an event handler without I/O: the process hands it each
 //! state (`on_state`) and scan (`on_scan`) and asks it once per cycle whether a map update is due
 //! (`on_tick`). What it owns: each scan is fused at the state stamped nearest to it (within
-//! 20 ms, else not at all, said once), and the grid goes out on `map_update` at most once per
-//! update period, only when a scan added obstacles.
+//! 20 ms, else not at all, said once), the found obstacles under the robot's footprint at that
+//! state are cleared (the robot stands there), and the grid goes out on `map_update` at most once
+//! per update period, only when a scan added or cleared cells.
 
 use std::collections::VecDeque;
 
 use merlin_interfaces::{Level, MappingStatus, Report, Scan, VehicleState};
-use merlin_world::OccupancyGrid;
+use merlin_world::{Footprint, OccupancyGrid};
 
 use crate::ScanFuser;
 
@@ -33,13 +34,31 @@ pub struct MappingNode {
     update_period: f64,
     dirty: bool,
     added_total: usize,
+    cleared_total: usize,
     last_update_s: Option<f64>,
+    /// The robot's real footprint, cleared at every fused scan's state.
+    footprint: Option<Footprint>,
 }
 
 impl MappingNode {
     /// A node fusing into `fuser`'s grid, updating at most every `update_period` seconds.
     pub fn new(fuser: ScanFuser, update_period: f64) -> Self {
-        Self { fuser, history: VecDeque::with_capacity(HISTORY), update_period, dirty: false, added_total: 0, last_update_s: None }
+        Self {
+            fuser,
+            history: VecDeque::with_capacity(HISTORY),
+            update_period,
+            dirty: false,
+            added_total: 0,
+            cleared_total: 0,
+            last_update_s: None,
+            footprint: None,
+        }
+    }
+
+    /// The same node clearing what it found under the robot's real `footprint`.
+    pub fn clearing(mut self, footprint: Footprint) -> Self {
+        self.footprint = Some(footprint);
+        self
     }
 
     /// The fused grid.
@@ -77,7 +96,15 @@ impl MappingNode {
             self.added_total += added.len();
             self.dirty = true;
         }
-        Vec::new()
+        let Some(fp) = self.footprint else { return Vec::new() };
+        let cleared = self.fuser.clear_footprint(&fp, p.pose.x, p.pose.y, p.pose.theta);
+        if cleared.is_empty() {
+            return Vec::new();
+        }
+        self.cleared_total += cleared.len();
+        self.dirty = true;
+        let reason = format!("{} found cells under the robot's footprint at ({:.2}, {:.2}) cleared", cleared.len(), p.pose.x, p.pose.y);
+        vec![Action::Status(Report::always(Level::Warn, MappingStatus::FootprintCleared, reason))]
     }
 
     /// Once per cycle, `now_s` seconds on the process's monotonic clock: the update, when one is due.
@@ -93,7 +120,10 @@ impl MappingNode {
             Action::Status(Report::always(
                 Level::Ok,
                 MappingStatus::MapUpdated,
-                format!("map updated: {} cells found by the range sensor", self.added_total),
+                format!(
+                    "map updated: {} cells found by the range sensor, {} cleared under the robot",
+                    self.added_total, self.cleared_total
+                ),
             )),
         ]
     }
@@ -162,5 +192,21 @@ mod tests {
         assert_eq!((a[0].clone(), codes(&a)), (Action::PublishUpdate, vec![MappingStatus::MapUpdated]));
         n.on_scan(&scan(100 * MS, 3.0));
         assert!(n.on_tick(20.0).is_empty(), "a cell already occupied adds nothing");
+    }
+
+    #[test]
+    fn what_was_found_under_the_robot_is_cleared_and_published() {
+        let mut n = node().clearing(Footprint::Rectangle { length: 0.45, width: 0.3, rear_overhang: 0.075 });
+        n.on_state(at(100 * MS));
+        assert!(n.on_scan(&scan(100 * MS, 2.0)).is_empty(), "found 2 m ahead, nothing under the robot");
+        n.on_tick(10.0);
+        // the robot drove up to it (its front 0.375 m ahead of the axle)
+        let mut there = at(200 * MS);
+        there.pose.x = 3.8;
+        n.on_state(there);
+        let a = n.on_scan(&scan(200 * MS, f32::INFINITY));
+        assert_eq!(codes(&a), [MappingStatus::FootprintCleared], "{a:?}");
+        assert_eq!(n.grid().cell_of(4.05, 5.0).map(|(c, r)| n.grid().cells[r * 100 + c]), Some(Cell::Free));
+        assert_eq!(n.on_tick(11.0)[0], Action::PublishUpdate, "the clearing goes out");
     }
 }

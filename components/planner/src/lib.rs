@@ -16,6 +16,8 @@
 //! - [`trajectory`]: the backtracked trajectory (controls, dense timed states, cusps);
 //! - [`star`]: RRT* with Reeds-Shepp/Dubins edges, anytime (the paper's future work);
 //! - [`hybrid`]: Hybrid-A* over position and heading bins (Dolgov et al. 2010, as Nav2's Smac);
+//! - [`relief`]: a start or goal within the safety margin, planned from or to with the margin
+//!   growing back over the first metres;
 //! - [`metrics`]: L_T, C_R, A_S, D_P, D_S and the rest.
 
 #![warn(missing_docs)]
@@ -28,6 +30,7 @@ pub mod metric;
 pub mod metrics;
 pub mod model;
 pub mod nn;
+pub mod relief;
 pub mod robot;
 pub mod rrt;
 pub mod sampling;
@@ -40,6 +43,7 @@ pub mod trajectory;
 pub use config::{ControlSpaceKind, GoalCheck, PlannerConfig};
 pub use metric::Metric;
 pub use metrics::PlanMetrics;
+pub use relief::Relieved;
 pub use robot::Robot;
 pub use rrt::{Failure, PlanOutcome, PlanStats, Planner, Problem, TreeGrowth};
 pub use state::{Goal, State};

@@ -82,13 +82,7 @@ impl Robot {
 
     /// The footprint the planner checks: the real one grown by `safety_margin` on every side.
     pub fn collision_footprint(&self) -> Footprint {
-        let m = self.safety_margin;
-        match self.footprint {
-            Footprint::Disc { radius } => Footprint::Disc { radius: radius + m },
-            Footprint::Rectangle { length, width, rear_overhang } => {
-                Footprint::Rectangle { length: length + 2.0 * m, width: width + 2.0 * m, rear_overhang: rear_overhang + m }
-            }
-        }
+        self.footprint.grown(self.safety_margin)
     }
 
     /// Fastest reverse speed magnitude [m/s].

@@ -187,6 +187,11 @@ impl Planner {
         &self.checker
     }
 
+    /// The same planner checking with `checker` (e.g. with relief zones).
+    pub fn with_checker(&self, checker: CollisionChecker) -> Planner {
+        Planner { checker, ..self.clone() }
+    }
+
     /// Checks a problem against the map: numbers, start and goal inside the map and free.
     pub fn validate_problem(&self, p: &Problem) -> Result<(), Failure> {
         p.start.validate("start").map_err(|e| Failure::InvalidProblem(e.to_string()))?;

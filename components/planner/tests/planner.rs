@@ -477,3 +477,74 @@ fn reeds_shepp_and_dubins_lengths_equal_ompls() {
     }
     println!("largest relative difference to OMPL: Reeds-Shepp {:.1e}, Dubins {:.1e}", worst.0, worst.1);
 }
+
+/// Two rooms joined by a door 0.5 m wide (MERLIN's width plus 0.2 m) in a wall at x = 5..5.2,
+/// MERLIN with a 0.1 m margin (its own plus the planning node's extra margin), standing in the
+/// door a little off its middle, as a localised pose would put it.
+fn in_the_door() -> (Planner, Problem) {
+    let scene = Scene {
+        bounds: Bounds { xmin: 0.0, xmax: 10.0, ymin: 0.0, ymax: 6.0 },
+        obstacles: vec![
+            Obstacle::Rect { cx: 5.1, cy: 1.375, w: 0.2, h: 2.75, angle: 0.0 },
+            Obstacle::Rect { cx: 5.1, cy: 4.625, w: 0.2, h: 2.75, angle: 0.0 },
+        ],
+    };
+    let world = Arc::new(World::from_scene(&scene, Some(0.025)).unwrap());
+    let mut robot = Robot::merlin();
+    robot.safety_margin = 0.1;
+    let checker = CollisionChecker::new(world, robot.collision_footprint());
+    let mut cfg = preset("default");
+    cfg.time_limit = 600.0;
+    cfg.max_iterations = 20_000;
+    let problem =
+        Problem { start: State::new(4.95, 3.03, 0.06, 0.0), goal: Goal { x: 8.0, y: 4.0, theta: 0.0, pos_tol: 0.3, yaw_tol: Some(0.3) } };
+    (Planner::new(robot, cfg, checker).unwrap(), problem)
+}
+
+#[test]
+fn a_start_within_the_margin_is_planned_from_with_the_margin_growing_back() {
+    let (planner, problem) = in_the_door();
+    assert!(matches!(planner.validate_problem(&problem), Err(merlin_planner::Failure::StartInCollision(..))), "in the margin");
+    let length = 1.0;
+    let relieved = planner.relieved(&problem, length).expect("the real footprint is free");
+    let m = relieved.start_margin.expect("relief at the start");
+    assert!((0.0..0.1).contains(&m), "free with {m} m of the 0.1 m margin");
+    assert_eq!(relieved.goal_margin, None);
+    let traj = relieved.planner.plan(&problem, 1).result.expect("planned out of the door");
+    let samples = traj.samples(planner.robot(), planner.config().dt);
+    let (s0, start) = (samples[0], problem.start);
+    assert!((s0.x - start.x).abs() < 1e-9 && (s0.y - start.y).abs() < 1e-9, "the plan starts where the robot stands");
+    let real = CollisionChecker::new(planner.checker().world().clone(), planner.robot().footprint);
+    let full = planner.checker();
+    let mut beyond = 0;
+    for s in &samples {
+        assert!(real.is_valid(s.x, s.y, s.theta), "the real footprint never touches: {s:?}");
+        if (s.x - start.x).hypot(s.y - start.y) > length {
+            assert!(full.is_valid(s.x, s.y, s.theta), "the full margin beyond {length} m of the start: {s:?}");
+            beyond += 1;
+        }
+    }
+    assert!(beyond > samples.len() / 3, "the way beyond the zone is checked: {beyond} of {} samples", samples.len());
+    // the real footprint in the wall: refused, whatever the margins
+    let stuck = Problem { start: State::new(4.95, 2.8, 0.0, 0.0), ..problem };
+    assert!(matches!(planner.relieved(&stuck, length), Err(merlin_planner::Failure::StartInCollision(..))));
+}
+
+#[test]
+fn a_goal_within_the_margin_is_planned_to_with_the_real_footprint_near_it() {
+    let (planner, _) = in_the_door();
+    // the other way round: from the right room into the door
+    let problem = Problem {
+        start: State::new(8.0, 4.0, std::f64::consts::PI, 0.0),
+        goal: Goal { x: 4.95, y: 3.03, theta: std::f64::consts::PI, pos_tol: 0.05, yaw_tol: Some(0.1) },
+    };
+    assert!(matches!(planner.validate_problem(&problem), Err(merlin_planner::Failure::GoalInCollision(..))));
+    let relieved = planner.relieved(&problem, 1.0).expect("the real footprint is free at the goal");
+    assert!(relieved.goal_margin.is_some() && relieved.start_margin.is_none());
+    let traj = relieved.planner.plan(&problem, 2).result.expect("planned into the door");
+    let end = *traj.samples(planner.robot(), planner.config().dt).last().unwrap();
+    assert!((end.x - 4.95).hypot(end.y - 3.03) <= 0.05 + 1e-9, "ends in the goal region: {end:?}");
+    // a goal inside the wall stays refused
+    let walled = Problem { goal: Goal { x: 5.1, y: 1.0, ..problem.goal }, ..problem };
+    assert!(matches!(planner.relieved(&walled, 1.0), Err(merlin_planner::Failure::GoalInCollision(..))));
+}

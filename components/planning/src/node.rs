@@ -6,7 +6,8 @@
 //! The decisions it owns: which map and which state a plan starts from (by stamp, so a replay
 //! reproduces it), a goal that supersedes a running search, a map change that makes the rest of
 //! the trajectory collide (a hold first, then a replan from where the robot stands), the
-//! tracker's request, a start that lies only within the extra margin, retries (unguided, twice
+//! tracker's request, a start or goal within the safety margin (relieved: planned out of or into
+//! with the real footprint, the margin growing back over `relief_length`), retries (unguided, twice
 //! the time) and the seed of each attempt (the first seed plus the trajectories and attempts
 //! before it), giving up.
 
@@ -14,7 +15,7 @@ use std::collections::VecDeque;
 
 use merlin_interfaces::{Goal, Grid, Level, PlanningStatus, ReplanRequest, Report, Trajectory, TrajectoryHeader, VehicleState};
 use merlin_planner::{Failure, PlanOutcome, Planner, PlannerConfig, Problem, Robot, State};
-use merlin_world::{CollisionChecker, Footprint};
+use merlin_world::CollisionChecker;
 
 use crate::{first_collision, goal_of, progress, start_state, to_points};
 
@@ -28,6 +29,10 @@ const STATE_HISTORY_NS: u64 = 4_000_000_000;
 /// treated as stamped now.
 const CLOCK_SKEW_NS: u64 = 500_000_000;
 
+/// How long a start whose real footprint collides waits for a map update that clears it, on
+/// the state's clock [ns].
+const BLOCKED_WAIT_NS: u64 = 2_000_000_000;
+
 /// The node's settings, checked by the process.
 #[derive(Debug, Clone)]
 pub struct Settings {
@@ -39,8 +44,8 @@ pub struct Settings {
     pub seed: u64,
     /// Unknown map cells are free.
     pub unknown_free: bool,
-    /// Clearance added to the robot's own margin [m], dropped for a start that lies in it.
-    pub extra_margin: f64,
+    /// A start or goal within the margin is relieved over this many metres about it.
+    pub relief_length: f64,
     /// Plans end within this fraction of the goal's tolerances.
     pub goal_margin: f64,
     /// Attempts before a goal is given up.
@@ -83,15 +88,15 @@ pub enum Why {
 }
 
 /// The search that runs.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Job {
     goal: Goal,
     seed: u64,
     why: Why,
     trigger_ns: u64,
     start: VehicleState,
-    /// The footprint the search checked (the extra margin dropped when the start lay in it).
-    footprint: Footprint,
+    /// The checker the search used (with its relief zones), for the result on a newer map.
+    checker: CollisionChecker,
 }
 
 /// The planning node's state.
@@ -108,10 +113,14 @@ pub struct PlanningNode {
     attempts: u32,
     plan_id: u64,
     current: Option<Trajectory>,
-    /// The footprint the current trajectory was planned for: a new map is checked against it.
-    current_footprint: Footprint,
+    /// The checker the current trajectory was planned with (footprint and relief zones): a new
+    /// map is checked with the same.
+    current_checker: Option<CollisionChecker>,
     /// The robot's place on the current trajectory.
     at: usize,
+    /// Since when (state stamp) and on which map (its stamp) a start whose real footprint
+    /// collides waits for a newer map.
+    blocked: Option<(u64, u64)>,
 }
 
 fn status(level: Level, code: PlanningStatus, reason: impl Into<String>, always: bool) -> Action {
@@ -126,7 +135,6 @@ fn same_goal(a: &Goal, b: &Goal) -> bool {
 impl PlanningNode {
     /// A node without map, state or goal.
     pub fn new(s: Settings) -> Self {
-        let current_footprint = s.robot.collision_footprint();
         Self {
             s,
             planners: VecDeque::new(),
@@ -138,8 +146,9 @@ impl PlanningNode {
             attempts: 0,
             plan_id: 0,
             current: None,
-            current_footprint,
+            current_checker: None,
             at: 0,
+            blocked: None,
         }
     }
 
@@ -167,6 +176,7 @@ impl PlanningNode {
         self.wanted = Some((why, trigger_ns));
         self.retry_from = None;
         self.attempts = 0;
+        self.blocked = None;
     }
 
     /// A map (or map update): a new world; when the rest of the trajectory now collides, a hold
@@ -179,9 +189,8 @@ impl PlanningNode {
             Err(e) => return vec![status(Level::Warn, PlanningStatus::MapRejected, format!("map rejected: {e}"), true)],
         };
         let mut out = Vec::new();
-        if let Some(t) = &self.current
-            && let Some(i) =
-                first_collision(&CollisionChecker::new(p.checker().world().clone(), self.current_footprint), &t.points, self.at)
+        if let (Some(t), Some(c)) = (&self.current, &self.current_checker)
+            && let Some(i) = first_collision(&c.on_world(p.checker().world().clone()), &t.points, self.at)
         {
             let (x, y) = (t.points[i].x, t.points[i].y);
             out.push(status(
@@ -266,13 +275,23 @@ impl PlanningNode {
     /// Once per cycle: starts the search that is wanted when the map and the state it needs are
     /// there (for a replan, a standing state), and no search runs.
     pub fn on_tick(&mut self) -> Vec<Action> {
-        let (Some((why, trigger_ns)), Some(g), None) = (self.wanted, self.goal, self.job) else {
+        let (Some((why, trigger_ns)), Some(g), None) = (self.wanted, self.goal, &self.job) else {
             return Vec::new();
         };
         if self.planners.is_empty() || self.states.is_empty() {
             return vec![status(Level::Warn, PlanningStatus::Waiting, "waiting for the map and odometry", false)];
         }
-        let Some(s) = self.retry_from.or_else(|| start_state(&self.states, trigger_ns, why != Why::Goal)) else {
+        let newest_map = self.planners.back().map_or(0, |(t, _)| *t);
+        if let Some((since, map)) = self.blocked
+            && map == newest_map
+            && self.newest_ns().saturating_sub(since) < BLOCKED_WAIT_NS
+        {
+            return Vec::new();
+        }
+        // a blocked start is taken again from the newest state (the robot stands; a newer map
+        // goes with it)
+        let newest_state = self.states.back().copied().filter(|_| self.blocked.is_some());
+        let Some(s) = newest_state.or(self.retry_from).or_else(|| start_state(&self.states, trigger_ns, why != Why::Goal)) else {
             return Vec::new();
         };
         let Some((map_ns, p)) = self.planners.iter().rev().find(|(t, _)| *t <= s.header.stamp_ns).or(self.planners.front()) else {
@@ -286,24 +305,52 @@ impl PlanningNode {
         // the servo may stand beyond the planner's steering range (the tracker's reserve)
         let phi = s.phi.clamp(-self.s.robot.max_steer, self.s.robot.max_steer);
         let problem = Problem { start: State::new(s.pose.x, s.pose.y, s.pose.theta, phi), goal: target };
-        let p = match p.validate_problem(&problem) {
-            Ok(()) => p,
-            // a start that collides only within the extra margin (the robot stands there, and its
-            // own safety margin is free) is planned from with the robot's own margin
-            Err(f @ Failure::StartInCollision(..)) if self.s.extra_margin > 0.0 => match self.own_margin(&p) {
-                Some(q) if q.validate_problem(&problem).is_ok() => {
-                    out.push(status(
-                        Level::Warn,
-                        PlanningStatus::OwnMarginOnly,
-                        "the start lies within the extra margin only: this plan keeps the robot's own safety margin",
-                        true,
-                    ));
-                    q
-                }
-                _ => return self.reject(out, f),
-            },
+        let relieved = match p.relieved(&problem, self.s.relief_length) {
+            Ok(r) => r,
+            // the robot stands there, so its real footprint is free in the world: what the map
+            // holds there is a finding fused at a noisy pose (mapping clears its findings under
+            // the robot) or the map's or the pose's mistake; a newer map may clear it
+            Err(f @ Failure::StartInCollision(..)) => {
+                let now = self.newest_ns();
+                return match self.blocked {
+                    Some((since, _)) if now.saturating_sub(since) >= BLOCKED_WAIT_NS => {
+                        self.blocked = None;
+                        self.reject(out, f)
+                    }
+                    Some((since, _)) => {
+                        self.blocked = Some((since, newest_map));
+                        out
+                    }
+                    None => {
+                        self.blocked = Some((now, newest_map));
+                        let reason = format!(
+                            "{f}, with the robot's real footprint: waiting up to {} s for a map update that clears it",
+                            BLOCKED_WAIT_NS / 1_000_000_000
+                        );
+                        out.push(status(Level::Warn, PlanningStatus::StartBlocked, reason, true));
+                        out
+                    }
+                };
+            }
             Err(f) => return self.reject(out, f),
         };
+        self.blocked = None;
+        let full = p.robot().safety_margin;
+        if let Some(m) = relieved.start_margin {
+            let reason = format!(
+                "the start lies within the safety margin (free with {m:.3} of {full:.3} m): planned out of it, the margin growing back over {:.1} m",
+                self.s.relief_length
+            );
+            out.push(status(Level::Warn, PlanningStatus::StartInMargin, reason, true));
+        }
+        if let Some(m) = relieved.goal_margin {
+            let reason = format!(
+                "the goal lies within the safety margin (free with {m:.3} of {full:.3} m): planned into it, the margin shrinking over the last {:.1} m",
+                self.s.relief_length
+            );
+            out.push(status(Level::Warn, PlanningStatus::GoalInMargin, reason, true));
+        }
+        let p = relieved.planner;
         let seed = self.s.seed + self.plan_id;
         // a retry searches without the geodesic guide (whose corridor may run through a passage
         // too narrow to drive) and with twice the time
@@ -315,8 +362,8 @@ impl PlanningNode {
             format!("planning (seed {seed}{how}; start stamped {}, map stamped {map_ns})", s.header.stamp_ns),
             false,
         ));
-        let footprint = *planner.checker().footprint();
-        self.job = Some(Job { goal: g, seed, why, trigger_ns, start: s, footprint });
+        let checker = planner.checker().clone();
+        self.job = Some(Job { goal: g, seed, why, trigger_ns, start: s, checker });
         self.wanted = None;
         self.retry_from = None;
         out.push(Action::Search(Box::new(Search { planner, problem, seed, plan_id: self.plan_id + 1 })));
@@ -324,17 +371,15 @@ impl PlanningNode {
     }
 
     fn reject(&mut self, mut out: Vec<Action>, f: Failure) -> Vec<Action> {
-        out.push(status(Level::Error, PlanningStatus::GoalRejected, format!("goal rejected: {f}"), true));
+        let why = match f {
+            Failure::StartInCollision(..) => " with the robot's real footprint (the map or the pose is wrong)",
+            Failure::GoalInCollision(..) => " with the robot's real footprint",
+            _ => "",
+        };
+        out.push(status(Level::Error, PlanningStatus::GoalRejected, format!("goal rejected: {f}{why}"), true));
         self.wanted = None;
         self.goal = None;
         out
-    }
-
-    fn own_margin(&self, p: &Planner) -> Option<Planner> {
-        let mut r = p.robot().clone();
-        r.safety_margin = (r.safety_margin - self.s.extra_margin).max(0.0);
-        let checker = CollisionChecker::new(p.checker().world().clone(), r.collision_footprint());
-        Planner::new(r, p.config().clone(), checker).ok()
     }
 
     /// A finished search: its trajectory published, or a retry, or the goal given up; a result
@@ -354,7 +399,7 @@ impl PlanningNode {
         match out.result {
             Ok(traj) => {
                 let points = to_points(&traj.samples(p.robot(), p.config().dt));
-                if first_collision(&CollisionChecker::new(p.checker().world().clone(), j.footprint), &points, 0).is_some() {
+                if first_collision(&j.checker.on_world(p.checker().world().clone()), &points, 0).is_some() {
                     // the map changed while this search ran, and the result crosses what was found:
                     // on the newest map, from the first state after it
                     self.wanted = Some((j.why, self.planners.back().map_or(j.trigger_ns, |(t, _)| *t)));
@@ -374,7 +419,7 @@ impl PlanningNode {
                 );
                 self.at = 0;
                 self.current = Some(msg.clone());
-                self.current_footprint = j.footprint;
+                self.current_checker = Some(j.checker);
                 vec![Action::Publish(msg), status(Level::Ok, PlanningStatus::Published, reason, true)]
             }
             Err(f) => {

@@ -1,4 +1,5 @@
-//! The footprint collision checker: is the robot at (x, y, theta) free?
+//! The footprint collision checker: is the robot at (x, y, theta) free? With relief zones
+//! (crate::relief), a smaller footprint is checked near where the robot stands or must go.
 
 use std::sync::Arc;
 
@@ -7,6 +8,7 @@ use parry2d::query;
 use parry2d::shape::SharedShape;
 
 use crate::footprint::Footprint;
+use crate::relief::ReliefZone;
 use crate::world::{Geometry, World};
 
 /// Checks a footprint against a world. Cheap to clone (the world is shared).
@@ -17,18 +19,66 @@ pub struct CollisionChecker {
     shape: SharedShape,
     r_out: f64,
     r_in: f64,
+    /// Relief zones, each with a checker per ring (those have no relief of their own).
+    relief: Arc<[(ReliefZone, Vec<CollisionChecker>)]>,
 }
 
 impl std::fmt::Debug for CollisionChecker {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("CollisionChecker").field("footprint", &self.footprint).finish_non_exhaustive()
+        let zones: Vec<&ReliefZone> = self.relief.iter().map(|(z, _)| z).collect();
+        f.debug_struct("CollisionChecker").field("footprint", &self.footprint).field("relief", &zones).finish_non_exhaustive()
     }
 }
 
 impl CollisionChecker {
     /// A checker of `footprint` in `world`.
     pub fn new(world: Arc<World>, footprint: Footprint) -> Self {
-        Self { shape: footprint.shape(), r_out: footprint.outer_radius(), r_in: footprint.inner_radius(), world, footprint }
+        Self {
+            shape: footprint.shape(),
+            r_out: footprint.outer_radius(),
+            r_in: footprint.inner_radius(),
+            world,
+            footprint,
+            relief: Arc::new([]),
+        }
+    }
+
+    /// The same checker with `zones` of relief: a pose whose reference point lies in a zone's
+    /// ring is free when the ring's footprint is (any zone's, where zones overlap).
+    pub fn with_relief(mut self, zones: Vec<ReliefZone>) -> Self {
+        let world = self.world.clone();
+        self.relief = zones
+            .into_iter()
+            .map(|z| {
+                let checkers = z.rings.iter().map(|(_, f)| CollisionChecker::new(world.clone(), *f)).collect();
+                (z, checkers)
+            })
+            .collect();
+        self
+    }
+
+    /// The relief zones (empty without).
+    pub fn relief(&self) -> Vec<ReliefZone> {
+        self.relief.iter().map(|(z, _)| z.clone()).collect()
+    }
+
+    /// The same footprint and relief checked against another world (a new map).
+    pub fn on_world(&self, world: Arc<World>) -> Self {
+        CollisionChecker::new(world, self.footprint).with_relief(self.relief())
+    }
+
+    /// Within a relief zone: whether any ring holding (x, y) is free there; `None` outside.
+    fn relieved(&self, x: f64, y: f64, theta: f64) -> Option<bool> {
+        let mut inside = false;
+        for (zone, checkers) in self.relief.iter() {
+            if let Some((i, _)) = zone.footprint_at(x, y) {
+                if checkers[i].is_valid(x, y, theta) {
+                    return Some(true);
+                }
+                inside = true;
+            }
+        }
+        inside.then_some(false)
     }
 
     /// The world checked against.
@@ -47,6 +97,11 @@ impl CollisionChecker {
     pub fn is_valid(&self, x: f64, y: f64, theta: f64) -> bool {
         if !(x.is_finite() && y.is_finite() && theta.is_finite()) {
             return false;
+        }
+        if !self.relief.is_empty()
+            && let Some(free) = self.relieved(x, y, theta)
+        {
+            return free;
         }
         let b = &self.world.bounds;
         if self.world_aabb(x, y, theta).is_none_or(|[x0, y0, x1, y1]| x0 < b.xmin || y0 < b.ymin || x1 > b.xmax || y1 > b.ymax) {
@@ -281,5 +336,26 @@ mod tests {
                 .fold(f64::INFINITY, f64::min).max(0.0);
             prop_assert!((c.clearance(x, y, 0.0) - expect).abs() < 1e-9, "{} vs {}", c.clearance(x, y, 0.0), expect);
         }
+    }
+
+    #[test]
+    fn relief_frees_the_margin_only_inside_its_zone() {
+        // a wall x in [2, 2.2]: a disc of 0.3 m at x = 1.75 touches it, the real 0.2 m disc does not
+        let s = Scene {
+            bounds: Bounds { xmin: 0.0, xmax: 4.0, ymin: 0.0, ymax: 4.0 },
+            obstacles: vec![Obstacle::Rect { cx: 2.1, cy: 2.0, w: 0.2, h: 4.0, angle: 0.0 }],
+        };
+        let w = Arc::new(World::from_scene(&s, Some(0.05)).unwrap());
+        let real = Footprint::Disc { radius: 0.2 };
+        let full = CollisionChecker::new(w, real.grown(0.1));
+        assert!(!full.is_valid(1.75, 2.0, 0.0));
+        let relieved = full.clone().with_relief(vec![ReliefZone::growing(1.75, 2.0, real, 0.0, 0.1, 0.5, 2)]);
+        assert!(relieved.is_valid(1.75, 2.0, 0.0), "the real footprint at the zone's centre");
+        assert!(!relieved.is_valid(1.75, 2.6, 0.0), "beyond the zone, along the same wall: the full margin");
+        assert!(!relieved.is_valid(1.85, 2.0, 0.0), "the real footprint still never touches");
+        assert!(!relieved.is_valid(1.77, 2.4, 0.0), "the second ring keeps half the margin");
+        assert!(relieved.is_valid(1.74, 2.4, 0.0) && !full.is_valid(1.74, 2.4, 0.0));
+        let moved = relieved.on_world(full.world().clone());
+        assert_eq!(moved.relief(), relieved.relief(), "a new world keeps the relief");
     }
 }

@@ -61,6 +61,17 @@ impl OccupancyGrid {
         if c >= 0.0 && r >= 0.0 && (c as usize) < self.width && (r as usize) < self.height { Some((c as usize, r as usize)) } else { None }
     }
 
+    /// Column and row of the cell nearest to world point (x, y), clamped into the grid; `None`
+    /// for a non-finite point.
+    pub fn clamped_cell_of(&self, x: f64, y: f64) -> Option<(usize, usize)> {
+        if !(x.is_finite() && y.is_finite()) {
+            return None;
+        }
+        let c = ((x - self.origin[0]) / self.resolution).floor().clamp(0.0, (self.width - 1) as f64);
+        let r = ((y - self.origin[1]) / self.resolution).floor().clamp(0.0, (self.height - 1) as f64);
+        Some((c as usize, r as usize))
+    }
+
     /// World (x, y) of the centre of cell (`col`, `row`).
     pub fn cell_center(&self, col: usize, row: usize) -> [f64; 2] {
         [self.origin[0] + (col as f64 + 0.5) * self.resolution, self.origin[1] + (row as f64 + 0.5) * self.resolution]

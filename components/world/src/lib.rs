@@ -16,6 +16,7 @@ pub mod checker;
 pub mod distance;
 pub mod footprint;
 pub mod grid;
+pub mod relief;
 pub mod scene;
 pub mod world;
 
@@ -23,6 +24,7 @@ pub use checker::CollisionChecker;
 pub use distance::DistanceField;
 pub use footprint::Footprint;
 pub use grid::{Cell, OccupancyGrid};
+pub use relief::ReliefZone;
 pub use scene::{Bounds, Obstacle, Scene};
 pub use world::World;
 

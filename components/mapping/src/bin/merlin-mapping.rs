@@ -1,6 +1,7 @@
 //! `merlin-mapping`: loads the map (scene JSON, map_server YAML or MovingAI), publishes it as an
 //! occupancy grid on `map` (kept for late joiners), and with `--fuse-scans` fuses the range scans
-//! into it, publishing the grid on `map_update` whenever a scan added obstacles.
+//! into it (clearing what it found under the robot's footprint), publishing the grid on
+//! `map_update` whenever a scan added or cleared cells.
 //!
 //! The decisions are `merlin_mapping::node::MappingNode`'s (unit-tested there). Status codes:
 //! `merlin_interfaces::MappingStatus`.
@@ -43,6 +44,13 @@ struct Args {
     /// Shortest time between two map updates [s].
     #[arg(long, default_value_t = 0.25)]
     update_period: f64,
+    /// Robot file (TOML with a [robot] table; default MERLIN): its real footprint is cleared of
+    /// found obstacles at every fused scan.
+    #[arg(long)]
+    robot: Option<PathBuf>,
+    /// Keep found obstacles under the robot's footprint (no footprint clearing).
+    #[arg(long)]
+    no_footprint_clearing: bool,
 }
 
 fn main() -> ExitCode {
@@ -74,6 +82,9 @@ fn run(a: &Args) -> Result<()> {
     }
     let fuser = ScanFuser::new(grid, FusionConfig { min_hits: a.min_hits, ..FusionConfig::default() });
     let mut mapping = MappingNode::new(fuser, a.update_period);
+    if !a.no_footprint_clearing {
+        mapping = mapping.clearing(merlin_presets::robot(a.robot.as_deref()).context("--robot")?.footprint);
+    }
     let mut update_stamp = Stamper::default();
     let epoch = Instant::now();
     while node.running() {

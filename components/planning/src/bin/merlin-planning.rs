@@ -64,6 +64,10 @@ struct Args {
     /// tracker's error, so the robot itself ends inside the goal region.
     #[arg(long, default_value_t = 0.5)]
     goal_margin: f64,
+    /// A start or goal within the safety margin (its real footprint free) is planned out of or
+    /// into with the margin growing back over this many metres about it.
+    #[arg(long, default_value_t = 1.0)]
+    relief_length: f64,
     /// Attempts (each with the next seed) before a goal is given up.
     #[arg(long, default_value_t = 3)]
     attempts: u32,
@@ -94,6 +98,9 @@ fn settings(a: &Args) -> Result<Settings> {
     if !(a.goal_margin.is_finite() && a.goal_margin > 0.0 && a.goal_margin <= 1.0) {
         return Err(anyhow!("--goal-margin: must be in (0, 1], got {}", a.goal_margin));
     }
+    if !(a.relief_length.is_finite() && a.relief_length > 0.0) {
+        return Err(anyhow!("--relief-length: must be > 0 [m], got {}", a.relief_length));
+    }
     robot.validate().map_err(|e| anyhow!("--steer-reserve: {e}"))?;
     let mut planner: PlannerConfig = merlin_presets::planner(&a.preset, a.config.as_deref())?;
     if let Some(t) = a.time_limit {
@@ -105,7 +112,7 @@ fn settings(a: &Args) -> Result<Settings> {
         planner,
         seed: a.seed,
         unknown_free: a.unknown_free,
-        extra_margin: a.extra_margin,
+        relief_length: a.relief_length,
         goal_margin: a.goal_margin,
         attempts: a.attempts,
     })

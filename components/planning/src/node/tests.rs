@@ -5,10 +5,12 @@ use merlin_interfaces::{Frame, GridHeader, Header, Pose2, ReplanReason};
 use merlin_planner::Robot;
 
 fn settings() -> Settings {
-    let robot: Robot = merlin_presets::robot(None).unwrap();
+    let mut robot: Robot = merlin_presets::robot(None).unwrap();
+    // the robot's own margin and the process's default extra margin
+    robot.safety_margin += 0.05;
     let mut planner = merlin_presets::planner("default", None).unwrap();
     planner.time_limit = 2.0;
-    Settings { robot, planner, seed: 10, unknown_free: false, extra_margin: 0.05, goal_margin: 0.5, attempts: 3 }
+    Settings { robot, planner, seed: 10, unknown_free: false, relief_length: 1.0, goal_margin: 0.5, attempts: 3 }
 }
 
 fn header(stamp_ns: u64) -> Header {
@@ -167,27 +169,78 @@ fn a_goal_inside_an_obstacle_is_rejected() {
     assert!(search(out).is_none() && n.on_tick().is_empty(), "and forgotten");
 }
 
+/// The first x along y = 3 (facing the wall at x = 5) where `collides` holds for the robot at
+/// heading 0.
+fn x_where(collides: impl Fn(f64) -> bool) -> f64 {
+    (0..200).map(|i| 3.5 + i as f64 * 0.01).find(|&x| collides(x)).unwrap()
+}
+
 #[test]
-fn a_start_inside_the_extra_margin_only_keeps_the_robots_own() {
+fn a_start_within_the_margin_is_planned_from_the_margin_growing_back() {
     let mut n = PlanningNode::new(settings());
     n.on_map(&map(100, 0.0));
-    // a place facing the wall where the footprint with the extra margin collides, without it not
-    let with = n.newest_planner().unwrap().checker().clone();
-    let mut own = n.s.robot.clone();
-    own.safety_margin -= n.s.extra_margin;
-    let without = CollisionChecker::new(with.world().clone(), own.collision_footprint());
-    let x = (0..100).map(|i| 4.0 + i as f64 * 0.01).find(|&x| !with.is_valid(x, 3.0, 0.0) && without.is_valid(x, 3.0, 0.0)).unwrap();
+    let full = n.newest_planner().unwrap().checker().clone();
+    let real = CollisionChecker::new(full.world().clone(), n.s.robot.footprint);
+    // facing the wall, the full margin collides and the real footprint is free
+    let x = x_where(|x| !full.is_valid(x, 3.0, 0.0));
+    assert!(real.is_valid(x, 3.0, 0.0));
     n.on_goal(goal(150, 2.0, 3.0));
     n.on_state(state(200, x, 3.0, 0.0));
     let out = n.on_tick();
-    assert_eq!(codes(&out), [PlanningStatus::OwnMarginOnly, PlanningStatus::Planning]);
-    let s = search(out).expect("planned with the robot's own margin");
-    assert!((s.planner.robot().safety_margin - own.safety_margin).abs() < 1e-12);
-    // a step further in, the robot's own margin collides too: refused
+    assert_eq!(codes(&out), [PlanningStatus::StartInMargin, PlanningStatus::Planning]);
+    let s = search(out).expect("planned out of the margin");
+    assert_eq!(s.planner.checker().relief().len(), 1, "relief at the start only");
+    assert_eq!(*s.planner.checker().footprint(), *full.footprint(), "the full margin beyond the zone");
+    let out = n.on_search_done(run(&s), 0.1);
+    let t = published(&out).expect("a trajectory");
+    assert!((t.points[0].x - x).abs() < 1e-9, "from where the robot stands");
+    // a map update that does not touch it: the trajectory stays (checked with the same relief)
+    assert!(published(&n.on_map(&map(300, 0.0))).is_none(), "no hold for the start's own margin");
+}
+
+#[test]
+fn a_goal_within_the_margin_is_planned_to_with_relief() {
+    let mut n = PlanningNode::new(settings());
+    n.on_map(&map(100, 0.0));
+    let full = n.newest_planner().unwrap().checker().clone();
+    let x = x_where(|x| !full.is_valid(x, 3.0, 0.0));
+    n.on_goal(Goal { pos_tol: 0.1, ..goal(150, x, 3.0) });
+    n.on_state(state(200, 1.0, 3.0, 0.0));
+    let out = n.on_tick();
+    assert_eq!(codes(&out), [PlanningStatus::GoalInMargin, PlanningStatus::Planning]);
+    assert!(search(out).is_some());
+}
+
+#[test]
+fn a_start_whose_real_footprint_collides_waits_for_a_map_that_clears_it() {
+    let mut n = PlanningNode::new(settings());
+    n.on_map(&map(100, 0.0));
+    let real = CollisionChecker::new(n.newest_planner().unwrap().checker().world().clone(), n.s.robot.footprint);
+    let x = x_where(|x| !real.is_valid(x, 3.0, 0.0));
+    n.on_goal(goal(150, 2.0, 3.0));
+    n.on_state(state(200, x, 3.0, 0.0));
+    let out = n.on_tick();
+    assert_eq!(codes(&out), [PlanningStatus::StartBlocked]);
+    assert!(search(out).is_none());
+    n.on_state(state(1_000_000_000, x, 3.0, 0.0));
+    assert!(n.on_tick().is_empty(), "waiting, quietly");
+    // mapping cleared what it had found under the robot: planned
+    n.on_map(&map(1_100_000_000, 9.0));
+    n.on_state(state(1_110_000_000, x, 3.0, 0.0));
+    let out = n.on_tick();
+    assert_eq!(codes(&out), [PlanningStatus::Planning], "{out:?}");
+    // the same without a map that clears it: refused after the wait, with the reason
     let mut m = PlanningNode::new(settings());
     m.on_map(&map(100, 0.0));
-    let x = (0..100).map(|i| 4.0 + i as f64 * 0.01).find(|&x| !without.is_valid(x, 3.0, 0.0)).unwrap();
     m.on_goal(goal(150, 2.0, 3.0));
     m.on_state(state(200, x, 3.0, 0.0));
-    assert_eq!(codes(&m.on_tick()), [PlanningStatus::GoalRejected]);
+    assert_eq!(codes(&m.on_tick()), [PlanningStatus::StartBlocked]);
+    m.on_map(&map(1_000_000_000, 0.0));
+    assert!(m.on_tick().is_empty(), "a newer map that still holds it: waiting on");
+    m.on_state(state(2_100_000_000, x, 3.0, 0.0));
+    let out = m.on_tick();
+    assert_eq!(codes(&out), [PlanningStatus::GoalRejected]);
+    let Some(Action::Status(r)) = out.first() else { panic!() };
+    assert!(r.reason.contains("real footprint"), "{}", r.reason);
+    assert!(m.on_tick().is_empty(), "and forgotten");
 }
