@@ -105,6 +105,46 @@ fn an_obstacle_the_map_lacks_is_found_and_driven_around() {
     assert!(v["plans"].as_u64().unwrap() >= 2, "a second trajectory around the box");
 }
 
+#[test]
+fn with_no_way_to_the_goal_every_recovery_runs_and_the_robot_ends_at_rest_with_the_reason() {
+    // the goal room's door is closed by a crate the map lacks: found by the range sensor, every
+    // replan fails, then each recovery behaviour in its order, then the goal is given up
+    let (code, v, stderr) = run("no-way", &["--world", "config/scenes/office-door-blocked.json", "--time-limit", "120"]);
+    println!("no way: {} after {} s, recoveries {}, speed at the end {}", v["reason"], v["time"], v["recoveries"], v["speed_at_end"]);
+    assert_ne!(code, 0, "not reached");
+    assert_eq!(v["reached"], false);
+    assert_eq!(v["collisions"], 0, "never touched the crate or anything else: {v}");
+    let reason = v["reason"].as_str().unwrap();
+    assert!(reason.contains("no solution after every recovery (Unguided, Clear, Wait, BackUp, Turn)"), "{reason}\n{stderr}");
+    for step in ["unguided", "clear", "wait", "back_up", "turn"] {
+        assert!(v["recoveries"][step].as_u64().unwrap() >= 1, "{step} ran: {v}\n{stderr}");
+    }
+    assert!(stderr.contains("asked to forget the findings"), "mapping heard the clear request:\n{stderr}");
+    assert!(stderr.contains("backing up"), "{stderr}");
+    assert!(v["speed_at_end"].as_f64().unwrap() < 0.01, "at rest: {v}");
+}
+
+#[test]
+fn in_worlds_that_differ_from_the_map_the_robot_reaches_the_goal_without_touching_anything() {
+    // two seeded variants of the office (furniture moved, turned, removed, a box near the way);
+    // the planner has the plain office as its map; `merlin bench-worlds` runs `merlin run` in each
+    let out = tempfile::tempdir().unwrap();
+    let o = common::merlin(&["bench-worlds", "--count", "2", "--seed", "1", "--out", out.path().to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    println!("{text}");
+    assert_eq!(o.status.code(), Some(0), "{text}\n{}", String::from_utf8_lossy(&o.stderr));
+    let rows: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(out.path().join("bench-worlds.json")).unwrap()).unwrap();
+    assert_eq!(rows.len(), 2);
+    let mut replans = 0;
+    for r in &rows {
+        assert_eq!(r["outcome"]["reached"], true, "{r}");
+        assert_eq!(r["outcome"]["collisions"], 0, "{r}");
+        assert_eq!(r["changes"].as_array().unwrap().len(), 4, "moved, turned, removed, added: {r}");
+        replans += r["outcome"]["replans"].as_u64().unwrap();
+    }
+    assert!(replans >= 1, "the worlds differ where the robot drives: something was found and driven around");
+}
+
 /// Spawns a process with piped stdout whose lines arrive on a channel.
 fn spawn_lines(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
     let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::null()).spawn().unwrap();
@@ -327,10 +367,10 @@ fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
 #[test]
 fn planning_placed_on_zenoh_by_its_arguments_alone_still_drives_the_robot() {
     // planning talks Zenoh only (as on a laptop); the gateway forwards its inputs and imports
-    // its trajectories, status and heartbeat
+    // its trajectories, clear requests, status and heartbeat
     let port = free_port();
     let (code, v, stderr) = run("zenoh-planning", &["--zenoh-listen", &format!("tcp/127.0.0.1:{port}"), "--planning-over-zenoh"]);
-    assert!(stderr.contains("importing trajectory,status,heartbeat"), "{stderr}");
+    assert!(stderr.contains("importing trajectory,map_clear,status,heartbeat"), "{stderr}");
     assert_reached("planning over Zenoh", code, &v, &stderr);
 }
 

@@ -9,7 +9,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::messages::{
-    DriveCommand, Goal, Grid, Heartbeat, PlanTree, ReplanRequest, Scan, Status, TrackingState, Trajectory, VehicleState,
+    ClearRequest, DriveCommand, Goal, Grid, Heartbeat, PlanTree, ReplanRequest, Scan, Status, TrackingState, Trajectory, VehicleState,
 };
 
 fn cbor<T: Serialize>(m: &T) -> Vec<u8> {
@@ -55,6 +55,9 @@ pub fn cbor_message(data: &[u8]) {
         let _ = m.validate(1.0, 0.5);
     });
     one::<ReplanRequest>(data, |m| {
+        let _ = m.validate();
+    });
+    one::<ClearRequest>(data, |m| {
         let _ = m.validate();
     });
     one::<TrackingState>(data, |_| {});

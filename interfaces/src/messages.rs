@@ -188,6 +188,10 @@ pub struct TrajectoryHeader {
     /// trajectory without points is a hold or invalid.
     #[serde(default)]
     pub hold: bool,
+    /// A recovery manoeuvre (backing up, turning), not a way to the goal: its end is where the
+    /// planner searches again from.
+    #[serde(default)]
+    pub recovery: bool,
 }
 
 /// The fixed part of a range scan; the ranges [m] follow as an `[f32]` slice (infinite: no return).
@@ -267,6 +271,22 @@ pub struct ReplanRequest {
     pub reason: ReplanReason,
     /// 1 for the first request, 2, 3, ... for each repetition while no trajectory came.
     pub attempt: u32,
+}
+
+/// A request to mapping to forget the obstacles it found within `radius` of (x, y): a recovery
+/// of the planning node when no plan is found (a finding may be a person since gone, or noise).
+/// The loaded map is never cleared.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend, Default)]
+pub struct ClearRequest {
+    /// Stamp, sequence, frame (`map`).
+    pub header: Header,
+    /// Centre x [m].
+    pub x: f64,
+    /// Centre y [m].
+    pub y: f64,
+    /// Radius [m].
+    pub radius: f64,
 }
 
 /// The tracker's stage and errors, every control cycle (so Rerun and recordings show them).

@@ -49,6 +49,9 @@ pub fn json_schema(payload: &str) -> Option<Value> {
             "reason": { "type": "string", "enum": ["no_manoeuvre", "left_manoeuvre", "deviated_again"] },
             "attempt": integer("1 for the first request, more for its repetitions"),
         })),
+        "ClearRequest" => object(json!({
+            "header": header(), "x": number("centre x [m]"), "y": number("centre y [m]"), "radius": number("radius [m]"),
+        })),
         "DriveCommand" => object(json!({ "header": header(), "speed": number("speed [m/s]"), "steer": number("steering angle [rad]") })),
         "Status" => object(json!({
             "header": header(), "node": string("the reporting node"),
@@ -76,6 +79,7 @@ pub fn json_schema(payload: &str) -> Option<Value> {
             "info": object(json!({
                 "header": header(), "plan_id": integer("the plan"), "goal": pose(), "seed": integer("the planner's seed"),
                 "hold": { "type": "boolean", "description": "stand still: the planner is replanning (no points)" },
+                "recovery": { "type": "boolean", "description": "a recovery manoeuvre, not a way to the goal" },
             })),
             "points": { "type": "array", "items": object(json!({
                 "t": number("time since the start [s]"), "x": number("x [m]"), "y": number("y [m]"), "theta": number("heading [rad]"),
@@ -169,6 +173,7 @@ mod tests {
         check("Goal", &Goal { header: h, pose: Pose2::default(), pos_tol: 0.5, yaw_tol: 0.7, heading_free: false });
         check("DriveCommand", &DriveCommand { header: h, speed: 0.5, steer: 0.1 });
         check("ReplanRequest", &ReplanRequest { header: h, reason: ReplanReason::LeftManoeuvre, attempt: 2, ..Default::default() });
+        check("ClearRequest", &ClearRequest { header: h, x: 1.0, y: 2.0, radius: 2.0 });
         check("Status", &Status { header: h, node: text("planning"), level: Level::Warn, code: 3, reason: text("why") });
         check("TrackingState", &TrackingState { header: h, phase: TrackingPhase::Correcting, stage: 2, ..Default::default() });
         check("Heartbeat", &Heartbeat { header: h, node: text("bridge"), pid: 42 });

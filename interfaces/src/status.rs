@@ -81,6 +81,7 @@ status_codes! {
         MapUpdated = 1: "range scans added obstacles: map_update published",
         NoOdometry = 2: "scans arrive without odometry close in time: not fused",
         FootprintCleared = 3: "obstacles found under the robot's own footprint were cleared",
+        FindingsCleared = 4: "asked by planning (a recovery), the findings around the robot were forgotten",
     }
 }
 
@@ -93,6 +94,7 @@ status_codes! {
         ReplanAsked = 4: "replanning: the tracker asked",
         StartInMargin = 5: "the start lies within the safety margin (its real footprint free): planned out of it, the margin growing back over the first metres",
         GoalInMargin = 6: "the goal lies within the safety margin (its real footprint free): planned into it, the margin shrinking over the last metres",
+        TurnPublished = 7: "a recovery's turn manoeuvre was found and published",
         Waiting = 10: "waiting for the map and odometry",
         GoalAccepted = 11: "a goal was accepted",
         GoalAheadOfClock = 12: "the goal is stamped ahead of the robot's clock: planned from the newest state",
@@ -100,8 +102,13 @@ status_codes! {
         StartBlocked = 14: "the start's real footprint collides with the map: waiting for a map update that clears it",
         GoalRejected = 20: "the goal was refused (invalid, or its start or goal cannot be planned from)",
         NoSolution = 21: "no solution after every attempt: the goal is given up",
-        Retrying = 22: "no solution: trying again (unguided, twice the time)",
         MapRejected = 23: "a map was refused: plans go on with the previous one",
+        RecoverUnguided = 30: "no solution: recovery, searching again unguided with twice the time",
+        RecoverClear = 31: "no solution: recovery, mapping asked to forget its findings around the robot",
+        RecoverWait = 32: "no solution: recovery, waiting before searching again",
+        RecoverBackUp = 33: "no solution: recovery, backing up along the path driven",
+        RecoverTurn = 34: "no solution: recovery, turning by a short manoeuvre",
+        RecoverySkipped = 35: "a recovery behaviour cannot run here: the next one",
     }
 }
 
@@ -223,7 +230,7 @@ mod tests {
             assert_eq!(a.1 >= 900, a.0.is_empty(), "{:?} code {}: 900 and up are the bus's", a.0, a.1);
         }
         assert_eq!(PlanningStatus::from_code(11), Some(PlanningStatus::GoalAccepted));
-        assert_eq!(PlanningStatus::from_code(7), None);
+        assert_eq!(PlanningStatus::from_code(8), None);
     }
 
     #[test]

@@ -150,6 +150,14 @@ pub const REPLAN: Topic = Topic {
     initial_slice_len: 0,
     qos: qos(0, 8, Reliability::Reliable, Priority::Data),
 };
+/// Requests of the planning node (a recovery) to mapping to forget what it found around the robot.
+pub const MAP_CLEAR: Topic = Topic {
+    name: "map_clear",
+    producer: "planning",
+    payload: "ClearRequest",
+    initial_slice_len: 0,
+    qos: qos(0, 8, Reliability::Reliable, Priority::Data),
+};
 /// The tracker's stage and errors, every control cycle.
 pub const TRACKING: Topic = Topic {
     name: "tracking",
@@ -176,7 +184,8 @@ pub const HEARTBEAT: Topic = Topic {
 };
 
 /// Every topic.
-pub const ALL: &[Topic] = &[MAP, MAP_UPDATE, STATE, TRUTH, SCAN, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, REPLAN, TRACKING, STATUS, HEARTBEAT];
+pub const ALL: &[Topic] =
+    &[MAP, MAP_UPDATE, STATE, TRUTH, SCAN, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, REPLAN, MAP_CLEAR, TRACKING, STATUS, HEARTBEAT];
 
 /// The topic of a name.
 pub fn by_name(name: &str) -> Option<&'static Topic> {

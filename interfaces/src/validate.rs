@@ -1,7 +1,9 @@
 //! Checks at the door: every message is validated where it enters a node, and a rejected one
 //! says why (which field, what is wrong).
 
-use crate::messages::{DriveCommand, Goal, GridHeader, Pose2, ReplanRequest, ScanHeader, Trajectory, TrajectoryPoint, VehicleState};
+use crate::messages::{
+    ClearRequest, DriveCommand, Goal, GridHeader, Pose2, ReplanRequest, ScanHeader, Trajectory, TrajectoryPoint, VehicleState,
+};
 
 /// Why a message was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -63,6 +65,23 @@ impl ReplanRequest {
         finite("ReplanRequest", "phi", self.phi)?;
         if self.attempt == 0 {
             return Err(Invalid { message: "ReplanRequest", field: "attempt".into(), reason: "attempts count from 1".into() });
+        }
+        Ok(())
+    }
+}
+
+impl ClearRequest {
+    /// Finite numbers, a radius > 0.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        finite("ClearRequest", "x", self.x)?;
+        finite("ClearRequest", "y", self.y)?;
+        finite("ClearRequest", "radius", self.radius)?;
+        if self.radius <= 0.0 {
+            return Err(Invalid {
+                message: "ClearRequest",
+                field: "radius".into(),
+                reason: format!("must be > 0 [m], got {}", self.radius),
+            });
         }
         Ok(())
     }
@@ -142,6 +161,9 @@ impl ScanHeader {
 impl Trajectory {
     /// A hold without points, or a trajectory whose points pass [`trajectory`].
     pub fn validate(&self, max_speed: f64, max_steer: f64) -> Result<(), Invalid> {
+        if self.info.hold && self.info.recovery {
+            return Err(Invalid { message: "Trajectory", field: "info.recovery".into(), reason: "a hold is no manoeuvre".into() });
+        }
         match (self.info.hold, self.points.is_empty()) {
             (true, true) => Ok(()),
             (true, false) => Err(Invalid { message: "Trajectory", field: "info.hold".into(), reason: "a hold has no points".into() }),

@@ -3,7 +3,8 @@
 //! and the viewer bridge handle every topic this way without a match per message type.
 
 use merlin_interfaces::{
-    DriveCommand, Goal, Grid, Header, Heartbeat, PlanTree, ReplanRequest, Scan, Status, Topic, TrackingState, Trajectory, VehicleState,
+    ClearRequest, DriveCommand, Goal, Grid, Header, Heartbeat, PlanTree, ReplanRequest, Scan, Status, Topic, TrackingState, Trajectory,
+    VehicleState,
 };
 
 use crate::{Bus, BusError, Message, Pub, Sub};
@@ -110,7 +111,20 @@ macro_rules! any_messages {
     };
 }
 
-any_messages!(VehicleState, Goal, DriveCommand, ReplanRequest, TrackingState, Status, Heartbeat, Grid, Trajectory, Scan, PlanTree);
+any_messages!(
+    VehicleState,
+    Goal,
+    DriveCommand,
+    ReplanRequest,
+    ClearRequest,
+    TrackingState,
+    Status,
+    Heartbeat,
+    Grid,
+    Trajectory,
+    Scan,
+    PlanTree
+);
 
 fn unknown(topic: &Topic, payload: &str) -> BusError {
     BusError { topic: topic.name.into(), what: "open topic", detail: format!("unknown payload type {payload:?}") }

@@ -1,8 +1,9 @@
 //! `merlin run`'s judge, as an event handler without I/O: it hears the graph's statuses and
 //! trajectories and the simulation's ground truth, counts plans, replans, manoeuvres and
 //! collisions (the true footprint, without margin, touching the true world), and judges the end:
-//! reached when the tracker says so and the true pose lies in the goal region without a collision;
-//! failed when planning gives up on the run's own goal.
+//! reached when the tracker says so at the end of a way to the goal (not of a recovery manoeuvre)
+//! and the true pose lies in the goal region without a collision; failed when planning gives up on
+//! the run's own goal. Each recovery behaviour planning ran is counted by name.
 
 use merlin_interfaces::{Goal, PlanningStatus, Status, TrackingStatus, Trajectory, VehicleState};
 use merlin_world::CollisionChecker;
@@ -31,6 +32,25 @@ pub struct Counts {
     pub tracker_replans: u64,
     /// Times the true footprint came to touch an obstacle.
     pub collisions: u64,
+    /// Recovery behaviours planning ran, by name.
+    pub recoveries: Recoveries,
+}
+
+/// Recovery behaviours of the planning node, counted by name.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Recoveries {
+    /// Searches again without the guide.
+    pub unguided: u64,
+    /// Mapping asked to forget its findings.
+    pub clear: u64,
+    /// Waits.
+    pub wait: u64,
+    /// Back-ups along the path driven (manoeuvres published).
+    pub back_up: u64,
+    /// Turn searches (each may publish a manoeuvre).
+    pub turn: u64,
+    /// Steps skipped (cannot run where the robot stood).
+    pub skipped: u64,
 }
 
 /// The judge of one run.
@@ -42,6 +62,8 @@ pub struct Judge {
     pub counts: Counts,
     in_collision: bool,
     last_truth: Option<VehicleState>,
+    /// The newest trajectory is a recovery manoeuvre: the tracker's "reached" is its end.
+    manoeuvring: bool,
 }
 
 /// The end of a run, judged by the truth.
@@ -60,14 +82,14 @@ pub struct Judgement {
 impl Judge {
     /// A judge against `truth` (the real footprint in the true world).
     pub fn new(truth: CollisionChecker, remote_goal: bool) -> Self {
-        Self { truth, remote_goal, counts: Counts::default(), in_collision: false, last_truth: None }
+        Self { truth, remote_goal, counts: Counts::default(), in_collision: false, last_truth: None, manoeuvring: false }
     }
 
     /// A status of the graph.
     pub fn on_status(&mut self, s: &Status) -> Verdict {
         if let Some(t) = s.code_of::<TrackingStatus>() {
             match t {
-                TrackingStatus::Reached => return Verdict::TrackerReached,
+                TrackingStatus::Reached if !self.manoeuvring => return Verdict::TrackerReached,
                 TrackingStatus::Correcting => self.counts.corrections += 1,
                 TrackingStatus::ReplanAsked => self.counts.tracker_replans += 1,
                 _ => {}
@@ -75,6 +97,12 @@ impl Judge {
         }
         match s.code_of::<PlanningStatus>() {
             Some(PlanningStatus::ReplanMapChanged | PlanningStatus::ReplanAsked) => self.counts.replans += 1,
+            Some(PlanningStatus::RecoverUnguided) => self.counts.recoveries.unguided += 1,
+            Some(PlanningStatus::RecoverClear) => self.counts.recoveries.clear += 1,
+            Some(PlanningStatus::RecoverWait) => self.counts.recoveries.wait += 1,
+            Some(PlanningStatus::RecoverBackUp) => self.counts.recoveries.back_up += 1,
+            Some(PlanningStatus::RecoverTurn) => self.counts.recoveries.turn += 1,
+            Some(PlanningStatus::RecoverySkipped) => self.counts.recoveries.skipped += 1,
             // a goal from elsewhere that planning refused: wait for the next one
             Some(PlanningStatus::GoalRejected | PlanningStatus::NoSolution) if !self.remote_goal => {
                 return Verdict::Failed(format!("planning: {}", s.reason));
@@ -86,7 +114,8 @@ impl Judge {
 
     /// A trajectory of planning.
     pub fn on_trajectory(&mut self, t: &Trajectory) {
-        if !t.info.hold {
+        self.manoeuvring = t.info.recovery;
+        if !t.info.hold && !t.info.recovery {
             self.counts.plans += 1;
         }
     }
@@ -160,12 +189,24 @@ mod tests {
         j.on_status(&status("tracking", TrackingStatus::ReplanAsked));
         j.on_status(&status("planning", PlanningStatus::ReplanAsked));
         j.on_status(&status("planning", PlanningStatus::ReplanMapChanged));
-        j.on_status(&status("planning", PlanningStatus::Retrying));
+        j.on_status(&status("planning", PlanningStatus::RecoverUnguided));
         assert_eq!((j.counts.corrections, j.counts.tracker_replans, j.counts.replans), (1, 1, 2));
+        assert_eq!(j.counts.recoveries.unguided, 1);
         assert!(matches!(j.on_status(&status("planning", PlanningStatus::NoSolution)), Verdict::Failed(_)));
         assert!(matches!(j.on_status(&status("planning", PlanningStatus::GoalRejected)), Verdict::Failed(_)));
         let mut remote = judge(true);
         assert_eq!(remote.on_status(&status("planning", PlanningStatus::GoalRejected)), Verdict::Going, "the next goal may do");
+    }
+
+    #[test]
+    fn the_end_of_a_recovery_manoeuvre_is_not_the_goal() {
+        let mut j = judge(false);
+        let info = TrajectoryHeader { recovery: true, ..Default::default() };
+        j.on_trajectory(&Trajectory { info, points: vec![Default::default()] });
+        assert_eq!(j.on_status(&status("tracking", TrackingStatus::Reached)), Verdict::Going, "the back-up's end");
+        assert_eq!(j.counts.plans, 0, "a manoeuvre is no plan");
+        j.on_trajectory(&Trajectory { info: TrajectoryHeader::default(), points: vec![Default::default()] });
+        assert_eq!(j.on_status(&status("tracking", TrackingStatus::Reached)), Verdict::TrackerReached);
     }
 
     #[test]

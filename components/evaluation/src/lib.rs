@@ -9,7 +9,7 @@
 //! - the bus benchmarks: transport latency, a minute under load, a stalled link ([`bench_bus`],
 //!   [`bench_load`], [`bench_link`], over a [`live`] graph);
 //! - `merlin run`: the whole graph with the simulated rover, judged by its ground truth ([`run`],
-//!   [`judge`]).
+//!   [`judge`]); in seeded worlds that differ from the map ([`worlds`], [`bench_worlds`]).
 //!
 //! Every figure is reported with the one rank rule of [`stats`]; CPU time comes from [`clock`].
 
@@ -20,6 +20,7 @@ pub mod bench_bus;
 pub mod bench_link;
 pub mod bench_load;
 pub mod bench_track;
+pub mod bench_worlds;
 pub mod clock;
 pub mod closed_loop;
 pub mod judge;
@@ -32,3 +33,4 @@ pub mod stats;
 pub mod summary;
 pub mod svg;
 pub mod tune;
+pub mod worlds;

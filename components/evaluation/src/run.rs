@@ -117,6 +117,8 @@ struct Outcome {
     #[serde(flatten)]
     counts: Counts,
     reason: String,
+    /// The true speed [m/s] half a second after the end (a run that fails must end at rest).
+    speed_at_end: Option<f64>,
     /// The faults injected (`--kill`, `--hang`), measured.
     faults: Vec<FaultReport>,
     /// Shared-memory files the faults' processes had mapped, checked again after the graph stopped.
@@ -151,7 +153,7 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
     if let Some(c) = &a.tracking_config {
         g.node_mut("tracking")?.set("--config", path_arg(c));
     }
-    for name in ["bridge", "planning", "tracking"] {
+    for name in ["bridge", "mapping", "planning", "tracking"] {
         if let Some(r) = &a.problem.robot {
             g.node_mut(name)?.set("--robot", path_arg(r));
         }
@@ -183,7 +185,7 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
         planning.heartbeat_timeout = 0.0;
         let forward = "state,truth,map,map_update,goal,replan,status,heartbeat";
         let gateway = g.node_mut("gateway")?;
-        gateway.set("--forward", forward).set("--import", "trajectory,status,heartbeat");
+        gateway.set("--forward", forward).set("--import", "trajectory,map_clear,status,heartbeat");
         gateway.inputs = forward
             .split(',')
             .filter_map(merlin_interfaces::topics::by_name)
@@ -282,6 +284,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         time: 0.0,
         counts: Counts::default(),
         reason: String::new(),
+        speed_at_end: None,
         faults: Vec::new(),
         shm_files_checked: 0,
         stale_shm_at_end: Vec::new(),
@@ -413,6 +416,11 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     };
     out.time = t0.elapsed().as_secs_f64();
     out.reason = finished;
+    std::thread::sleep(Duration::from_millis(500));
+    for s in truth.drain().0 {
+        judge.on_truth(s);
+    }
+    out.speed_at_end = judge.last_truth().map(|s| s.v.abs());
     out.counts = judge.counts;
     // the last fault's measuring ends (its node resumed, its shared memory checked)
     let settle = Instant::now() + Duration::from_secs(5);
@@ -436,7 +444,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         println!("{}", serde_json::to_string(&out)?);
     } else {
         println!(
-            "merlin run: {}: A_S = {} m, heading error = {} rad, {:.1} s, {} plan(s), {} replan(s), {} manoeuvre(s), {} collision(s)",
+            "merlin run: {}: A_S = {} m, heading error = {} rad, {:.1} s, {} plan(s), {} replan(s), {} manoeuvre(s), {} collision(s), recoveries {:?}",
             out.reason,
             out.a_s.map_or("-".into(), |v| format!("{v:.3}")),
             out.heading_error.map_or("-".into(), |v| format!("{v:.3}")),
@@ -444,7 +452,8 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
             out.counts.plans,
             out.counts.replans,
             out.counts.corrections,
-            out.counts.collisions
+            out.counts.collisions,
+            out.counts.recoveries
         );
     }
     Ok(if out.reached { ExitCode::SUCCESS } else { ExitCode::from(2) })

@@ -15,7 +15,8 @@ use clap::Parser;
 use merlin_bus::remote::{ZenohPublisher, ZenohSubscriber};
 use merlin_bus::{Bus, BusError, LocalBus, Message, Node, NodeArgs, Pub, Sub, ZenohBus};
 use merlin_interfaces::{
-    DriveCommand, GatewayStatus, Goal, Grid, Heartbeat, Level, ReplanRequest, Scan, Status, Topic, Trajectory, VehicleState, topics,
+    ClearRequest, DriveCommand, GatewayStatus, Goal, Grid, Heartbeat, Level, ReplanRequest, Scan, Status, Topic, Trajectory, VehicleState,
+    topics,
 };
 
 /// Forward local topics to Zenoh; take goals from it.
@@ -95,7 +96,7 @@ fn mover(local: &Bus, zenoh: &ZenohBus, t: &Topic, import: bool) -> Result<Box<d
         };
     }
     by_type!("Grid" => Grid, "VehicleState" => VehicleState, "Scan" => Scan, "Goal" => Goal, "Trajectory" => Trajectory,
-        "Status" => Status, "Heartbeat" => Heartbeat, "DriveCommand" => DriveCommand, "ReplanRequest" => ReplanRequest)
+        "Status" => Status, "Heartbeat" => Heartbeat, "DriveCommand" => DriveCommand, "ReplanRequest" => ReplanRequest, "ClearRequest" => ClearRequest)
 }
 
 struct Forwarder<M: Message> {

@@ -75,6 +75,32 @@ impl ScanFuser {
         Self { votes: vec![0; w * h], near_known, loaded, grid, cfg }
     }
 
+    /// Forgets the found obstacles (and the votes) of every cell whose centre lies within
+    /// `radius` of (x, y); returns how many obstacle cells were forgotten.
+    pub fn forget_within(&mut self, x: f64, y: f64, radius: f64) -> usize {
+        let (Some((c0, r0)), Some((c1, r1))) =
+            (self.grid.clamped_cell_of(x - radius, y - radius), self.grid.clamped_cell_of(x + radius, y + radius))
+        else {
+            return 0;
+        };
+        let mut n = 0;
+        for r in r0..=r1 {
+            for c in c0..=c1 {
+                let [qx, qy] = self.grid.cell_center(c, r);
+                let k = r * self.grid.width + c;
+                if (qx - x).hypot(qy - y) > radius || self.loaded[k] {
+                    continue;
+                }
+                self.votes[k] = 0;
+                if self.grid.cells[k] == Cell::Occupied {
+                    self.grid.cells[k] = Cell::Free;
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+
     /// Clears the found obstacles (and their votes) in every cell that `footprint` at (x, y,
     /// theta) touches; returns the cells cleared.
     pub fn clear_footprint(&mut self, footprint: &Footprint, x: f64, y: f64, theta: f64) -> Vec<(usize, usize)> {
@@ -240,6 +266,10 @@ mod tests {
         assert!(f.clear_footprint(&robot, 2.3, 2.05, 0.0).is_empty(), "the loaded wall under the robot stays");
         assert_eq!(f.grid().get(25, 20), Cell::Occupied);
         assert_eq!(f.fuse(0.0, 2.05, 0.0, &s), vec![(20, 20)], "its votes start again from none (one needed here)");
+        // asked to forget within 0.3 m of (2, 2): the finding goes, the loaded wall 0.5 m away stays
+        assert_eq!(f.forget_within(2.0, 2.0, 0.3), 1);
+        assert_eq!((f.grid().get(20, 20), f.grid().get(25, 20)), (Cell::Free, Cell::Occupied));
+        assert_eq!(f.forget_within(2.55, 2.05, 0.3), 0, "a loaded obstacle is never forgotten");
     }
 
     #[test]

@@ -7,7 +7,7 @@
 
 use std::collections::VecDeque;
 
-use merlin_interfaces::{Level, MappingStatus, Report, Scan, VehicleState};
+use merlin_interfaces::{ClearRequest, Level, MappingStatus, Report, Scan, VehicleState};
 use merlin_world::{Footprint, OccupancyGrid};
 
 use crate::ScanFuser;
@@ -105,6 +105,16 @@ impl MappingNode {
         self.dirty = true;
         let reason = format!("{} found cells under the robot's footprint at ({:.2}, {:.2}) cleared", cleared.len(), p.pose.x, p.pose.y);
         vec![Action::Status(Report::always(Level::Warn, MappingStatus::FootprintCleared, reason))]
+    }
+
+    /// A request (validated by the process) to forget what was found around a point: the
+    /// update goes out at the next tick, even when nothing was found there (the asker waits for
+    /// a map newer than its request).
+    pub fn on_clear(&mut self, c: &ClearRequest) -> Vec<Action> {
+        let n = self.fuser.forget_within(c.x, c.y, c.radius);
+        self.dirty = true;
+        let reason = format!("asked to forget the findings within {:.1} m of ({:.2}, {:.2}): {n} cells forgotten", c.radius, c.x, c.y);
+        vec![Action::Status(Report::always(Level::Warn, MappingStatus::FindingsCleared, reason))]
     }
 
     /// Once per cycle, `now_s` seconds on the process's monotonic clock: the update, when one is due.
@@ -208,5 +218,9 @@ mod tests {
         assert_eq!(codes(&a), [MappingStatus::FootprintCleared], "{a:?}");
         assert_eq!(n.grid().cell_of(4.05, 5.0).map(|(c, r)| n.grid().cells[r * 100 + c]), Some(Cell::Free));
         assert_eq!(n.on_tick(11.0)[0], Action::PublishUpdate, "the clearing goes out");
+        // a request to forget: an update goes out even when nothing was there
+        let a = n.on_clear(&ClearRequest { x: 8.0, y: 8.0, radius: 1.0, ..Default::default() });
+        assert_eq!(codes(&a), [MappingStatus::FindingsCleared]);
+        assert_eq!(n.on_tick(12.0)[0], Action::PublishUpdate);
     }
 }

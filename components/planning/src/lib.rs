@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 
 pub mod node;
+pub mod recovery;
 pub mod tree;
 
 use merlin_interfaces::{TrajectoryPoint, VehicleState};

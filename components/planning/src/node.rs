@@ -7,17 +7,22 @@
 //! reproduces it), a goal that supersedes a running search, a map change that makes the rest of
 //! the trajectory collide (a hold first, then a replan from where the robot stands), the
 //! tracker's request, a start or goal within the safety margin (relieved: planned out of or into
-//! with the real footprint, the margin growing back over `relief_length`), retries (unguided, twice
-//! the time) and the seed of each attempt (the first seed plus the trajectories and attempts
-//! before it), giving up.
+//! with the real footprint, the margin growing back over `relief_length`), the recovery
+//! behaviours when a search fails (node/recover.rs, crate::recovery), the seed of each search (the
+//! first seed plus the searches before it), giving up.
 
 use std::collections::VecDeque;
 
-use merlin_interfaces::{Goal, Grid, Level, PlanningStatus, ReplanRequest, Report, Trajectory, TrajectoryHeader, VehicleState};
+use merlin_interfaces::{
+    ClearRequest, Goal, Grid, Level, PlanningStatus, ReplanRequest, Report, Trajectory, TrajectoryHeader, VehicleState,
+};
 use merlin_planner::{Failure, PlanOutcome, Planner, PlannerConfig, Problem, Robot, State};
 use merlin_world::CollisionChecker;
 
-use crate::{first_collision, goal_of, progress, start_state, to_points};
+use crate::recovery::{DrivenPath, RecoveryConfig};
+use crate::{STANDING_SPEED, first_collision, goal_of, progress, start_state, to_points};
+
+mod recover;
 
 /// Maps kept to choose a plan's map from by stamp.
 const MAPS_KEPT: usize = 8;
@@ -48,8 +53,8 @@ pub struct Settings {
     pub relief_length: f64,
     /// Plans end within this fraction of the goal's tolerances.
     pub goal_margin: f64,
-    /// Attempts before a goal is given up.
-    pub attempts: u32,
+    /// What to try when a search fails, before the goal is given up.
+    pub recovery: RecoveryConfig,
 }
 
 /// What the process must do.
@@ -61,6 +66,8 @@ pub enum Action {
     Publish(Trajectory),
     /// Run this search on a worker thread and hand its outcome to [`PlanningNode::on_search_done`].
     Search(Box<Search>),
+    /// Publish this request to mapping (a recovery; its header's stamp is the process's to set).
+    Clear(ClearRequest),
 }
 
 /// A search to run.
@@ -87,9 +94,33 @@ pub enum Why {
     TrackerAsked,
 }
 
+/// What a search is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum JobKind {
+    /// The way to the goal.
+    Plan,
+    /// A recovery's turn manoeuvre.
+    Turn,
+}
+
+/// A recovery under way: what the next search waits for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Recovering {
+    /// Nothing: the next search is unguided, with twice the time.
+    Unguided,
+    /// A map stamped after `since_map`, or the state clock at `until_ns`.
+    Clear { since_map: u64, until_ns: u64 },
+    /// The state clock at `until_ns`.
+    Wait { until_ns: u64 },
+    /// The robot standing at the end of the manoeuvre (the current trajectory), or the state
+    /// clock at `until_ns`.
+    Manoeuvre { until_ns: u64 },
+}
+
 /// The search that runs.
 #[derive(Debug, Clone)]
 struct Job {
+    kind: JobKind,
     goal: Goal,
     seed: u64,
     why: Why,
@@ -110,7 +141,17 @@ pub struct PlanningNode {
     /// A retry starts where the failed search did (by then its state may have left the history).
     retry_from: Option<VehicleState>,
     job: Option<Job>,
-    attempts: u32,
+    /// The next recovery step (an index into the settings' steps).
+    step: usize,
+    /// Recoveries this goal has used.
+    used: usize,
+    recovering: Option<Recovering>,
+    /// The last search's failure, for the reason a goal is given up.
+    failure: String,
+    /// The path driven, for backing up along.
+    driven: DrivenPath,
+    /// The robot moved since the current manoeuvre was published.
+    moved: bool,
     plan_id: u64,
     current: Option<Trajectory>,
     /// The checker the current trajectory was planned with (footprint and relief zones): a new
@@ -143,7 +184,12 @@ impl PlanningNode {
             wanted: None,
             retry_from: None,
             job: None,
-            attempts: 0,
+            step: 0,
+            used: 0,
+            recovering: None,
+            failure: String::new(),
+            driven: DrivenPath::default(),
+            moved: false,
             plan_id: 0,
             current: None,
             current_checker: None,
@@ -175,8 +221,13 @@ impl PlanningNode {
     fn want(&mut self, why: Why, trigger_ns: u64) {
         self.wanted = Some((why, trigger_ns));
         self.retry_from = None;
-        self.attempts = 0;
         self.blocked = None;
+        // a new reason to plan ends a recovery under way; a new goal starts the sequence again
+        self.recovering = None;
+        if why == Why::Goal {
+            self.step = 0;
+            self.used = 0;
+        }
     }
 
     /// A map (or map update): a new world; when the rest of the trajectory now collides, a hold
@@ -217,6 +268,8 @@ impl PlanningNode {
         if let Some(t) = &self.current {
             self.at = progress(&t.points, self.at, s.pose.x, s.pose.y);
         }
+        self.moved |= s.v.abs() > 0.05;
+        self.driven.on_state(&s);
         self.states.push_back(s);
         let newest = s.header.stamp_ns;
         while self.states.front().is_some_and(|o| o.header.stamp_ns + STATE_HISTORY_NS < newest) {
@@ -288,13 +341,22 @@ impl PlanningNode {
         {
             return Vec::new();
         }
-        // a blocked start is taken again from the newest state (the robot stands; a newer map
-        // goes with it)
-        let newest_state = self.states.back().copied().filter(|_| self.blocked.is_some());
-        let Some(s) = newest_state.or(self.retry_from).or_else(|| start_state(&self.states, trigger_ns, why != Why::Goal)) else {
+        if self.recovery_pending(newest_map) {
+            return Vec::new();
+        }
+        // a blocked start, and one after a recovery, is taken from the newest state (standing)
+        // on the newest map
+        let fresh = self.blocked.is_some() || self.recovering.is_some_and(|r| r != Recovering::Unguided);
+        let s = if fresh {
+            self.states.back().copied().filter(|s| s.v.abs() < STANDING_SPEED)
+        } else {
+            self.retry_from.or_else(|| start_state(&self.states, trigger_ns, why != Why::Goal))
+        };
+        let Some(s) = s else {
             return Vec::new();
         };
-        let Some((map_ns, p)) = self.planners.iter().rev().find(|(t, _)| *t <= s.header.stamp_ns).or(self.planners.front()) else {
+        let by_stamp = self.planners.iter().rev().find(|(t, _)| *t <= s.header.stamp_ns).or(self.planners.front());
+        let Some((map_ns, p)) = (if fresh { self.planners.back() } else { by_stamp }) else {
             return Vec::new();
         };
         let (map_ns, p) = (*map_ns, p.clone());
@@ -352,10 +414,11 @@ impl PlanningNode {
         }
         let p = relieved.planner;
         let seed = self.s.seed + self.plan_id;
-        // a retry searches without the geodesic guide (whose corridor may run through a passage
-        // too narrow to drive) and with twice the time
-        let planner = if self.attempts > 0 { unguided(&p).unwrap_or(p) } else { p };
-        let how = if self.attempts > 0 { ", unguided retry" } else { "" };
+        // the unguided recovery searches without the geodesic guide (whose corridor may run
+        // through a passage too narrow to drive) and with twice the time
+        let retry = self.recovering == Some(Recovering::Unguided);
+        let planner = if retry { unguided(&p).unwrap_or(p) } else { p };
+        let how = if retry { ", unguided, twice the time" } else { "" };
         out.push(status(
             Level::Ok,
             PlanningStatus::Planning,
@@ -363,9 +426,10 @@ impl PlanningNode {
             false,
         ));
         let checker = planner.checker().clone();
-        self.job = Some(Job { goal: g, seed, why, trigger_ns, start: s, checker });
+        self.job = Some(Job { kind: JobKind::Plan, goal: g, seed, why, trigger_ns, start: s, checker });
         self.wanted = None;
         self.retry_from = None;
+        self.recovering = None;
         out.push(Action::Search(Box::new(Search { planner, problem, seed, plan_id: self.plan_id + 1 })));
         out
     }
@@ -398,13 +462,17 @@ impl PlanningNode {
         }
         match out.result {
             Ok(traj) => {
-                let points = to_points(&traj.samples(p.robot(), p.config().dt));
+                let samples = traj.samples(p.robot(), p.config().dt);
+                let points = to_points(&samples);
                 if first_collision(&j.checker.on_world(p.checker().world().clone()), &points, 0).is_some() {
                     // the map changed while this search ran, and the result crosses what was found:
                     // on the newest map, from the first state after it
                     self.wanted = Some((j.why, self.planners.back().map_or(j.trigger_ns, |(t, _)| *t)));
                     let reason = format!("plan {} collides with the map updated meanwhile; replanning", self.plan_id);
                     return vec![status(Level::Warn, PlanningStatus::ReplanMapChanged, reason, true)];
+                }
+                if j.kind == JobKind::Turn {
+                    return self.manoeuvre(samples, j.checker, PlanningStatus::TurnPublished, "turning by a short manoeuvre".into());
                 }
                 let length = traj.length(p.robot(), p.config().dt);
                 let info = TrajectoryHeader { plan_id: self.plan_id, goal: j.goal.pose, seed: j.seed, ..Default::default() };
@@ -420,19 +488,20 @@ impl PlanningNode {
                 self.at = 0;
                 self.current = Some(msg.clone());
                 self.current_checker = Some(j.checker);
+                // a way to the goal: the next failure starts the recoveries from the first again
+                self.step = 0;
                 vec![Action::Publish(msg), status(Level::Ok, PlanningStatus::Published, reason, true)]
             }
+            Err(f) if f.is_bad_input() => self.give_up(format!("no solution: {f}")),
+            Err(f) if j.kind == JobKind::Turn => {
+                let skipped = status(Level::Warn, PlanningStatus::RecoverySkipped, format!("turn: no manoeuvre found ({f})"), true);
+                let mut out = vec![skipped];
+                out.extend(self.recover(&j));
+                out
+            }
             Err(f) => {
-                self.attempts += 1;
-                if self.attempts < self.s.attempts && !f.is_bad_input() {
-                    self.wanted = Some((j.why, j.trigger_ns));
-                    self.retry_from = Some(j.start);
-                    vec![status(Level::Warn, PlanningStatus::Retrying, format!("no solution ({f}); trying again"), true)]
-                } else {
-                    self.goal = None;
-                    let reason = format!("no solution after {} attempts: {f}", self.attempts);
-                    vec![status(Level::Error, PlanningStatus::NoSolution, reason, true)]
-                }
+                self.failure = f.to_string();
+                self.recover(&j)
             }
         }
     }

@@ -42,6 +42,9 @@ pub type Shipped = (&'static str, &'static str);
 /// The tracker's settings (`config/nodes/tracking.toml`, table `[tracking]`).
 pub const TRACKING: Shipped = ("config/nodes/tracking.toml", include_str!("../../../config/nodes/tracking.toml"));
 
+/// The planning node's recovery behaviours (`config/nodes/recovery.toml`, table `[recovery]`).
+pub const RECOVERY: Shipped = ("config/nodes/recovery.toml", include_str!("../../../config/nodes/recovery.toml"));
+
 /// The simulated rover's settings (`config/nodes/sim.toml`, table `[sim]`).
 pub const SIM: Shipped = ("config/nodes/sim.toml", include_str!("../../../config/nodes/sim.toml"));
 

@@ -4,7 +4,8 @@
 
 use merlin_bus::any::AnyMessage;
 use merlin_interfaces::{
-    DriveCommand, Goal, Grid, Level, PlanTree, ReplanRequest, Scan, Status, Topic, TrackingState, Trajectory, VehicleState, topics,
+    ClearRequest, DriveCommand, Goal, Grid, Level, PlanTree, ReplanRequest, Scan, Status, Topic, TrackingState, Trajectory, VehicleState,
+    topics,
 };
 use merlin_world::Footprint;
 use re_sdk::RecordingStream;
@@ -32,6 +33,7 @@ const TREE: [u8; 3] = [150, 150, 150];
 const SAMPLE: [u8; 3] = [255, 220, 0];
 const NEW: [u8; 3] = [230, 20, 20];
 const GOAL: [u8; 3] = [20, 120, 255];
+const RECOVERY: [u8; 3] = [255, 60, 160];
 
 /// What was drawn, and what was refused.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -175,6 +177,10 @@ impl Painter {
             AnyMessage::TrackingState(t) => self.tracking(t),
             AnyMessage::ReplanRequest(r) => match r.validate() {
                 Ok(()) => self.replan(r),
+                Err(e) => return self.reject(topic, &e.to_string()),
+            },
+            AnyMessage::ClearRequest(c) => match c.validate() {
+                Ok(()) => self.clear(c),
                 Err(e) => return self.reject(topic, &e.to_string()),
             },
             AnyMessage::Status(s) => self.status(s),
@@ -332,6 +338,20 @@ impl Painter {
                 .with_colors([rgb(GOAL)])
                 .with_radii([0.025]),
         )
+    }
+
+    /// A recovery of the planning node: the circle mapping is asked to forget its findings in.
+    fn clear(&mut self, c: &ClearRequest) -> re_sdk::RecordingStreamResult<()> {
+        let (x, y, r) = (c.x as f32, c.y as f32, c.radius as f32);
+        let circle: Vec<[f32; 3]> = (0..=48)
+            .map(|i| {
+                let a = i as f32 / 48.0 * std::f32::consts::TAU;
+                [x + r * a.cos(), y + r * a.sin(), 0.02]
+            })
+            .collect();
+        self.rec.log("world/map/recovery/clear", &LineStrips3D::new([circle]).with_colors([rgb(RECOVERY)]).with_radii([0.015]))?;
+        let text = format!("mapping asked to forget its findings within {:.1} m of ({:.2}, {:.2})", c.radius, c.x, c.y);
+        self.rec.log("log/recovery", &TextLog::new(text).with_level(level(Level::Warn)))
     }
 
     fn drive(&mut self, d: &DriveCommand) -> re_sdk::RecordingStreamResult<()> {

@@ -11,8 +11,8 @@ use merlin_bus::any::AnyMessage;
 use merlin_bus::node::Stamper;
 use merlin_bus::{LocalBus, Message, Node, NodeArgs, serialized_bytes};
 use merlin_interfaces::{
-    DriveCommand, Frame, Goal, Grid, GridHeader, Header, Heartbeat, Pose2, ReplanRequest, Scan, Status, TrackingState, Trajectory,
-    VehicleState, topics,
+    ClearRequest, DriveCommand, Frame, Goal, Grid, GridHeader, Header, Heartbeat, Pose2, ReplanRequest, Scan, Status, TrackingState,
+    Trajectory, VehicleState, topics,
 };
 
 /// Publish or echo merlin topics on the local (iceoryx2) bus.
@@ -120,6 +120,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 "Trajectory" => echo::<Trajectory>(&node, t, count, timeout),
                 "DriveCommand" => echo::<DriveCommand>(&node, t, count, timeout),
                 "ReplanRequest" => echo::<ReplanRequest>(&node, t, count, timeout),
+                "ClearRequest" => echo::<ClearRequest>(&node, t, count, timeout),
                 "TrackingState" => echo::<TrackingState>(&node, t, count, timeout),
                 "Status" => echo::<Status>(&node, t, count, timeout),
                 "Heartbeat" => echo::<Heartbeat>(&node, t, count, timeout),

@@ -14,7 +14,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{BusStatus, Frame, Grid, Level, MappingStatus, Scan, VehicleState, topics};
+use merlin_interfaces::{BusStatus, ClearRequest, Frame, Grid, Level, MappingStatus, Scan, VehicleState, topics};
 use merlin_mapping::node::{Action, MappingNode};
 use merlin_mapping::{FusionConfig, ScanFuser, grid_to_message};
 use merlin_maps::LoadOptions;
@@ -67,6 +67,7 @@ fn run(a: &Args) -> Result<()> {
     let update_pub = node.bus.publisher::<Grid>(&topics::MAP_UPDATE)?;
     let mut states = node.bus.subscriber::<VehicleState>(&topics::STATE)?;
     let mut scans = node.bus.subscriber::<Scan>(&topics::SCAN)?;
+    let mut clears = node.bus.subscriber::<ClearRequest>(&topics::MAP_CLEAR)?;
     let mut stamp = Stamper::default();
     map_pub.publish(&grid_to_message(&grid, stamp.next(Frame::Map)))?;
     node.status(
@@ -101,6 +102,17 @@ fn run(a: &Args) -> Result<()> {
             }
         }
         let mut actions = Vec::new();
+        let (all, errors) = clears.drain();
+        errors.iter().for_each(|e| node.report(e));
+        for c in all {
+            match c.validate() {
+                Ok(()) if a.fuse_scans => actions.extend(mapping.on_clear(&c)),
+                Ok(()) => {
+                    node.status_always(Level::Warn, MappingStatus::FindingsCleared, "asked to forget findings: none, scans are not fused")
+                }
+                Err(e) => node.status_always(Level::Warn, BusStatus::BadMessage, &format!("clear request rejected: {e}")),
+            }
+        }
         if a.fuse_scans {
             let (all, errors) = scans.drain();
             errors.iter().for_each(|e| node.report(e));

@@ -21,9 +21,12 @@ use anyhow::{Result, anyhow};
 use clap::Parser;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{BusStatus, Frame, Goal, Grid, Level, PlanTree, PlanTreeHeader, ReplanRequest, Trajectory, VehicleState, topics};
+use merlin_interfaces::{
+    BusStatus, ClearRequest, Frame, Goal, Grid, Level, PlanTree, PlanTreeHeader, ReplanRequest, Trajectory, VehicleState, topics,
+};
 use merlin_planner::{PlanOutcome, PlannerConfig, Robot};
 use merlin_planning::node::{Action, PlanningNode, Search, Settings};
+use merlin_planning::recovery::RecoveryConfig;
 use merlin_planning::tree::{Grown, tree_edges};
 
 /// Plan on goals, replan on map changes and tracker requests.
@@ -68,9 +71,10 @@ struct Args {
     /// into with the margin growing back over this many metres about it.
     #[arg(long, default_value_t = 1.0)]
     relief_length: f64,
-    /// Attempts (each with the next seed) before a goal is given up.
-    #[arg(long, default_value_t = 3)]
-    attempts: u32,
+    /// Recovery behaviours (TOML with a [recovery] table; default config/nodes/recovery.toml):
+    /// what is tried, in order, when a search fails, before the goal is given up.
+    #[arg(long)]
+    recovery: Option<PathBuf>,
     /// What of each search goes out on `plan_tree`: `none`, `edges` (the tree), or `samples`
     /// (each edge with the random sample it was grown toward).
     #[arg(long, default_value = "edges", value_parser = ["none", "edges", "samples"])]
@@ -107,6 +111,9 @@ fn settings(a: &Args) -> Result<Settings> {
         planner.time_limit = t;
     }
     planner.validate().map_err(|e| anyhow!("--time-limit: {e}"))?;
+    let recovery: RecoveryConfig = merlin_presets::node_table(a.recovery.as_deref(), "recovery", merlin_presets::RECOVERY)?;
+    let file = a.recovery.as_ref().map_or(merlin_presets::RECOVERY.0.to_string(), |p| p.display().to_string());
+    recovery.validate().map_err(|e| anyhow!("{file}: {e}"))?;
     Ok(Settings {
         robot,
         planner,
@@ -114,7 +121,7 @@ fn settings(a: &Args) -> Result<Settings> {
         unknown_free: a.unknown_free,
         relief_length: a.relief_length,
         goal_margin: a.goal_margin,
-        attempts: a.attempts,
+        recovery,
     })
 }
 
@@ -153,7 +160,8 @@ fn run(a: &Args) -> Result<()> {
     let mut replans = node.bus.subscriber::<ReplanRequest>(&topics::REPLAN)?;
     let traj_pub = node.bus.publisher::<Trajectory>(&topics::TRAJECTORY)?;
     let tree_pub = node.bus.publisher::<PlanTree>(&topics::PLAN_TREE)?;
-    let (mut stamp, mut tree_stamp) = (Stamper::default(), Stamper::default());
+    let clear_pub = node.bus.publisher::<ClearRequest>(&topics::MAP_CLEAR)?;
+    let (mut stamp, mut tree_stamp, mut clear_stamp) = (Stamper::default(), Stamper::default(), Stamper::default());
     let mut search: Option<Running> = None;
     let mut actions = planning.on_start();
     while node.running() {
@@ -221,6 +229,10 @@ fn run(a: &Args) -> Result<()> {
                     node.check(traj_pub.publish(&t));
                 }
                 Action::Search(s) => search = Some(spawn(*s, a.tree != "none")),
+                Action::Clear(mut c) => {
+                    c.header = clear_stamp.next(Frame::Map);
+                    node.check(clear_pub.publish(&c));
+                }
             }
         }
         node.sleep_until(cycle);

@@ -1,7 +1,7 @@
 //! The planning node's decisions, driven event by event with real searches on small maps.
 
 use super::*;
-use merlin_interfaces::{Frame, GridHeader, Header, Pose2, ReplanReason};
+use merlin_interfaces::{ClearRequest, Frame, GridHeader, Header, Pose2, ReplanReason};
 use merlin_planner::Robot;
 
 fn settings() -> Settings {
@@ -10,7 +10,8 @@ fn settings() -> Settings {
     robot.safety_margin += 0.05;
     let mut planner = merlin_presets::planner("default", None).unwrap();
     planner.time_limit = 2.0;
-    Settings { robot, planner, seed: 10, unknown_free: false, relief_length: 1.0, goal_margin: 0.5, attempts: 3 }
+    let recovery = merlin_presets::node_table(None, "recovery", merlin_presets::RECOVERY).unwrap();
+    Settings { robot, planner, seed: 10, unknown_free: false, relief_length: 1.0, goal_margin: 0.5, recovery }
 }
 
 fn header(stamp_ns: u64) -> Header {
@@ -134,28 +135,105 @@ fn the_trackers_request_replans_from_where_the_robot_stands() {
     assert_eq!((again.problem.start.x, again.problem.start.y), (3.0, 3.2));
 }
 
+/// Runs `s` with a small iteration budget (a goal behind a wall: it fails quickly).
+fn fail(n: &mut PlanningNode, mut s: Search) -> Vec<Action> {
+    let mut cfg = s.planner.config().clone();
+    cfg.max_iterations = 300;
+    s.planner = Planner::new(s.planner.robot().clone(), cfg, s.planner.checker().clone()).unwrap();
+    let out = run(&s);
+    assert!(out.result.is_err(), "no way through the wall");
+    n.on_search_done(out, 0.1)
+}
+
+fn clear_request(actions: &[Action]) -> Option<ClearRequest> {
+    actions.iter().find_map(|a| if let Action::Clear(c) = a { Some(*c) } else { None })
+}
+
+const S: u64 = 1_000_000_000;
+
 #[test]
-fn failed_searches_retry_unguided_then_give_up() {
+fn a_failed_search_runs_every_recovery_in_turn_then_gives_up() {
     let mut n = ready();
-    // the goal behind a wall of the whole height: no solution, ever
+    // the robot drove 0.5 m forward to (1, 3); the goal lies behind a wall of the whole height
+    for i in 0..=50 {
+        n.on_state(state(210 + i, 0.5 + i as f64 * 0.01, 3.0, 0.5));
+    }
     n.on_map(&map(250, 0.0));
     n.on_goal(goal(300, 8.0, 3.0));
     n.on_state(state(310, 1.0, 3.0, 0.0));
-    let mut seeds = Vec::new();
-    let mut last = Vec::new();
-    for attempt in 0..3 {
-        let mut s = search(n.on_tick()).unwrap_or_else(|| panic!("attempt {attempt} starts"));
-        assert_eq!(s.problem.start.x, 1.0, "a retry starts where the failed search did");
-        assert_eq!(s.planner.config().guidance.is_none(), attempt > 0, "retries search unguided");
-        seeds.push(s.seed);
-        let mut cfg = s.planner.config().clone();
-        cfg.max_iterations = 300;
-        s.planner = Planner::new(s.planner.robot().clone(), cfg, s.planner.checker().clone()).unwrap();
-        last = n.on_search_done(run(&s), 0.1);
-    }
-    assert_eq!(seeds, [10, 11, 12], "each attempt the next seed");
-    assert_eq!(codes(&last), [PlanningStatus::NoSolution]);
-    assert!(search(n.on_tick()).is_none(), "given up");
+    let s = search(n.on_tick()).expect("the first search");
+    assert!(s.planner.config().guidance.is_some());
+    let first_seed = s.seed;
+    // 1: unguided, twice the time, from the same start
+    let out = fail(&mut n, s);
+    assert_eq!(codes(&out), [PlanningStatus::RecoverUnguided]);
+    let s = search(n.on_tick()).expect("the unguided search");
+    assert!(s.planner.config().guidance.is_none() && s.problem.start.x == 1.0);
+    assert_ne!(s.seed, first_seed, "each search its own seed");
+    // 2: mapping is asked to forget around the robot; the search waits for the cleared map
+    let out = fail(&mut n, s);
+    assert_eq!(codes(&out), [PlanningStatus::RecoverClear]);
+    let c = clear_request(&out).expect("a request to mapping");
+    assert_eq!((c.x, c.y, c.radius), (1.0, 3.0, 2.0));
+    n.on_state(state(S, 1.0, 3.0, 0.0));
+    assert!(n.on_tick().is_empty(), "waiting for the cleared map");
+    n.on_map(&map(S + 10, 0.0));
+    let s = search(n.on_tick()).expect("a search on the cleared map");
+    // 3: wait
+    let out = fail(&mut n, s);
+    assert_eq!(codes(&out), [PlanningStatus::RecoverWait]);
+    n.on_state(state(3 * S, 1.0, 3.0, 0.0));
+    assert!(n.on_tick().is_empty(), "3 s have not passed");
+    n.on_state(state(4 * S + 20, 1.0, 3.0, 0.0));
+    let s = search(n.on_tick()).expect("a search after the wait");
+    // 4: back up along the path driven (0.5 m of it)
+    let out = fail(&mut n, s);
+    assert_eq!(codes(&out), [PlanningStatus::RecoverBackUp]);
+    let back = published(&out).expect("the back-up").clone();
+    assert!(back.info.recovery && back.points.iter().all(|p| p.v < 0.0), "a reverse, marked as a recovery");
+    assert!((back.points.last().unwrap().x - 0.5).abs() < 0.03, "to where the path driven began: {:?}", back.points.last());
+    assert!(n.on_tick().is_empty(), "the robot has not driven it yet");
+    n.on_state(state(5 * S, 0.8, 3.0, -0.25));
+    n.on_state(state(6 * S, 0.5, 3.0, 0.0));
+    let s = search(n.on_tick()).expect("a search from the back-up's end");
+    assert!((s.problem.start.x - 0.5).abs() < 1e-9);
+    // 5: a turn by a short manoeuvre (facing the goal already: a quarter turn)
+    let out = fail(&mut n, s);
+    assert_eq!(codes(&out), [PlanningStatus::RecoverTurn]);
+    let turn = search(out).expect("the turn's search");
+    assert!((turn.problem.goal.theta - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+    let out = n.on_search_done(run(&turn), 0.1);
+    assert_eq!(codes(&out), [PlanningStatus::TurnPublished]);
+    let t = published(&out).expect("the turn").clone();
+    assert!(t.info.recovery);
+    let end = *t.points.last().unwrap();
+    n.on_state(state(7 * S, 0.7, 3.2, 0.3));
+    n.on_state(VehicleState { pose: Pose2 { x: end.x, y: end.y, theta: end.theta }, ..state(8 * S, 0.0, 0.0, 0.0) });
+    let s = search(n.on_tick()).expect("a search from the turn's end");
+    // every recovery tried: given up, holding, with the reason
+    let out = fail(&mut n, s);
+    assert_eq!(codes(&out), [PlanningStatus::NoSolution]);
+    assert!(published(&out).is_some_and(|t| t.info.hold), "the robot holds");
+    let Some(Action::Status(r)) = out.iter().find(|a| matches!(a, Action::Status(_))) else { panic!() };
+    assert!(r.reason.contains("Unguided, Clear, Wait, BackUp, Turn"), "{}", r.reason);
+    assert!(n.on_tick().is_empty(), "given up");
+}
+
+#[test]
+fn a_recovery_that_cannot_run_is_skipped_with_its_reason() {
+    let mut st = settings();
+    st.robot.reverse = false;
+    st.recovery.steps = vec![crate::recovery::Step::BackUp];
+    let mut n = PlanningNode::new(st);
+    n.on_map(&map(100, 0.0));
+    n.on_state(state(200, 1.0, 3.0, 0.0));
+    n.on_goal(goal(300, 8.0, 3.0));
+    n.on_state(state(310, 1.0, 3.0, 0.0));
+    let s = search(n.on_tick()).unwrap();
+    let out = fail(&mut n, s);
+    assert_eq!(codes(&out), [PlanningStatus::RecoverySkipped, PlanningStatus::NoSolution]);
+    let Some(Action::Status(r)) = out.first() else { panic!() };
+    assert!(r.reason.contains("cannot reverse"), "{}", r.reason);
 }
 
 #[test]
