@@ -682,4 +682,17 @@ fn the_local_bus_is_private_to_the_user_that_runs_the_graph() {
     }
     println!("local bus: {checked} shared-memory segments of {} nodes, every one owner-only", pids.len());
     assert!(checked >= 8, "{checked}");
+    // the supervisor killed outright (no stop of its own): its nodes follow it (parent-death signal)
+    let mut robot = _robot;
+    let mut run = robot.take();
+    run.kill().unwrap();
+    run.wait().unwrap();
+    let alive = merlin_launch::procfs::running;
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while pids.values().any(|&pid| alive(pid)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for (node, pid) in &pids {
+        assert!(!alive(*pid), "{node} (pid {pid}) outlived its killed supervisor");
+    }
 }

@@ -1,7 +1,7 @@
 //! `merlin bench-worlds`: the whole graph in worlds that differ from its map. For each seed, a
-//! variant of the scene ([`crate::worlds`]: furniture moved, turned, removed, a box added near the
-//! way) becomes the simulation's ground truth while the planner keeps the plain scene as its map,
-//! and `merlin run --world` drives to the scene's goal; the table says, per world, whether the
+//! variant of the map ([`crate::worlds`]: furniture moved, turned, removed, a box added near the
+//! way; a scene or a map_server map) becomes the simulation's ground truth while the planner keeps
+//! the plain map, and `merlin run --world` drives to the goal; the table says, per world, whether the
 //! robot got there without touching anything, and which recoveries it needed.
 
 use std::path::PathBuf;
@@ -11,15 +11,20 @@ use anyhow::{Context, Result, anyhow};
 use clap::Args;
 use serde_json::Value;
 
+use crate::scene::SceneArgs;
 use crate::stats::median;
 use crate::worlds::vary;
 
 /// Options of `merlin bench-worlds`.
 #[derive(Args, Debug)]
 pub struct BenchWorldsArgs {
-    /// The scene (its own start and goal; furniture tagged desk, table or cabinet).
+    /// The map: a scene (furniture tagged desk, table or cabinet) or a map_server `.yaml`
+    /// (furniture: blobs up to 3 m across that touch nothing).
     #[arg(long, default_value = "config/scenes/office.json")]
-    pub scene: PathBuf,
+    pub map: PathBuf,
+    /// The start and goal (a scene's own by default; required for a map).
+    #[command(flatten)]
+    pub problem: SceneArgs,
     /// Worlds: seeds SEED, SEED + 1, ...
     #[arg(long, default_value_t = 20)]
     pub count: u64,
@@ -39,15 +44,28 @@ pub struct BenchWorldsArgs {
 pub fn run_bench_worlds(a: &BenchWorldsArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
     let merlin = std::env::current_exe().context("the merlin binary")?;
+    let ends = a.problem.endpoints(&a.problem.load(&a.map)?)?;
+    // the options merlin run needs for the same problem
+    let mut passed = Vec::new();
+    for (flag, v) in [("--start", &a.problem.start), ("--goal", &a.problem.goal)] {
+        if let Some(v) = v {
+            passed.extend([flag.to_string(), v.clone()]);
+        }
+    }
+    for (flag, v) in [("--pos-tol", a.problem.pos_tol), ("--yaw-tol", a.problem.yaw_tol)] {
+        if let Some(v) = v {
+            passed.extend([flag.to_string(), v.to_string()]);
+        }
+    }
     let mut rows = Vec::new();
     for seed in a.seed..a.seed + a.count {
-        let v = vary(&a.scene, seed)?;
-        let world = a.out.join(format!("world-{seed}.json"));
-        std::fs::write(&world, serde_json::to_string_pretty(&v.scene)?).with_context(|| format!("{}: cannot write", world.display()))?;
+        let v = vary(&a.map, &ends, seed)?;
+        let world = v.write(&a.out, &format!("world-{seed}"))?;
         let logs = a.out.join(format!("run-{seed}"));
         let out = Command::new(&merlin)
             .args(["run", "--json", "--map"])
-            .arg(&a.scene)
+            .arg(&a.map)
+            .args(&passed)
             .arg("--world")
             .arg(&world)
             .arg("--log-dir")

@@ -1,5 +1,5 @@
-//! What /proc says about shared memory: the files under /dev/shm a process maps, and those left
-//! behind by processes that died (mapped by no living process). Fault injection checks a killed
+//! What /proc says: the files under /dev/shm a process maps, those left behind by processes that
+//! died (mapped by no living process), and whether a process still runs. Fault injection checks a killed
 //! node's files with these, and so do the integration tests.
 
 use std::path::PathBuf;
@@ -27,6 +27,16 @@ pub fn stale_shm(files: &[PathBuf]) -> Vec<PathBuf> {
         }
     }
     existing.into_iter().filter(|p| !mapped.contains(*p)).cloned().collect()
+}
+
+/// Whether process `pid` runs: it exists and is no zombie (an exited orphan waits for a reaper
+/// that a container's init may never be).
+pub fn running(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        // the state follows the command's closing parenthesis
+        Ok(stat) => stat.rsplit_once(')').is_some_and(|(_, rest)| !rest.trim_start().starts_with(['Z', 'X'])),
+        Err(_) => false,
+    }
 }
 
 #[cfg(test)]

@@ -9,6 +9,7 @@
 //! (iceoryx2's dead-node cleanup), so nothing stale stays in /dev/shm.
 
 use std::fs::File;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -110,20 +111,37 @@ impl Supervisor {
         let log_path = self.log_dir.join(format!("{}.log", m.spec.name));
         let log =
             File::options().create(true).append(true).open(&log_path).with_context(|| format!("{}: cannot open", log_path.display()))?;
-        let child = Command::new(&exe)
-            .args(["--prefix", &self.graph.graph.prefix, "--robot-id", &self.graph.graph.robot])
+        let mut cmd = Command::new(&exe);
+        cmd.args(["--prefix", &self.graph.graph.prefix, "--robot-id", &self.graph.graph.robot])
             .args(&m.spec.args)
             .stdin(Stdio::null())
             .stdout(log.try_clone()?)
-            .stderr(log)
-            .spawn()
-            .with_context(|| {
-                format!(
-                    "node {}: cannot start {} (the node binaries are built by `cargo build --workspace --bins`)",
-                    m.spec.name,
-                    exe.display()
-                )
-            })?;
+            .stderr(log);
+        // a node never outlives its supervisor: when the supervising process dies (SIGKILL
+        // included, which skips every stop), the kernel sends the node SIGTERM, and the node
+        // stops as on Ctrl-C (the bridge with a final stop). The supervisor spawns from its main
+        // thread, whose end is the process's.
+        let parent = std::process::id() as libc::pid_t;
+        // SAFETY: between fork and exec only async-signal-safe calls: prctl(2) and getppid(2).
+        unsafe {
+            cmd.pre_exec(move || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // the supervisor died before the request took effect
+                if libc::getppid() != parent {
+                    return Err(std::io::Error::other("the supervisor is gone"));
+                }
+                Ok(())
+            });
+        }
+        let child = cmd.spawn().with_context(|| {
+            format!(
+                "node {}: cannot start {} (the node binaries are built by `cargo build --workspace --bins`)",
+                m.spec.name,
+                exe.display()
+            )
+        })?;
         let pid = child.id();
         m.child = Some(child);
         m.restart_at = None;
