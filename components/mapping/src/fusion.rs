@@ -108,19 +108,9 @@ impl ScanFuser {
         // a cell's square touches the footprint when its centre lies within the footprint grown
         // by half the square's diagonal (a superset: the cells cleared are the robot's or next to it)
         let grown = footprint.grown(res * std::f64::consts::FRAC_1_SQRT_2);
-        let corners = grown.world_corners(x, y, theta);
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for p in &corners {
-            (x0, y0, x1, y1) = (x0.min(p.x), y0.min(p.y), x1.max(p.x), y1.max(p.y));
-        }
+        let [x0, y0, x1, y1] = grown.world_aabb(x, y, theta);
         let (Some((c0, r0)), Some((c1, r1))) = (self.grid.clamped_cell_of(x0, y0), self.grid.clamped_cell_of(x1, y1)) else {
             return Vec::new();
-        };
-        let (off, (s, c)) = (grown.center_offset(), theta.sin_cos());
-        let (cx, cy) = (x + off * c, y + off * s);
-        let (half_l, half_w) = match grown {
-            Footprint::Disc { radius } => (radius, radius),
-            Footprint::Rectangle { length, width, .. } => (length / 2.0, width / 2.0),
         };
         let mut cleared = Vec::new();
         for r in r0..=r1 {
@@ -130,12 +120,7 @@ impl ScanFuser {
                     continue;
                 }
                 let [qx, qy] = self.grid.cell_center(col, r);
-                let (dx, dy) = (qx - cx, qy - cy);
-                let inside = match grown {
-                    Footprint::Disc { radius } => dx.hypot(dy) <= radius,
-                    Footprint::Rectangle { .. } => (dx * c + dy * s).abs() <= half_l && (-dx * s + dy * c).abs() <= half_w,
-                };
-                if inside {
+                if grown.contains(x, y, theta, qx, qy) {
                     self.grid.cells[k] = Cell::Free;
                     self.votes[k] = 0;
                     cleared.push((col, r));

@@ -27,13 +27,6 @@ pub struct Relieved {
     pub goal_margin: Option<f64>,
 }
 
-impl Relieved {
-    /// Whether any relief was needed.
-    pub fn any(&self) -> bool {
-        self.start_margin.is_some() || self.goal_margin.is_some()
-    }
-}
-
 impl Planner {
     /// This planner for `problem`, relieved over `length` metres about a start or goal that
     /// collides only within the robot's safety margin. Fails as [`Planner::validate_problem`]
@@ -64,10 +57,7 @@ impl Planner {
             Some(m)
         };
         let g = problem.goal;
-        let headings: Vec<(f64, f64, f64)> = match g.yaw_tol {
-            Some(_) => vec![(g.x, g.y, g.theta)],
-            None => (0..16).map(|i| (g.x, g.y, g.theta + i as f64 * std::f64::consts::TAU / 16.0)).collect(),
-        };
+        let headings = g.poses_checked();
         let goal_margin = if headings.iter().any(|&(x, y, t)| self.checker().is_valid(x, y, t)) {
             None
         } else {

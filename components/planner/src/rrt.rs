@@ -210,11 +210,7 @@ impl Planner {
         if !w.bounds.contains(g.x, g.y) {
             return Err(Failure::GoalOutsideMap(g.x, g.y));
         }
-        let free = match g.yaw_tol {
-            Some(_) => self.checker.is_valid(g.x, g.y, g.theta),
-            None => (0..16).any(|i| self.checker.is_valid(g.x, g.y, g.theta + i as f64 * std::f64::consts::TAU / 16.0)),
-        };
-        if !free {
+        if !g.poses_checked().iter().any(|&(x, y, t)| self.checker.is_valid(x, y, t)) {
             return Err(Failure::GoalInCollision(g.x, g.y, g.theta));
         }
         Ok(())

@@ -61,6 +61,15 @@ pub struct Goal {
 }
 
 impl Goal {
+    /// The poses (x, y, theta) a goal's centre is checked at for being free: its heading, or
+    /// 16 headings around when any heading will do.
+    pub fn poses_checked(&self) -> Vec<(f64, f64, f64)> {
+        match self.yaw_tol {
+            Some(_) => vec![(self.x, self.y, self.theta)],
+            None => (0..16).map(|i| (self.x, self.y, self.theta + i as f64 * std::f64::consts::TAU / 16.0)).collect(),
+        }
+    }
+
     /// Whether `s` lies in the goal region.
     #[inline]
     pub fn contains(&self, s: &State) -> bool {

@@ -125,15 +125,7 @@ impl CollisionChecker {
 
     /// Axis-aligned box of the footprint in the world; `None` for a disc is never returned.
     fn world_aabb(&self, x: f64, y: f64, theta: f64) -> Option<[f64; 4]> {
-        let pts = self.footprint.world_corners(x, y, theta);
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for p in pts {
-            x0 = x0.min(p.x);
-            y0 = y0.min(p.y);
-            x1 = x1.max(p.x);
-            y1 = y1.max(p.y);
-        }
-        Some([x0, y0, x1, y1])
+        Some(self.footprint.world_aabb(x, y, theta))
     }
 
     fn exact_collides(&self, x: f64, y: f64, theta: f64) -> bool {

@@ -103,6 +103,38 @@ impl Footprint {
         Isometry2::new(Vector2::new(x + off * c, y + off * s), theta)
     }
 
+    /// The footprint grown by `margin` [m] on every side (the rear overhang by the same).
+    pub fn grown(&self, margin: f64) -> Footprint {
+        match *self {
+            Footprint::Disc { radius } => Footprint::Disc { radius: radius + margin },
+            Footprint::Rectangle { length, width, rear_overhang } => {
+                Footprint::Rectangle { length: length + 2.0 * margin, width: width + 2.0 * margin, rear_overhang: rear_overhang + margin }
+            }
+        }
+    }
+
+    /// The world's axis-aligned box `[x0, y0, x1, y1]` of the footprint at (x, y, theta).
+    pub fn world_aabb(&self, x: f64, y: f64, theta: f64) -> [f64; 4] {
+        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        for p in self.world_corners(x, y, theta) {
+            b = [b[0].min(p.x), b[1].min(p.y), b[2].max(p.x), b[3].max(p.y)];
+        }
+        b
+    }
+
+    /// Whether the world point (px, py) lies in the footprint at (x, y, theta).
+    pub fn contains(&self, x: f64, y: f64, theta: f64, px: f64, py: f64) -> bool {
+        let (s, c) = theta.sin_cos();
+        let off = self.center_offset();
+        let (dx, dy) = (px - x - off * c, py - y - off * s);
+        match *self {
+            Footprint::Disc { radius } => dx.hypot(dy) <= radius,
+            Footprint::Rectangle { length, width, .. } => {
+                (dx * c + dy * s).abs() <= length / 2.0 && (-dx * s + dy * c).abs() <= width / 2.0
+            }
+        }
+    }
+
     /// The footprint's corners in the world for a robot at (x, y, theta) (a disc gives its
     /// axis-aligned bounding square).
     pub fn world_corners(&self, x: f64, y: f64, theta: f64) -> [Point2<f64>; 4] {

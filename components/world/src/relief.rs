@@ -46,18 +46,6 @@ impl ReliefZone {
     }
 }
 
-impl Footprint {
-    /// The footprint grown by `margin` [m] on every side (the rear overhang by the same).
-    pub fn grown(&self, margin: f64) -> Footprint {
-        match *self {
-            Footprint::Disc { radius } => Footprint::Disc { radius: radius + margin },
-            Footprint::Rectangle { length, width, rear_overhang } => {
-                Footprint::Rectangle { length: length + 2.0 * margin, width: width + 2.0 * margin, rear_overhang: rear_overhang + margin }
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
