@@ -103,13 +103,28 @@ enum JobKind {
     Turn,
 }
 
+/// Waiting for a map other than the one stamped `map_ns`, or for the state clock to reach
+/// `until_ns`, whichever comes first.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct MapWait {
+    map_ns: u64,
+    until_ns: u64,
+}
+
+impl MapWait {
+    /// Still waiting, with the newest map stamped `newest_map` and the state clock at `now`.
+    fn pending(&self, newest_map: u64, now: u64) -> bool {
+        newest_map == self.map_ns && now < self.until_ns
+    }
+}
+
 /// A recovery under way: what the next search waits for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Recovering {
     /// Nothing: the next search is unguided, with twice the time.
     Unguided,
-    /// A map stamped after `since_map`, or the state clock at `until_ns`.
-    Clear { since_map: u64, until_ns: u64 },
+    /// Mapping's cleared map.
+    Clear(MapWait),
     /// The state clock at `until_ns`.
     Wait { until_ns: u64 },
     /// The robot standing at the end of the manoeuvre (the current trajectory), or the state
@@ -159,9 +174,8 @@ pub struct PlanningNode {
     current_checker: Option<CollisionChecker>,
     /// The robot's place on the current trajectory.
     at: usize,
-    /// Since when (state stamp) and on which map (its stamp) a start whose real footprint
-    /// collides waits for a newer map.
-    blocked: Option<(u64, u64)>,
+    /// A start whose real footprint collides waits for a newer map, until the deadline.
+    blocked: Option<MapWait>,
 }
 
 fn status(level: Level, code: PlanningStatus, reason: impl Into<String>, always: bool) -> Action {
@@ -335,13 +349,7 @@ impl PlanningNode {
             return vec![status(Level::Warn, PlanningStatus::Waiting, "waiting for the map and odometry", false)];
         }
         let newest_map = self.planners.back().map_or(0, |(t, _)| *t);
-        if let Some((since, map)) = self.blocked
-            && map == newest_map
-            && self.newest_ns().saturating_sub(since) < BLOCKED_WAIT_NS
-        {
-            return Vec::new();
-        }
-        if self.recovery_pending(newest_map) {
+        if self.blocked.is_some_and(|w| w.pending(newest_map, self.newest_ns())) || self.recovery_pending(newest_map) {
             return Vec::new();
         }
         // a blocked start, and one after a recovery, is taken from the newest state (standing)
@@ -375,16 +383,16 @@ impl PlanningNode {
             Err(f @ Failure::StartInCollision(..)) => {
                 let now = self.newest_ns();
                 return match self.blocked {
-                    Some((since, _)) if now.saturating_sub(since) >= BLOCKED_WAIT_NS => {
+                    Some(w) if now >= w.until_ns => {
                         self.blocked = None;
                         self.reject(out, f)
                     }
-                    Some((since, _)) => {
-                        self.blocked = Some((since, newest_map));
+                    Some(w) => {
+                        self.blocked = Some(MapWait { map_ns: newest_map, ..w });
                         out
                     }
                     None => {
-                        self.blocked = Some((now, newest_map));
+                        self.blocked = Some(MapWait { map_ns: newest_map, until_ns: now + BLOCKED_WAIT_NS });
                         let reason = format!(
                             "{f}, with the robot's real footprint: waiting up to {} s for a map update that clears it",
                             BLOCKED_WAIT_NS / 1_000_000_000

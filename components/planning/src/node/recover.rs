@@ -28,7 +28,7 @@ impl PlanningNode {
         let now = self.newest_ns();
         match self.recovering {
             Some(Recovering::Wait { until_ns }) => now < until_ns,
-            Some(Recovering::Clear { since_map, until_ns }) => newest_map <= since_map && now < until_ns,
+            Some(Recovering::Clear(w)) => w.pending(newest_map, now),
             Some(Recovering::Manoeuvre { until_ns }) => !self.manoeuvre_ended() && now < until_ns,
             Some(Recovering::Unguided) | None => false,
         }
@@ -95,7 +95,7 @@ impl PlanningNode {
                 Ok(vec![status(Level::Warn, PlanningStatus::RecoverUnguided, reason, true)])
             }
             Step::Clear => {
-                self.recovering = Some(Recovering::Clear { since_map: newest_map, until_ns: now + ns(cfg.clear_timeout) });
+                self.recovering = Some(Recovering::Clear(MapWait { map_ns: newest_map, until_ns: now + ns(cfg.clear_timeout) }));
                 let (x, y, radius) = (here.pose.x, here.pose.y, cfg.clear_radius);
                 let reason = format!("{head}: mapping asked to forget its findings within {radius:.1} m of ({x:.2}, {y:.2})");
                 Ok(vec![
