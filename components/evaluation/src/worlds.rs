@@ -81,11 +81,12 @@ impl Variant {
     }
 }
 
-/// The robot the variants must stay solvable for: MERLIN with the planning node's margins.
+/// The robot the variants must stay solvable for: MERLIN as the planning node plans for it (its
+/// default extra margin and steering reserve).
 fn robot() -> Robot {
     let mut r = Robot::merlin();
-    r.safety_margin += 0.05;
-    r.max_steer -= 0.05;
+    r.safety_margin += merlin_planning::EXTRA_MARGIN;
+    r.max_steer -= merlin_planning::STEER_RESERVE;
     r
 }
 

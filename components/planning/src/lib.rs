@@ -32,6 +32,13 @@ pub fn to_points(samples: &[Sample]) -> Vec<TrajectoryPoint> {
 /// Speed [m/s] below which the robot counts as standing (a replan starts only then).
 pub const STANDING_SPEED: f64 = 1e-3;
 
+/// Steering authority [rad] the planning node keeps back for the tracker (`--steer-reserve`'s
+/// default).
+pub const STEER_RESERVE: f64 = 0.05;
+
+/// Clearance [m] the planning node adds to the robot's safety margin (`--extra-margin`'s default).
+pub const EXTRA_MARGIN: f64 = 0.05;
+
 /// The state a plan starts from, chosen by stamps rather than by arrival, so that a replay of the
 /// same inputs starts from the same state: the first of `states` (oldest first) stamped at or
 /// after `trigger_ns` (the goal's, map update's or replan request's stamp), and standing when

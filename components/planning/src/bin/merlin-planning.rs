@@ -57,11 +57,11 @@ struct Args {
     /// Steering authority kept back from the planner for the tracker's feedback [rad]: plans
     /// use at most max_steer minus this, so a steering bias or slip can still be corrected in a
     /// full-lock turn.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = merlin_planning::STEER_RESERVE)]
     steer_reserve: f64,
     /// Clearance [m] added to the robot's safety margin for plans the robot will drive: the
     /// tracker's error in tight turns must not reach the obstacles.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = merlin_planning::EXTRA_MARGIN)]
     extra_margin: f64,
     /// Plans end within this fraction of the goal's tolerances, leaving the rest for the
     /// tracker's error, so the robot itself ends inside the goal region.

@@ -7,7 +7,7 @@ use merlin_planner::Robot;
 fn settings() -> Settings {
     let mut robot: Robot = merlin_presets::robot(None).unwrap();
     // the robot's own margin and the process's default extra margin
-    robot.safety_margin += 0.05;
+    robot.safety_margin += crate::EXTRA_MARGIN;
     let mut planner = merlin_presets::planner("default", None).unwrap();
     planner.time_limit = 2.0;
     let recovery = merlin_presets::node_table(None, "recovery", merlin_presets::RECOVERY).unwrap();
