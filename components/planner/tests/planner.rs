@@ -525,6 +525,12 @@ fn a_start_within_the_margin_is_planned_from_with_the_margin_growing_back() {
         }
     }
     assert!(beyond > samples.len() / 3, "the way beyond the zone is checked: {beyond} of {} samples", samples.len());
+    // beside the wall 1.6 m from the start, 9 cm short of it: free for the real footprint and any
+    // smaller margin, refused with the full margin that applies beyond the zone (seen failing with
+    // a zone ten times as long)
+    let (x, y) = (5.0 - 0.375 - 0.09, 1.5);
+    assert!(real.is_valid(x, y, 0.0) && !full.is_valid(x, y, 0.0));
+    assert!(!relieved.planner.checker().is_valid(x, y, 0.0), "the relief ends {length} m from the start");
     // the real footprint in the wall: refused, whatever the margins
     let stuck = Problem { start: State::new(4.95, 2.8, 0.0, 0.0), ..problem };
     assert!(matches!(planner.relieved(&stuck, length), Err(merlin_planner::Failure::StartInCollision(..))));
