@@ -8,8 +8,9 @@
 //! - `clear`: ask mapping to forget what it found within `clear_radius` of the robot (a person
 //!   since gone, a finding fused at a noisy pose), then search on the cleared map;
 //! - `wait`: stand for `wait` seconds (a person or a door may move), then search again;
-//! - `back_up`: reverse up to `back_up` metres along the path driven (free: the robot was
-//!   there), then search from there;
+//! - `back_up`: reverse up to `back_up` metres along the path driven, each pose checked with the
+//!   robot's real footprint (it stood there a moment ago; only a finding since may block it, not
+//!   the safety margin it may have passed within), then search from there;
 //! - `turn`: a short manoeuvre to about the same place facing the goal (or a quarter turn when it
 //!   faces it already), searched within `turn_time_limit`, then search from there.
 

@@ -112,14 +112,20 @@ impl PlanningNode {
                 if !self.s.robot.reverse {
                     return Err("the robot cannot reverse".into());
                 }
-                let planner = self.planner_here(&here, None)?;
+                // the robot's real footprint stood on every pose of the path driven a moment
+                // ago: what may block it now is a finding since, not the safety margin (the path
+                // passed within it where the tracker cut a corner or a door is tight)
+                let world = self.newest_planner().ok_or("no map")?.checker().world().clone();
+                let checker = CollisionChecker::new(world, self.s.robot.footprint);
                 let speed = cfg.back_up_speed.min(self.s.robot.reverse_speed());
-                let samples =
-                    self.driven.back_up(&here, cfg.back_up, speed, planner.checker()).ok_or("no free path driven behind the robot")?;
+                let samples = self
+                    .driven
+                    .back_up(&here, cfg.back_up, speed, &checker)
+                    .ok_or("no path driven behind the robot that its real footprint still fits")?;
                 let length: f64 = samples.windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum();
                 self.plan_id += 1;
                 let what = format!("{head}: backing up {length:.2} m along the path driven");
-                Ok(self.manoeuvre(samples, planner.checker().clone(), PlanningStatus::RecoverBackUp, what))
+                Ok(self.manoeuvre(samples, checker, PlanningStatus::RecoverBackUp, what))
             }
             Step::Turn => {
                 let (x, y, theta) = (here.pose.x, here.pose.y, here.pose.theta);

@@ -20,11 +20,13 @@ fn header(stamp_ns: u64) -> Header {
 
 /// A free 10 × 6 m map at 0.1 m with a wall at x = 5 from y = `wall_from` up (none when >= 6).
 fn map(stamp_ns: u64, wall_from: f64) -> Grid {
+    grid(stamp_ns, |row, col| col == 50 && row as f64 * 0.1 >= wall_from)
+}
+
+/// A 10 × 6 m map at 0.1 m, the cells (row, column) where `occupied` holds occupied.
+fn grid(stamp_ns: u64, occupied: impl Fn(u32, u32) -> bool) -> Grid {
     let (w, h) = (100u32, 60u32);
-    let cells = (0..h)
-        .flat_map(|r| (0..w).map(move |c| (r, c)))
-        .map(|(r, c)| if c == 50 && r as f64 * 0.1 >= wall_from { 100 } else { 0 })
-        .collect();
+    let cells = (0..h).flat_map(|r| (0..w).map(move |c| (r, c))).map(|(r, c)| if occupied(r, c) { 100 } else { 0 }).collect();
     Grid { info: GridHeader { header: header(stamp_ns), width: w, height: h, resolution: 0.1, origin: Pose2::default() }, cells }
 }
 
@@ -217,6 +219,39 @@ fn a_failed_search_runs_every_recovery_in_turn_then_gives_up() {
     let Some(Action::Status(r)) = out.iter().find(|a| matches!(a, Action::Status(_))) else { panic!() };
     assert!(r.reason.contains("Unguided, Clear, Wait, BackUp, Turn"), "{}", r.reason);
     assert!(n.on_tick().is_empty(), "given up");
+}
+
+#[test]
+fn a_back_up_retraces_the_path_driven_past_an_obstacle_within_the_safety_margin() {
+    // the robot drove along y = 3 from x = 1 to 3, past a cell beside its way that its real
+    // footprint clears and its safety margin does not (a tight door, a corner the tracker cut)
+    let mut st = settings();
+    st.recovery.steps = vec![crate::recovery::Step::BackUp];
+    let beside = |row: u32| move |r: u32, c: u32| c == 50 || (r == row && c == 23);
+    let row = (31..40)
+        .find(|&row| {
+            let mut n = PlanningNode::new(st.clone());
+            n.on_map(&grid(100, beside(row)));
+            let full = n.newest_planner().unwrap().checker().clone();
+            let real = CollisionChecker::new(full.world().clone(), st.robot.footprint);
+            !full.is_valid(2.3, 3.0, 0.0) && (0..=200).all(|i| real.is_valid(1.0 + i as f64 * 0.01, 3.0, 0.0))
+        })
+        .expect("a row within the margin of the way only");
+    let mut n = PlanningNode::new(st);
+    n.on_map(&grid(100, beside(row)));
+    for i in 0..=200 {
+        n.on_state(state(200 + i, 1.0 + i as f64 * 0.01, 3.0, 0.5));
+    }
+    n.on_goal(goal(500, 8.0, 3.0));
+    n.on_state(state(510, 3.0, 3.0, 0.0));
+    let s = search(n.on_tick()).expect("the search");
+    let out = fail(&mut n, s);
+    assert_eq!(codes(&out), [PlanningStatus::RecoverBackUp]);
+    let back = published(&out).expect("the back-up");
+    let end = back.points.last().unwrap();
+    assert!((end.x - 2.4).abs() < 0.03, "the whole 0.6 m, past the cell: {end:?}");
+    // a map update: the back-up is checked as it was planned, with the real footprint
+    assert!(published(&n.on_map(&grid(600, beside(row)))).is_none(), "no hold for the margin it passes within");
 }
 
 #[test]
