@@ -115,10 +115,10 @@ fn with_no_way_to_the_goal_every_recovery_runs_and_the_robot_ends_at_rest_with_t
     assert_eq!(v["reached"], false);
     assert_eq!(v["collisions"], 0, "never touched the crate or anything else: {v}");
     let reason = v["reason"].as_str().unwrap();
-    assert!(reason.contains("no solution after every recovery (Unguided, Clear, Wait, BackUp, Turn)"), "{reason}\n{stderr}");
+    assert!(reason.contains("no solution after every recovery (Unguided, Clear, Wait, BackUp, Turn, Squeeze)"), "{reason}\n{stderr}");
     // the recoveries' own lines last: a CI log keeps the tail of a failure
     let said: Vec<&str> = stderr.lines().filter(|l| l.contains("recover")).collect();
-    for step in ["unguided", "clear", "wait", "back_up", "turn"] {
+    for step in ["unguided", "clear", "wait", "back_up", "turn", "squeeze"] {
         assert!(v["recoveries"][step].as_u64().unwrap() >= 1, "{step} ran: {v}\n{stderr}\n{}", said.join("\n"));
     }
     assert!(stderr.contains("asked to forget the findings"), "mapping heard the clear request:\n{stderr}");

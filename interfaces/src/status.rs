@@ -109,6 +109,7 @@ status_codes! {
         RecoverBackUp = 33: "no solution: recovery, backing up along the path driven",
         RecoverTurn = 34: "no solution: recovery, turning by a short manoeuvre",
         RecoverySkipped = 35: "a recovery behaviour cannot run here: the next one",
+        RecoverSqueeze = 36: "no solution: recovery, searching again without the extra margin, slowly",
     }
 }
 
@@ -158,6 +159,7 @@ status_codes! {
         Hung = 30: "a node sent no heartbeat for its timeout: killed, restarted by its policy",
         Restarting = 31: "a node exited and is restarted",
         GivenUp = 32: "a node exited and is not restarted",
+        Stalled = 33: "the supervisor itself did not run for a while: the hang checks start again",
     }
 }
 

@@ -49,6 +49,8 @@ pub struct Recoveries {
     pub back_up: u64,
     /// Turn searches (each may publish a manoeuvre).
     pub turn: u64,
+    /// Searches again without the extra margin, slowly.
+    pub squeeze: u64,
     /// Steps skipped (cannot run where the robot stood).
     pub skipped: u64,
 }
@@ -102,6 +104,7 @@ impl Judge {
             Some(PlanningStatus::RecoverWait) => self.counts.recoveries.wait += 1,
             Some(PlanningStatus::RecoverBackUp) => self.counts.recoveries.back_up += 1,
             Some(PlanningStatus::RecoverTurn) => self.counts.recoveries.turn += 1,
+            Some(PlanningStatus::RecoverSqueeze) => self.counts.recoveries.squeeze += 1,
             Some(PlanningStatus::RecoverySkipped) => self.counts.recoveries.skipped += 1,
             // a goal from elsewhere that planning refused: wait for the next one
             Some(PlanningStatus::GoalRejected | PlanningStatus::NoSolution) if !self.remote_goal => {

@@ -53,6 +53,9 @@ pub struct Settings {
     pub relief_length: f64,
     /// Plans end within this fraction of the goal's tolerances.
     pub goal_margin: f64,
+    /// The part of the robot's safety margin [m] that is the process's own (`--extra-margin`),
+    /// dropped by the squeeze recovery.
+    pub extra_margin: f64,
     /// What to try when a search fails, before the goal is given up.
     pub recovery: RecoveryConfig,
 }
@@ -123,6 +126,8 @@ impl MapWait {
 enum Recovering {
     /// Nothing: the next search is unguided, with twice the time.
     Unguided,
+    /// Nothing: the next search is without the extra margin, slowly.
+    Squeeze,
     /// Mapping's cleared map.
     Clear(MapWait),
     /// The state clock at `until_ns`.
@@ -354,7 +359,7 @@ impl PlanningNode {
         }
         // a blocked start, and one after a recovery, is taken from the newest state (standing)
         // on the newest map
-        let fresh = self.blocked.is_some() || self.recovering.is_some_and(|r| r != Recovering::Unguided);
+        let fresh = self.blocked.is_some() || self.recovering.is_some_and(|r| !matches!(r, Recovering::Unguided | Recovering::Squeeze));
         let s = if fresh {
             self.states.back().copied().filter(|s| s.v.abs() < STANDING_SPEED)
         } else {
@@ -368,6 +373,9 @@ impl PlanningNode {
             return Vec::new();
         };
         let (map_ns, p) = (*map_ns, p.clone());
+        // the squeeze recovery: the same world, the robot with its own margin only, slowly
+        let squeeze = self.recovering == Some(Recovering::Squeeze);
+        let p = if squeeze { squeezed(&p, &self.s).unwrap_or(p) } else { p };
         let mut out = Vec::new();
         let mut target = goal_of(&g);
         target.pos_tol *= self.s.goal_margin;
@@ -426,7 +434,11 @@ impl PlanningNode {
         // through a passage too narrow to drive) and with twice the time
         let retry = self.recovering == Some(Recovering::Unguided);
         let planner = if retry { unguided(&p).unwrap_or(p) } else { p };
-        let how = if retry { ", unguided, twice the time" } else { "" };
+        let how = match (retry, squeeze) {
+            (true, _) => ", unguided, twice the time".to_string(),
+            (_, true) => format!(", margin {:.3} m, at most {} m/s", planner.robot().safety_margin, planner.robot().v_max),
+            _ => String::new(),
+        };
         out.push(status(
             Level::Ok,
             PlanningStatus::Planning,
@@ -513,6 +525,17 @@ impl PlanningNode {
             }
         }
     }
+}
+
+/// The planner of the squeeze recovery on `p`'s world: the robot's safety margin without the
+/// process's extra margin, its speeds at most the recovery's `squeeze_speed`.
+fn squeezed(p: &Planner, s: &Settings) -> Option<Planner> {
+    let mut robot = p.robot().clone();
+    robot.safety_margin = (robot.safety_margin - s.extra_margin).max(0.0);
+    robot.v_max = robot.v_max.min(s.recovery.squeeze_speed).max(robot.v_min);
+    robot.v_reverse_max = Some(robot.reverse_speed().min(robot.v_max));
+    let checker = CollisionChecker::new(p.checker().world().clone(), robot.collision_footprint());
+    Planner::new(robot, p.config().clone(), checker).ok()
 }
 
 /// The planner of a retry: no guide, twice the time.

@@ -12,7 +12,11 @@
 //!   robot's real footprint (it stood there a moment ago; only a finding since may block it, not
 //!   the safety margin it may have passed within), then search from there;
 //! - `turn`: a short manoeuvre to about the same place facing the goal (or a quarter turn when it
-//!   faces it already), searched within `turn_time_limit`, then search from there.
+//!   faces it already), searched within `turn_time_limit`, then search from there;
+//! - `squeeze`: search again with the planning node's extra margin dropped (the robot's own
+//!   safety margin kept) and at most `squeeze_speed`: a passage as narrow as the robot with its
+//!   margins (a door half blocked by something found) is driven slowly rather than given up.
+//!   Last, since it gives up clearance.
 
 use std::collections::VecDeque;
 
@@ -35,6 +39,8 @@ pub enum Step {
     BackUp,
     /// Turn by a short manoeuvre, then search again.
     Turn,
+    /// Search again without the extra margin, slowly.
+    Squeeze,
 }
 
 /// The recovery behaviours and their settings (`[recovery]` of `config/nodes/recovery.toml`).
@@ -55,6 +61,8 @@ pub struct RecoveryConfig {
     pub back_up_speed: f64,
     /// `turn`: the search's time limit [s].
     pub turn_time_limit: f64,
+    /// `squeeze`: the fastest speed [m/s] of the plan without the extra margin.
+    pub squeeze_speed: f64,
     /// A manoeuvre (`back_up`, `turn`) that has not ended this long [s] after its planned
     /// duration is over: the search starts anyway.
     pub manoeuvre_timeout: f64,
@@ -73,6 +81,7 @@ impl RecoveryConfig {
             ("back_up", self.back_up),
             ("back_up_speed", self.back_up_speed),
             ("turn_time_limit", self.turn_time_limit),
+            ("squeeze_speed", self.squeeze_speed),
             ("manoeuvre_timeout", self.manoeuvre_timeout),
         ];
         for (name, v) in positive {
@@ -175,7 +184,7 @@ mod tests {
     fn the_shipped_settings_are_valid() {
         let c: RecoveryConfig = merlin_presets::node_table(None, "recovery", merlin_presets::RECOVERY).unwrap();
         c.validate().unwrap();
-        assert_eq!(c.steps, [Step::Unguided, Step::Clear, Step::Wait, Step::BackUp, Step::Turn]);
+        assert_eq!(c.steps, [Step::Unguided, Step::Clear, Step::Wait, Step::BackUp, Step::Turn, Step::Squeeze]);
         let bad = RecoveryConfig { wait: -1.0, ..c };
         assert_eq!(bad.validate().unwrap_err(), "recovery.wait: must be a finite number > 0, got -1");
     }

@@ -121,6 +121,7 @@ fn settings(a: &Args) -> Result<Settings> {
         unknown_free: a.unknown_free,
         relief_length: a.relief_length,
         goal_margin: a.goal_margin,
+        extra_margin: a.extra_margin,
         recovery,
     })
 }

@@ -30,7 +30,7 @@ impl PlanningNode {
             Some(Recovering::Wait { until_ns }) => now < until_ns,
             Some(Recovering::Clear(w)) => w.pending(newest_map, now),
             Some(Recovering::Manoeuvre { until_ns }) => !self.manoeuvre_ended() && now < until_ns,
-            Some(Recovering::Unguided) | None => false,
+            Some(Recovering::Unguided | Recovering::Squeeze) | None => false,
         }
     }
 
@@ -88,6 +88,19 @@ impl PlanningNode {
         let newest_map = self.planners.back().map_or(0, |(t, _)| *t);
         let here = self.states.back().copied().ok_or("no state")?;
         match step {
+            Step::Squeeze => {
+                if self.s.extra_margin <= 0.0 {
+                    return Err("no extra margin to drop".into());
+                }
+                self.recovering = Some(Recovering::Squeeze);
+                self.retry_from = Some(j.start);
+                let (margin, speed) = (self.s.robot.safety_margin - self.s.extra_margin, cfg.squeeze_speed);
+                let reason = format!(
+                    "{head}: searching again without the extra margin of {:.3} m (margin {margin:.3} m), at most {speed} m/s",
+                    self.s.extra_margin
+                );
+                Ok(vec![status(Level::Warn, PlanningStatus::RecoverSqueeze, reason, true)])
+            }
             Step::Unguided => {
                 self.recovering = Some(Recovering::Unguided);
                 self.retry_from = Some(j.start);

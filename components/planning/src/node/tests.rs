@@ -11,7 +11,8 @@ fn settings() -> Settings {
     let mut planner = merlin_presets::planner("default", None).unwrap();
     planner.time_limit = 2.0;
     let recovery = merlin_presets::node_table(None, "recovery", merlin_presets::RECOVERY).unwrap();
-    Settings { robot, planner, seed: 10, unknown_free: false, relief_length: 1.0, goal_margin: 0.5, recovery }
+    let extra_margin = crate::EXTRA_MARGIN;
+    Settings { robot, planner, seed: 10, unknown_free: false, relief_length: 1.0, goal_margin: 0.5, extra_margin, recovery }
 }
 
 fn header(stamp_ns: u64) -> Header {
@@ -25,9 +26,14 @@ fn map(stamp_ns: u64, wall_from: f64) -> Grid {
 
 /// A 10 × 6 m map at 0.1 m, the cells (row, column) where `occupied` holds occupied.
 fn grid(stamp_ns: u64, occupied: impl Fn(u32, u32) -> bool) -> Grid {
-    let (w, h) = (100u32, 60u32);
+    grid_at(stamp_ns, 0.1, occupied)
+}
+
+/// A 10 × 6 m map with cells of `res` [m], the cells (row, column) where `occupied` holds occupied.
+fn grid_at(stamp_ns: u64, res: f64, occupied: impl Fn(u32, u32) -> bool) -> Grid {
+    let (w, h) = ((10.0 / res).round() as u32, (6.0 / res).round() as u32);
     let cells = (0..h).flat_map(|r| (0..w).map(move |c| (r, c))).map(|(r, c)| if occupied(r, c) { 100 } else { 0 }).collect();
-    Grid { info: GridHeader { header: header(stamp_ns), width: w, height: h, resolution: 0.1, origin: Pose2::default() }, cells }
+    Grid { info: GridHeader { header: header(stamp_ns), width: w, height: h, resolution: res, origin: Pose2::default() }, cells }
 }
 
 fn state(stamp_ns: u64, x: f64, y: f64, v: f64) -> VehicleState {
@@ -212,12 +218,19 @@ fn a_failed_search_runs_every_recovery_in_turn_then_gives_up() {
     n.on_state(state(7 * S, 0.7, 3.2, 0.3));
     n.on_state(VehicleState { pose: Pose2 { x: end.x, y: end.y, theta: end.theta }, ..state(8 * S, 0.0, 0.0, 0.0) });
     let s = search(n.on_tick()).expect("a search from the turn's end");
+    // 6: squeeze: the extra margin dropped, slowly
+    let full = s.planner.robot().safety_margin;
+    let out = fail(&mut n, s);
+    assert_eq!(codes(&out), [PlanningStatus::RecoverSqueeze]);
+    assert!(published(&out).is_some_and(|t| t.info.hold), "the robot holds at the turn's end");
+    let s = search(n.on_tick()).expect("the squeezed search");
+    assert!((s.planner.robot().safety_margin - (full - crate::EXTRA_MARGIN)).abs() < 1e-12);
+    assert_eq!(s.planner.robot().v_max, n.s.recovery.squeeze_speed);
     // every recovery tried: given up, holding, with the reason
     let out = fail(&mut n, s);
     assert_eq!(codes(&out), [PlanningStatus::NoSolution]);
-    assert!(published(&out).is_some_and(|t| t.info.hold), "the robot holds");
     let Some(Action::Status(r)) = out.iter().find(|a| matches!(a, Action::Status(_))) else { panic!() };
-    assert!(r.reason.contains("Unguided, Clear, Wait, BackUp, Turn"), "{}", r.reason);
+    assert!(r.reason.contains("Unguided, Clear, Wait, BackUp, Turn, Squeeze"), "{}", r.reason);
     assert!(n.on_tick().is_empty(), "given up");
 }
 
@@ -252,6 +265,39 @@ fn a_back_up_retraces_the_path_driven_past_an_obstacle_within_the_safety_margin(
     assert!((end.x - 2.4).abs() < 0.03, "the whole 0.6 m, past the cell: {end:?}");
     // a map update: the back-up is checked as it was planned, with the real footprint
     assert!(published(&n.on_map(&grid(600, beside(row)))).is_none(), "no hold for the margin it passes within");
+}
+
+#[test]
+fn a_door_as_narrow_as_the_robot_with_its_margins_is_squeezed_through_slowly() {
+    // a wall at x = 5 with a door just too narrow for the footprint with both margins, wide
+    // enough for the robot's own margin: found on the way, say (a crate half in the door)
+    let mut st = settings();
+    st.recovery.steps = vec![crate::recovery::Step::Squeeze];
+    // at 5 cm: the wall's cells at x = 5 outside the door, 0.45 m from y = 2.8 (the footprint is
+    // 0.3 m wide, 0.4 m with the robot's margin, 0.5 m with both)
+    let door = |r: u32, c: u32| (c == 100 || c == 101) && !(56..65).contains(&r);
+    let map = |stamp| grid_at(stamp, 0.05, door);
+    let y = 3.025;
+    let mut n = PlanningNode::new(st.clone());
+    n.on_map(&map(100));
+    let full = n.newest_planner().unwrap().checker().clone();
+    let squeezed = CollisionChecker::new(full.world().clone(), st.robot.footprint.grown(st.robot.safety_margin - st.extra_margin));
+    let through = |c: &CollisionChecker| (0..100).all(|i| c.is_valid(4.3 + i as f64 * 0.01, y, 0.0));
+    assert!(!through(&full) && through(&squeezed), "the door fits the robot with its own margin only");
+    n.on_state(state(200, 1.0, y, 0.0));
+    n.on_goal(goal(300, 8.0, y));
+    n.on_state(state(310, 1.0, y, 0.0));
+    let s = search(n.on_tick()).expect("the search with both margins");
+    let out = fail(&mut n, s);
+    assert_eq!(codes(&out), [PlanningStatus::RecoverSqueeze]);
+    let s = search(n.on_tick()).expect("the squeezed search");
+    let out = n.on_search_done(run(&s), 0.1);
+    assert_eq!(codes(&out), [PlanningStatus::Published]);
+    let t = published(&out).expect("a way through the door");
+    assert!(t.points.iter().all(|p| p.v.abs() <= st.recovery.squeeze_speed + 1e-9), "slowly");
+    assert!(t.points.iter().any(|p| p.x > 5.5), "through the door");
+    // checked as planned: a map update does not call it a collision
+    assert!(published(&n.on_map(&map(400))).is_none(), "no hold for the margin it gave up");
 }
 
 #[test]
