@@ -93,7 +93,7 @@ impl Live {
 
     fn check(&mut self) -> Result<()> {
         let events = self.sup.poll();
-        match events.iter().find(|e| !matches!(e, Event::Started { .. })) {
+        match events.iter().find(|e| !matches!(e, Event::Started { .. } | Event::Stalled { .. })) {
             Some(e) => Err(anyhow!("a node failed: {e:?} (logs in {})", self.logs.display())),
             None => Ok(()),
         }

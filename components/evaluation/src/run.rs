@@ -311,6 +311,15 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
             break format!("time limit of {} s passed", a.time_limit);
         }
         watcher.tick();
+        // heartbeats first: the supervisor judges silence on what it has read
+        for hb in heartbeats.drain().0 {
+            let n = hb.node.to_string();
+            sup.heartbeat(hb.pid);
+            faults.on_heartbeat(&n, hb.pid);
+            if !alive.contains(&n) {
+                alive.push(n);
+            }
+        }
         let events = sup.poll();
         print_events(&events, t0);
         announce(&mut watcher, &events);
@@ -334,14 +343,6 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         let gave_up = sup.gave_up();
         if !gave_up.is_empty() {
             break format!("node {} failed and is not restarted", gave_up.join(", "));
-        }
-        for hb in heartbeats.drain().0 {
-            let n = hb.node.to_string();
-            sup.heartbeat(hb.pid);
-            faults.on_heartbeat(&n, hb.pid);
-            if !alive.contains(&n) {
-                alive.push(n);
-            }
         }
         if !goal_sent && names.iter().all(|n| alive.contains(n)) {
             goal_sent = true;
@@ -425,11 +426,11 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     // the last fault's measuring ends (its node resumed, its shared memory checked)
     let settle = Instant::now() + Duration::from_secs(5);
     while !faults.settled() && Instant::now() < settle {
-        sup.poll();
         for hb in heartbeats.drain().0 {
             sup.heartbeat(hb.pid);
             faults.on_heartbeat(&hb.node.to_string(), hb.pid);
         }
+        sup.poll();
         faults.tick(merlin_bus::node::now_ns());
         std::thread::sleep(Duration::from_millis(10));
     }

@@ -61,11 +61,15 @@ pub struct NodeSpec {
     /// Zenoh session) before it counts as hung.
     #[serde(default = "thirty")]
     pub startup_timeout: f64,
+    /// A process that ran this long [s] before it ended was stable: the restart count starts
+    /// again ([`crate::policy`]).
+    #[serde(default = "thirty")]
+    pub stable_after: f64,
 }
 
 impl NodeSpec {
     /// A node on the robot with the default timing: 5 restarts, 0.2 s backoff, a 2 s heartbeat
-    /// timeout and 30 s to start.
+    /// timeout, 30 s to start, stable after 30 s.
     pub fn new(name: &str, binary: &str, args: Vec<String>, restart: Restart) -> Self {
         Self {
             name: name.into(),
@@ -79,6 +83,7 @@ impl NodeSpec {
             backoff: 0.2,
             heartbeat_timeout: 2.0,
             startup_timeout: 30.0,
+            stable_after: 30.0,
         }
     }
 
@@ -243,6 +248,9 @@ impl Graph {
             }
             if !(n.startup_timeout.is_finite() && n.startup_timeout > 0.0) {
                 bail!("node[{i}].startup_timeout: must be > 0, got {}", n.startup_timeout);
+            }
+            if !(n.stable_after.is_finite() && n.stable_after > 0.0) {
+                bail!("node[{i}].stable_after: must be > 0, got {}", n.stable_after);
             }
         }
         crate::wiring::check(&self.nodes)

@@ -1,5 +1,6 @@
 //! merlin's process graph at run time: the graph file ([`graph`]), the supervisor that starts,
-//! watches and restarts its processes ([`supervisor`]), what it tells the graph and the terminal
+//! watches and restarts its processes ([`supervisor`]) by their policies ([`policy`]), one graph
+//! per prefix ([`lock`]), what it tells the graph and the terminal
 //! ([`watch`]), fault injection with its measuring ([`faults`], [`procfs`]), and the test
 //! certificates and Zenoh configurations for TLS with access control (`merlin certs`, [`certs`]).
 //!
@@ -11,6 +12,8 @@
 pub mod certs;
 pub mod faults;
 pub mod graph;
+pub mod lock;
+pub mod policy;
 pub mod procfs;
 pub mod supervisor;
 pub mod watch;

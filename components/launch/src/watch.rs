@@ -33,6 +33,9 @@ pub fn print_events(events: &[Event], t0: Instant) {
             Event::Hung { node, pid, silent_s } => {
                 eprintln!("[{t:7.2} s] {node}: HUNG: no heartbeat from pid {pid} for {silent_s:.2} s; killing it")
             }
+            Event::Stalled { seconds } => {
+                eprintln!("[{t:7.2} s] supervisor: did not run for {seconds:.2} s; the hang checks start again")
+            }
         }
     }
 }
@@ -53,6 +56,11 @@ pub fn announce(watcher: &mut Node, events: &[Event]) {
             Event::Exited { node, status, restarting: false } => {
                 watcher.status_always(Level::Error, SupervisorStatus::GivenUp, &format!("node {node}: {status}; not restarted"))
             }
+            Event::Stalled { seconds } => watcher.status_always(
+                Level::Warn,
+                SupervisorStatus::Stalled,
+                &format!("the supervisor did not run for {seconds:.2} s; the hang checks start again"),
+            ),
             Event::Started { .. } => {}
         }
     }
