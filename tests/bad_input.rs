@@ -90,6 +90,8 @@ fn malformed_arguments_exit_with_1() {
     expect_error(&["plan", "--map", "config/scenes/office.json", "--seed", "abc"], &["--seed"]);
     expect_error(&["plan", "--map", "config/scenes/office.json", "--time-limit", "1e20"], &["planner.time_limit"]);
     expect_error(&["plan"], &["--map"]);
+    // a robot id that would widen its Zenoh keys (merlin/rover/*/...) is refused at the door
+    expect_error(&["run", "--robot-id", "rover/*"], &["--robot-id", "robot id \"rover/*\"", "'/'"]);
 }
 
 #[test]

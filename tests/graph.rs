@@ -327,6 +327,60 @@ fn the_serial_bridge_drives_the_motor_emulator_and_stops_on_silence() {
 }
 
 #[test]
+fn the_motor_controller_brakes_by_itself_when_the_bridge_is_killed_at_full_speed() {
+    // the bridge is the watchdog of the bus side only: SIGKILLed, it sends no final stop, and
+    // the controller must stop MERLIN from its own link timeout
+    let p = prefix("serial-kill");
+    let (emu, lines) = spawn_lines(Command::new(common::bin("merlin-bridge", "merlin-motor-emulator")).args(["--duration", "30"]));
+    let dev: Value = serde_json::from_str(&lines.recv_timeout(Duration::from_secs(10)).unwrap()).unwrap();
+    let device = dev["device"].as_str().unwrap().to_string();
+    let _emu = Guard(Some(emu));
+    let mut bridge = Guard(Some(
+        Command::new(common::bin("merlin-bridge", "merlin-bridge"))
+            .args(["--prefix", &p, "--backend", "serial", "--device", &device])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    ));
+    let topic = common::bin("merlin-bus", "merlin-topic");
+    std::thread::sleep(Duration::from_millis(500));
+    // 1 m/s for 4 s; the bridge dies 1.5 s in, at full speed (2 m/s² reach it in 0.5 s)
+    let _drive = Guard(Some(
+        Command::new(&topic)
+            .args(["--prefix", &p, "pub-drive", "--speed", "1.0", "--steer", "0", "--count", "200"])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    ));
+    std::thread::sleep(Duration::from_millis(1500));
+    let mut b = bridge.take();
+    b.kill().unwrap();
+    b.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    let (mut last_frame, mut lost, mut rest) = (None, None, None);
+    while let Ok(l) = lines.try_recv() {
+        let v: Value = serde_json::from_str(&l).unwrap();
+        let t = v["t_ms"].as_u64().unwrap_or_default();
+        match v["kind"].as_str().unwrap() {
+            "drive" | "stop" => last_frame = Some((t, v)),
+            "link_lost" => lost = Some((t, v)),
+            "at_rest" if lost.is_some() => rest = Some(t),
+            "bad_line" => panic!("the emulator could not read a line: {v}"),
+            _ => {}
+        }
+    }
+    let (last_t, last) = last_frame.expect("frames from the bridge");
+    assert_eq!(last["kind"], "drive", "killed while driving: no stop was sent: {last}");
+    let (lost_t, lost) = lost.expect("the controller's watchdog tripped");
+    assert!(lost["speed"].as_f64().unwrap() > 0.99, "at full speed: {lost}");
+    let rest_t = rest.expect("at rest after the link was lost");
+    println!("serial kill: link lost {} ms and at rest {} ms after the last frame", lost_t - last_t, rest_t - last_t);
+    assert!(lost_t - last_t >= 250, "not before the link timeout");
+    // the 0.25 s timeout and 1 m/s at 5 m/s² make 0.45 s; at the normal 3 m/s² it would be 0.58 s
+    assert!(rest_t - last_t <= 500, "at rest {} ms after the last frame the controller received (at most 0.5 s)", rest_t - last_t);
+}
+
+#[test]
 fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
     let p = prefix("launch");
     let port = free_port();

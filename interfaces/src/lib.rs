@@ -26,5 +26,5 @@ pub use status::{
     BridgeStatus, BusStatus, GatewayStatus, MappingStatus, PlanningStatus, RecorderStatus, Report, StatusCode, SupervisorStatus,
     TrackingStatus, VizStatus,
 };
-pub use topics::{Priority, Qos, Reliability, Topic};
+pub use topics::{Priority, Qos, Reliability, Topic, check_robot_id, robot_id_arg};
 pub use validate::Invalid;

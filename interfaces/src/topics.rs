@@ -1,5 +1,23 @@
 //! The topic registry: every topic once, with its iceoryx2 service name, its Zenoh key and its QoS.
 
+/// Checks a robot id, the middle of every service name and Zenoh key (`merlin/<robot_id>/...`):
+/// 1 to 32 of `a-z`, `0-9`, `_` and `-`, so that it can neither widen a key expression (`*`,
+/// `**`, `/`) nor collide with another robot's by case; the error names what is wrong.
+pub fn check_robot_id(id: &str) -> Result<(), String> {
+    if id.is_empty() || id.len() > 32 {
+        return Err(format!("robot id {id:?}: must be 1 to 32 characters long, is {}", id.len()));
+    }
+    match id.chars().find(|c| !(c.is_ascii_lowercase() || c.is_ascii_digit() || *c == '_' || *c == '-')) {
+        Some(c) => Err(format!("robot id {id:?}: {c:?} is not one of a-z, 0-9, _ and -")),
+        None => Ok(()),
+    }
+}
+
+/// [`check_robot_id`] as a command-line value parser.
+pub fn robot_id_arg(id: &str) -> Result<String, String> {
+    check_robot_id(id).map(|()| id.to_string())
+}
+
 /// How a lost message is handled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Reliability {
@@ -63,6 +81,30 @@ impl Topic {
     /// by name (`merlin/*/state` for every robot's state).
     pub fn zenoh_key(&self, robot_id: &str) -> String {
         format!("merlin/{robot_id}/{}", self.name)
+    }
+}
+
+#[cfg(test)]
+mod robot_id_tests {
+    use super::*;
+
+    #[test]
+    fn robot_ids_cannot_widen_a_key() {
+        for ok in ["merlin", "rover7", "r1", "fleet_a-03", &"x".repeat(32)] {
+            assert_eq!(check_robot_id(ok), Ok(()), "{ok}");
+        }
+        for (bad, says) in [
+            ("", "1 to 32"),
+            (&"x".repeat(33) as &str, "1 to 32"),
+            ("*", "'*'"),
+            ("a/b", "'/'"),
+            ("Rover", "'R'"),
+            ("a b", "' '"),
+            ("**", "'*'"),
+        ] {
+            let e = check_robot_id(bad).unwrap_err();
+            assert!(e.contains(says) && e.contains("robot id"), "{bad}: {e}");
+        }
     }
 }
 

@@ -1,9 +1,11 @@
 //! The logic of the MERLIN actuator bridge, the only process that moves the robot: command limits,
-//! the command watchdog, and the simulated rover of the `sim` backend. No I/O: the bridge process
+//! the command watchdog, the simulated rover of the `sim` backend, and the motor controller at the
+//! serial line's other end (its own watchdog, physics and e-stop; run by `merlin-motor-emulator`). No I/O: the bridge process
 //! wires these to the bus and to the motor controller.
 
 #![warn(missing_docs)]
 
+pub mod controller;
 pub mod gate;
 pub mod serial;
 pub mod sim;

@@ -8,9 +8,16 @@
 //! |---|---|---|
 //! | bridge → controller | `C,<seq>,<speed mm/s>,<servo mrad>*hh` | drive command: wheel speed and servo target angle |
 //! | bridge → controller | `S,<seq>*hh` | stop now (speed zero, servo held) |
+//! | bridge → controller | `X,<seq>*hh` | e-stop: brake at the emergency limit, refuse drive commands until a release |
+//! | bridge → controller | `R,<seq>*hh` | release the e-stop |
 //! | controller → bridge | `O,<t ms>,<speed mm/s>,<servo mrad>,<distance mm>*hh` | odometry: wheel speed, servo angle, distance driven since start (signed) |
 //! | controller → bridge | `A,<seq>*hh` | command `seq` accepted |
-//! | controller → bridge | `E,<code>,<text>*hh` | error reported by the controller |
+//! | controller → bridge | `E,<code>,<text>*hh` | error reported by the controller: 1 bad line, 2 link lost (no valid frame for the link timeout: braking), 3 sequence not rising, 4 drive refused while e-stopped |
+//!
+//! Sequence numbers rise with every frame; the bridge sends one frame every cycle (50 Hz: a
+//! drive command, or a stop while it stands), so every frame is also the keep-alive. The
+//! controller brakes to a stop by itself when no valid frame arrived for its link timeout
+//! (0.25 s on MERLIN), whatever the last command was; [`crate::controller`] has its rules.
 
 use crate::Actuation;
 
@@ -61,6 +68,10 @@ pub enum ToController {
     },
     /// Stop now.
     Stop(u64),
+    /// E-stop: brake at the emergency limit, latched until a release.
+    EStop(u64),
+    /// Release the e-stop.
+    Release(u64),
 }
 
 fn checksum(body: &str) -> u8 {
@@ -100,6 +111,15 @@ impl ToController {
                 frame(format!("C,{seq},{},{}", (cmd.speed * 1000.0).round() as i64, (cmd.steer * 1000.0).round() as i64))
             }
             ToController::Stop(seq) => frame(format!("S,{seq}")),
+            ToController::EStop(seq) => frame(format!("X,{seq}")),
+            ToController::Release(seq) => frame(format!("R,{seq}")),
+        }
+    }
+
+    /// The frame's sequence number.
+    pub fn seq(&self) -> u64 {
+        match *self {
+            ToController::Drive { seq, .. } | ToController::Stop(seq) | ToController::EStop(seq) | ToController::Release(seq) => seq,
         }
     }
 
@@ -115,6 +135,8 @@ impl ToController {
                 },
             }),
             "S" if f.len() == 2 => Ok(ToController::Stop(int(line, &f, 1, "seq")?)),
+            "X" if f.len() == 2 => Ok(ToController::EStop(int(line, &f, 1, "seq")?)),
+            "R" if f.len() == 2 => Ok(ToController::Release(int(line, &f, 1, "seq")?)),
             k => Err(LineError { line: line.to_string(), reason: format!("unknown command {k:?} with {} fields", f.len()) }),
         }
     }
@@ -207,7 +229,9 @@ mod tests {
         let line = c.encode();
         assert!(line.starts_with("C,42,500,-120*") && line.ends_with('\n'), "{line}");
         assert_eq!(ToController::decode(&line).unwrap(), c);
-        assert_eq!(ToController::decode(&ToController::Stop(7).encode()).unwrap(), ToController::Stop(7));
+        for f in [ToController::Stop(7), ToController::EStop(8), ToController::Release(9)] {
+            assert_eq!(ToController::decode(&f.encode()).unwrap(), f);
+        }
         let o = FromController::Odometry { t_ms: 1234, speed: -0.25, servo: 0.3, distance: 12.345 };
         assert_eq!(FromController::decode(&o.encode()).unwrap(), o);
         let e = FromController::Error { code: 3, text: "motor over temperature".into() };

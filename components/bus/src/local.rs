@@ -51,6 +51,7 @@ impl LocalBus {
             Topic { name: "<node>", producer: "*", payload: "", initial_slice_len: 0, qos: merlin_interfaces::topics::HEARTBEAT.qos };
         set_log_level_from_env_or(LogLevel::Error);
         let name = NodeName::new(node_name).map_err(|e| err(&topic, "node name", e))?;
+        merlin_interfaces::check_robot_id(robot_id).map_err(|e| err(&topic, "robot id", e))?;
         remove_dead_nodes();
         let node = NodeBuilder::new()
             .name(&name)

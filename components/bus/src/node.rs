@@ -18,8 +18,8 @@ pub struct NodeArgs {
     /// Service prefix of the graph's iceoryx2 services (keeps graphs, and tests, apart).
     #[arg(long, default_value = "merlin")]
     pub prefix: String,
-    /// Robot id: the middle of every service name and Zenoh key.
-    #[arg(long, default_value = "merlin")]
+    /// Robot id: the middle of every service name and Zenoh key (1-32 of a-z, 0-9, _, -).
+    #[arg(long, default_value = "merlin", value_parser = merlin_interfaces::robot_id_arg)]
     pub robot_id: String,
     /// Transport: `local` (iceoryx2, same machine) or `zenoh` (another machine).
     #[arg(long, default_value = "local")]

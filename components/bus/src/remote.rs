@@ -90,6 +90,7 @@ pub fn decode<M: Message>(key: &str, bytes: &[u8]) -> Result<M, BusError> {
 impl ZenohBus {
     /// Opens a session for robot `robot_id`.
     pub fn open(robot_id: &str, opts: &ZenohOptions) -> Result<Self, BusError> {
+        merlin_interfaces::check_robot_id(robot_id).map_err(|e| err_key("zenoh", "robot id", e))?;
         let config = opts.to_config()?;
         let session = zenoh::open(config).wait().map_err(|e| err_key("zenoh", "open session", e))?;
         Ok(Self { session, robot_id: robot_id.to_string(), remote_only: false })

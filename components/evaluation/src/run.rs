@@ -64,8 +64,8 @@ pub struct RunArgs {
     /// iceoryx2 service prefix (default: merlin-run-<pid>, so runs never meet).
     #[arg(long)]
     pub prefix: Option<String>,
-    /// Robot id.
-    #[arg(long, default_value = "merlin")]
+    /// Robot id (1-32 of a-z, 0-9, _, -).
+    #[arg(long, default_value = "merlin", value_parser = merlin_interfaces::robot_id_arg)]
     pub robot_id: String,
     /// Also start the Zenoh gateway, listening here (e.g. tcp/127.0.0.1:7447), for remote monitoring and goals.
     #[arg(long)]

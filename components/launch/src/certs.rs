@@ -25,7 +25,7 @@ pub struct CertsArgs {
     #[arg(long, default_value = "tls/127.0.0.1:7447")]
     pub endpoint: String,
     /// The robot id whose keys (`merlin/<robot>/...`) the access rules name.
-    #[arg(long, default_value = "merlin")]
+    #[arg(long, default_value = "merlin", value_parser = merlin_interfaces::robot_id_arg)]
     pub robot_id: String,
     /// More host names or IP addresses the robot's certificate is valid for (it always is for
     /// localhost and 127.0.0.1).

@@ -233,6 +233,7 @@ impl Graph {
         if self.nodes.is_empty() {
             bail!("node: the graph has no node");
         }
+        merlin_interfaces::check_robot_id(&self.graph.robot).map_err(|e| anyhow!("graph.robot: {e}"))?;
         for (i, n) in self.nodes.iter().enumerate() {
             if n.name.is_empty() || self.nodes[..i].iter().any(|m| m.name == n.name) {
                 bail!("node[{i}].name: {:?} is empty or used twice", n.name);
@@ -272,5 +273,7 @@ mod tests {
         assert!(g.validate().unwrap_err().to_string().contains("node[1].name"));
         let g: Graph = toml::from_str("[graph]\nprefix='a'\nrobot='b'\n[[node]]\nname='x'\nbinary='y'\nheartbeat_timeout=0.1\n").unwrap();
         assert!(g.validate().unwrap_err().to_string().contains("node[0].heartbeat_timeout"));
+        let g: Graph = toml::from_str("[graph]\nprefix='a'\nrobot='b/*'\n[[node]]\nname='x'\nbinary='y'\n").unwrap();
+        assert!(g.validate().unwrap_err().to_string().contains("graph.robot: robot id \"b/*\""));
     }
 }

@@ -1,9 +1,10 @@
 //! `merlin-motor-emulator`: MERLIN's motor controller on a pseudo-terminal, for testing the
 //! bridge's serial backend without the robot. It prints `{"device": PATH}` first (open that with
-//! `merlin-bridge --backend serial --device PATH`), then one JSON line per command it receives;
-//! (with the receive time, `t_ms` since its start and `unix_ns` on the wall clock); it answers
-//! each drive command with `A`, reports odometry (`O`) at 50 Hz, and drives an ideal
-//! motor: the wheel speed is the last command's, zero after a stop.
+//! `merlin-bridge --backend serial --device PATH`), then one JSON line per frame it receives
+//! (with the receive time, `t_ms` since its start and `unix_ns` on the wall clock) and per thing
+//! it did by itself (`link_lost`, `at_rest`); it answers each frame (`A` or `E`) and reports
+//! odometry (`O`) at 50 Hz. The controller's rules (its own watchdog, acceleration limits, rising
+//! sequence numbers, e-stop) are `merlin_bridge::controller`'s; this is its I/O.
 
 use std::ffi::CStr;
 use std::fs::File;
@@ -14,6 +15,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::Parser;
+use merlin_bridge::controller::{ControllerConfig, Happened, MotorController};
 use merlin_bridge::serial::{FromController, ToController};
 
 /// Emulate MERLIN's motor controller on a pseudo-terminal.
@@ -23,6 +25,9 @@ struct Args {
     /// Exit after this long [s].
     #[arg(long, default_value_t = 30.0)]
     duration: f64,
+    /// No valid frame for this long [s]: the controller brakes to a stop by itself.
+    #[arg(long, default_value_t = ControllerConfig::default().link_timeout)]
+    link_timeout: f64,
 }
 
 /// Sets the terminal behind `fd` raw: no echo, no line editing.
@@ -68,6 +73,11 @@ fn open_pty() -> std::io::Result<(File, String, File)> {
     }
 }
 
+/// The wall clock [ns since the Unix epoch], for comparing with stamps on the bus.
+fn unix_ns() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+}
+
 fn main() -> ExitCode {
     let args = Args::parse();
     let (mut pty, path, _slave) = match open_pty() {
@@ -77,10 +87,14 @@ fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    if !(args.link_timeout.is_finite() && args.link_timeout > 0.0) {
+        eprintln!("merlin-motor-emulator: error: --link-timeout: must be > 0 [s], got {}", args.link_timeout);
+        return ExitCode::from(2);
+    }
     println!("{}", serde_json::json!({ "device": path }));
     let t0 = Instant::now();
-    let (mut speed, mut servo, mut distance) = (0.0f64, 0.0f64, 0.0f64);
-    let mut last = Instant::now();
+    let mut controller = MotorController::new(ControllerConfig { link_timeout: args.link_timeout, ..ControllerConfig::default() });
+    let mut last = 0.0;
     let mut next_odom = Instant::now();
     let mut pending = Vec::new();
     let mut buf = [0u8; 4096];
@@ -92,37 +106,53 @@ fn main() -> ExitCode {
         while let Some(i) = pending.iter().position(|&b| b == b'\n') {
             let line: Vec<u8> = pending.drain(..=i).collect();
             let line = String::from_utf8_lossy(&line).to_string();
-            let t_ms = t0.elapsed().as_millis() as u64;
-            let unix_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
-            let reply = match ToController::decode(&line) {
-                Ok(ToController::Drive { seq, cmd }) => {
-                    speed = cmd.speed;
-                    servo = cmd.steer;
-                    println!(
-                        "{}",
-                        serde_json::json!({"kind": "drive", "seq": seq, "speed": cmd.speed, "steer": cmd.steer, "t_ms": t_ms, "unix_ns": unix_ns})
-                    );
-                    FromController::Accepted(seq)
-                }
-                Ok(ToController::Stop(seq)) => {
-                    speed = 0.0;
-                    println!("{}", serde_json::json!({"kind": "stop", "seq": seq, "t_ms": t_ms, "unix_ns": unix_ns}));
-                    FromController::Accepted(seq)
-                }
-                Err(e) => {
-                    println!("{}", serde_json::json!({"kind": "bad_line", "reason": e.reason, "t_ms": t_ms}));
-                    FromController::Error { code: 1, text: e.reason }
-                }
+            let t = t0.elapsed().as_secs_f64();
+            let (t_ms, unix_ns) = ((t * 1000.0) as u64, unix_ns());
+            let reply = controller.on_line(t, &line);
+            let refused = match &reply {
+                FromController::Error { code, text } => Some(serde_json::json!({"code": code, "reason": text})),
+                _ => None,
             };
+            let said = match ToController::decode(&line) {
+                Ok(ToController::Drive { seq, cmd }) => {
+                    serde_json::json!({"kind": "drive", "seq": seq, "speed": cmd.speed, "steer": cmd.steer})
+                }
+                Ok(ToController::Stop(seq)) => serde_json::json!({"kind": "stop", "seq": seq}),
+                Ok(ToController::EStop(seq)) => serde_json::json!({"kind": "estop", "seq": seq}),
+                Ok(ToController::Release(seq)) => serde_json::json!({"kind": "release", "seq": seq}),
+                Err(e) => serde_json::json!({"kind": "bad_line", "reason": e.reason}),
+            };
+            let mut said = said;
+            said["t_ms"] = t_ms.into();
+            said["unix_ns"] = unix_ns.into();
+            if let Some(r) = refused {
+                said["refused"] = r;
+            }
+            println!("{said}");
             let _ = pty.write_all(reply.encode().as_bytes());
         }
+        let t = t0.elapsed().as_secs_f64();
+        let speed_before = controller.speed();
+        let happened = controller.step(t, t - last);
+        last = t;
+        match happened {
+            Some(Happened::LinkLost { silent }) => {
+                println!(
+                    "{}",
+                    serde_json::json!({"kind": "link_lost", "silent_s": silent, "speed": speed_before, "t_ms": (t * 1000.0) as u64, "unix_ns": unix_ns()})
+                );
+                let e = FromController::Error { code: 2, text: format!("link lost: no valid frame for {silent:.3} s; braking") };
+                let _ = pty.write_all(e.encode().as_bytes());
+            }
+            Some(Happened::AtRest) => {
+                println!("{}", serde_json::json!({"kind": "at_rest", "t_ms": (t * 1000.0) as u64, "unix_ns": unix_ns()}));
+            }
+            None => {}
+        }
         let now = Instant::now();
-        distance += speed * (now - last).as_secs_f64();
-        last = now;
         if now >= next_odom {
             next_odom = now + Duration::from_millis(20);
-            let o = FromController::Odometry { t_ms: t0.elapsed().as_millis() as u64, speed, servo, distance };
-            let _ = pty.write_all(o.encode().as_bytes());
+            let _ = pty.write_all(controller.odometry((t * 1000.0) as u64).encode().as_bytes());
         }
         let _ = std::io::stdout().flush();
         std::thread::sleep(Duration::from_millis(2));
