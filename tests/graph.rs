@@ -272,20 +272,27 @@ fn killing_tracking_stops_the_robot_within_the_command_timeout() {
     assert_reached("after the kill", out.status.code().unwrap_or(-1), &v, &stderr);
 }
 
-#[test]
-fn the_serial_bridge_drives_the_motor_emulator_and_stops_on_silence() {
-    let p = prefix("serial");
+/// `merlin-motor-emulator` on a pseudo-terminal and the serial bridge of graph `p` on it: the
+/// emulator's JSON lines (its device line read), and both processes.
+fn serial_bridge(p: &str) -> (mpsc::Receiver<String>, Guard, Guard) {
     let (emu, lines) = spawn_lines(Command::new(common::bin("merlin-bridge", "merlin-motor-emulator")).args(["--duration", "30"]));
+    let emu = Guard(Some(emu));
     let dev: Value = serde_json::from_str(&lines.recv_timeout(Duration::from_secs(10)).unwrap()).unwrap();
     let device = dev["device"].as_str().unwrap().to_string();
-    let _emu = Guard(Some(emu));
-    let _bridge = Guard(Some(
+    let bridge = Guard(Some(
         Command::new(common::bin("merlin-bridge", "merlin-bridge"))
-            .args(["--prefix", &p, "--backend", "serial", "--device", &device])
+            .args(["--prefix", p, "--backend", "serial", "--device", &device])
             .stderr(Stdio::null())
             .spawn()
             .unwrap(),
     ));
+    (lines, emu, bridge)
+}
+
+#[test]
+fn the_serial_bridge_drives_the_motor_emulator_and_stops_on_silence() {
+    let p = prefix("serial");
+    let (lines, _emu, _bridge) = serial_bridge(&p);
     let topic = common::bin("merlin-bus", "merlin-topic");
     let (echo, states) = spawn_lines(Command::new(&topic).args(["--prefix", &p, "echo", "state", "--timeout", "25"]));
     let _echo = Guard(Some(echo));
@@ -331,17 +338,7 @@ fn the_motor_controller_brakes_by_itself_when_the_bridge_is_killed_at_full_speed
     // the bridge is the watchdog of the bus side only: SIGKILLed, it sends no final stop, and
     // the controller must stop MERLIN from its own link timeout
     let p = prefix("serial-kill");
-    let (emu, lines) = spawn_lines(Command::new(common::bin("merlin-bridge", "merlin-motor-emulator")).args(["--duration", "30"]));
-    let dev: Value = serde_json::from_str(&lines.recv_timeout(Duration::from_secs(10)).unwrap()).unwrap();
-    let device = dev["device"].as_str().unwrap().to_string();
-    let _emu = Guard(Some(emu));
-    let mut bridge = Guard(Some(
-        Command::new(common::bin("merlin-bridge", "merlin-bridge"))
-            .args(["--prefix", &p, "--backend", "serial", "--device", &device])
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    ));
+    let (lines, _emu, mut bridge) = serial_bridge(&p);
     let topic = common::bin("merlin-bus", "merlin-topic");
     std::thread::sleep(Duration::from_millis(500));
     // 1 m/s for 4 s; the bridge dies 1.5 s in, at full speed (2 m/s² reach it in 0.5 s)
@@ -378,6 +375,49 @@ fn the_motor_controller_brakes_by_itself_when_the_bridge_is_killed_at_full_speed
     assert!(lost_t - last_t >= 250, "not before the link timeout");
     // the 0.25 s timeout and 1 m/s at 5 m/s² make 0.45 s; at the normal 3 m/s² it would be 0.58 s
     assert!(rest_t - last_t <= 500, "at rest {} ms after the last frame the controller received (at most 0.5 s)", rest_t - last_t);
+}
+
+#[test]
+fn a_burst_of_stale_drive_commands_moves_the_robot_not_at_all() {
+    // the sim bridge alone; 10,000 commands at 1 m/s stamped 1 s ago (what a queue releases
+    // after a stall), then fresh ones: only those move it
+    let p = prefix("stale");
+    let _bridge = Guard(Some(
+        Command::new(common::bin("merlin-bridge", "merlin-bridge"))
+            .current_dir(common::root())
+            .args(["--prefix", &p, "--world", "config/scenes/office.json"])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    ));
+    let topic = common::bin("merlin-bus", "merlin-topic");
+    let (truth, truths) = spawn_lines(Command::new(&topic).args(["--prefix", &p, "echo", "truth", "--timeout", "60"]));
+    let (status, statuses) = spawn_lines(Command::new(&topic).args(["--prefix", &p, "echo", "status", "--timeout", "60"]));
+    let (_truth, _status) = (Guard(Some(truth)), Guard(Some(status)));
+    // the newest true x: what waited is drained, then the next one
+    let x_now = || {
+        let _ = truths.try_iter().count();
+        let l = truths.recv_timeout(Duration::from_secs(10)).expect("a true state");
+        serde_json::from_str::<Value>(&l).unwrap()["pose"]["x"].as_f64().unwrap()
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    let x0 = x_now();
+    let drive = |extra: &[&str]| {
+        let out = Command::new(&topic).args(["--prefix", &p, "pub-drive", "--speed", "1.0"]).args(extra).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    };
+    drive(&["--count", "10000", "--rate", "10000", "--stamp-age", "1.0"]);
+    std::thread::sleep(Duration::from_millis(500));
+    let x1 = x_now();
+    let said: Vec<String> = statuses.try_iter().filter(|l| l.contains("StaleCommands") || l.contains("dropped: stamped")).collect();
+    assert!((x1 - x0).abs() < 1e-6, "the stale burst moved the robot by {:.4} m", x1 - x0);
+    assert!(!said.is_empty(), "the bridge said it dropped them");
+    // the same commands fresh: the robot drives (the bridge heard the topic all along)
+    drive(&["--count", "50"]);
+    std::thread::sleep(Duration::from_millis(500));
+    let x2 = x_now();
+    println!("stale burst: moved {:.4} m; 50 fresh commands: {:.3} m; {}", x1 - x0, x2 - x1, said[0]);
+    assert!(x2 - x1 > 0.2, "fresh commands move it: {:.3} m", x2 - x1);
 }
 
 #[test]

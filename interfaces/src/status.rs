@@ -71,6 +71,7 @@ status_codes! {
         Pushed = 4: "sim: the rover was pushed (--push)",
         StateNotSaved = 5: "sim: the rover's state file cannot be written",
         CommandRejected = 20: "a drive command was refused (not finite): stopping",
+        StaleCommands = 21: "drive commands stamped longer ago than cmd_timeout (or ahead of the bridge's clock) were dropped",
     }
 }
 

@@ -1,7 +1,12 @@
-//! What the bridge makes of the drive commands, as an event handler without I/O: each command is
-//! clamped to the limits (a clamp reported, a non-finite command refused and the robot stopped)
-//! and fed to the watchdog; each actuator cycle asks what the actuators get now, and the change
-//! between driving and stopped (no fresh command within `cmd_timeout`, latched) is reported.
+//! What the bridge makes of the drive commands, as an event handler without I/O: a command whose
+//! stamp is older than `cmd_timeout` on the bridge's wall clock (a burst that waited in a queue
+//! through a stall) or ahead of it by as much is dropped and counted, never fed to the watchdog;
+//! each other command is clamped to the limits (a clamp reported, a non-finite command refused and
+//! the robot stopped) and fed to the watchdog; each actuator cycle asks what the actuators get
+//! now, and the change between driving and stopped (no fresh command within `cmd_timeout`,
+//! latched) is reported. Freshness by arrival alone would take a queued burst for fresh commands.
+//! Stamps from another machine's clock are mapped onto this one's before they reach the bridge
+//! (the gateway's teleop: `merlin_bus::RemoteClock`).
 
 use merlin_interfaces::{BridgeStatus, DriveCommand, Level, Report};
 
@@ -13,12 +18,48 @@ pub struct CommandGate {
     limits: Limits,
     watchdog: Watchdog,
     stopped: bool,
+    max_age_ns: i128,
+    /// Stale commands dropped: in all, since the last report, and the oldest of those [ns].
+    stale: u64,
+    stale_unsaid: u64,
+    stale_oldest_ns: i128,
 }
 
 impl CommandGate {
     /// A gate with `limits` and a watchdog of `cmd_timeout` seconds (checked by the process).
     pub fn new(limits: Limits, cmd_timeout: f64) -> Self {
-        Self { limits, watchdog: Watchdog::new((cmd_timeout * 1e9) as u64), stopped: true }
+        let timeout_ns = (cmd_timeout * 1e9) as u64;
+        let (stale, stale_unsaid, stale_oldest_ns) = (0, 0, 0);
+        Self {
+            limits,
+            watchdog: Watchdog::new(timeout_ns),
+            stopped: true,
+            max_age_ns: timeout_ns as i128,
+            stale,
+            stale_unsaid,
+            stale_oldest_ns,
+        }
+    }
+
+    /// Stale commands dropped so far.
+    pub fn stale_dropped(&self) -> u64 {
+        self.stale
+    }
+
+    /// The report of the stale commands dropped since the last one, if any.
+    pub fn stale_report(&mut self) -> Option<Report<BridgeStatus>> {
+        if self.stale_unsaid == 0 {
+            return None;
+        }
+        let reason = format!(
+            "{} drive command(s) dropped: stamped up to {:.3} s from the bridge's clock, beyond cmd_timeout {:.3} s ({} in all)",
+            self.stale_unsaid,
+            self.stale_oldest_ns as f64 * 1e-9,
+            self.max_age_ns as f64 * 1e-9,
+            self.stale
+        );
+        (self.stale_unsaid, self.stale_oldest_ns) = (0, 0);
+        Some(Report::always(Level::Warn, BridgeStatus::StaleCommands, reason))
     }
 
     /// Whether the robot is stopped (no fresh command, or none yet).
@@ -26,8 +67,16 @@ impl CommandGate {
         self.stopped
     }
 
-    /// A drive command at `now_ns` of the process's monotonic clock.
-    pub fn on_command(&mut self, now_ns: u64, c: &DriveCommand) -> Option<Report<BridgeStatus>> {
+    /// A drive command at `now_ns` of the process's monotonic clock and `wall_ns` of the clock
+    /// stamps come from.
+    pub fn on_command(&mut self, now_ns: u64, wall_ns: u64, c: &DriveCommand) -> Option<Report<BridgeStatus>> {
+        let age = wall_ns as i128 - c.header.stamp_ns as i128;
+        if age.abs() > self.max_age_ns {
+            self.stale += 1;
+            self.stale_unsaid += 1;
+            self.stale_oldest_ns = self.stale_oldest_ns.max(age.abs());
+            return None;
+        }
         let a = self.limits.clamp(c.speed, c.steer);
         let report = if !(c.speed.is_finite() && c.steer.is_finite()) {
             Some(Report::always(
@@ -71,20 +120,51 @@ mod tests {
 
     const MS: u64 = 1_000_000;
 
+    /// The wall clock of these tests: a command is stamped when it is handed to the gate.
+    const WALL: u64 = 1_800_000_000_000_000_000;
+
     fn cmd(speed: f64, steer: f64) -> DriveCommand {
-        DriveCommand { header: Header::default(), speed, steer }
+        stamped(WALL, speed, steer)
+    }
+
+    fn stamped(stamp_ns: u64, speed: f64, steer: f64) -> DriveCommand {
+        DriveCommand { header: Header { stamp_ns, ..Header::default() }, speed, steer }
+    }
+
+    fn gate() -> CommandGate {
+        CommandGate::new(Limits { max_forward: 1.0, max_reverse: 0.5, max_steer: 0.5 }, 0.2)
+    }
+
+    #[test]
+    fn a_burst_stamped_before_a_stall_is_dropped_and_counted() {
+        let mut g = gate();
+        // 10,000 commands that waited 1 s in a queue, then arrive at once
+        for i in 0..10_000u64 {
+            assert_eq!(g.on_command(10 * MS, WALL, &stamped(WALL - 1_000 * MS + i * 1_000, 1.0, 0.0)), None);
+        }
+        assert_eq!(g.output(20 * MS).0, Actuation::default(), "not a millimetre");
+        assert_eq!(g.stale_dropped(), 10_000);
+        let r = g.stale_report().expect("said");
+        assert!(r.code == BridgeStatus::StaleCommands && r.reason.starts_with("10000 drive command(s) dropped"), "{}", r.reason);
+        assert!(g.stale_report().is_none(), "said once");
+        // stamped ahead of the bridge's clock by more than the timeout: dropped too
+        g.on_command(30 * MS, WALL, &stamped(WALL + 300 * MS, 1.0, 0.0));
+        assert_eq!((g.output(40 * MS).0.speed, g.stale_dropped()), (0.0, 10_001));
+        // a command 0.1 s old is fresh
+        g.on_command(50 * MS, WALL, &stamped(WALL - 100 * MS, 0.5, 0.0));
+        assert_eq!(g.output(60 * MS).0.speed, 0.5);
     }
 
     #[test]
     fn commands_are_clamped_refused_and_timed_out() {
-        let mut g = CommandGate::new(Limits { max_forward: 1.0, max_reverse: 0.5, max_steer: 0.5 }, 0.2);
+        let mut g = gate();
         assert_eq!(g.output(0), (Actuation::default(), None), "stopped from the start, said by the first status");
-        assert_eq!(g.on_command(10 * MS, &cmd(0.5, 0.1)), None);
+        assert_eq!(g.on_command(10 * MS, WALL, &cmd(0.5, 0.1)), None);
         let (a, r) = g.output(20 * MS);
         assert_eq!((a, r.map(|r| r.code)), (Actuation { speed: 0.5, steer: 0.1 }, Some(BridgeStatus::Driving)));
-        assert_eq!(g.on_command(30 * MS, &cmd(3.0, 0.1)).map(|r| r.code), Some(BridgeStatus::Clamped));
+        assert_eq!(g.on_command(30 * MS, WALL, &cmd(3.0, 0.1)).map(|r| r.code), Some(BridgeStatus::Clamped));
         assert_eq!(g.output(40 * MS).0.speed, 1.0);
-        assert_eq!(g.on_command(50 * MS, &cmd(f64::NAN, 0.1)).map(|r| r.code), Some(BridgeStatus::CommandRejected));
+        assert_eq!(g.on_command(50 * MS, WALL, &cmd(f64::NAN, 0.1)).map(|r| r.code), Some(BridgeStatus::CommandRejected));
         assert_eq!(g.output(60 * MS).0.speed, 0.0, "a refused command stops the robot");
         let (a, r) = g.output(300 * MS);
         assert_eq!((a.speed, r.map(|r| r.code)), (0.0, Some(BridgeStatus::Stopped)), "silence: the watchdog stops it");

@@ -17,6 +17,7 @@
 
 pub mod any;
 pub mod bus;
+pub mod clock;
 pub mod local;
 pub mod message;
 pub mod node;
@@ -26,6 +27,7 @@ use std::fmt::Debug;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 pub use bus::{Bus, Pub, Sub};
+pub use clock::RemoteClock;
 pub use local::LocalBus;
 pub use merlin_interfaces::Topic;
 pub use message::Message;

@@ -142,6 +142,7 @@ fn run(a: &Args) -> Result<()> {
     let mut remote_goals: ZenohSubscriber<Goal> = zenoh.subscriber_on(&topics::GOAL.zenoh_key(&a.node.robot_id), false)?;
     let goal_pub: Pub<Goal> = local.publisher(&topics::GOAL)?;
     let teleop_key = format!("merlin/{}/teleop", a.node.robot_id);
+    let mut teleop_clock = merlin_bus::RemoteClock::default();
     let mut teleop: Option<(ZenohSubscriber<DriveCommand>, Pub<DriveCommand>)> =
         if a.allow_teleop { Some((zenoh.subscriber_on(&teleop_key, false)?, local.publisher(&topics::DRIVE)?)) } else { None };
     let imports = if a.import.is_empty() { "nothing".to_string() } else { a.import.join(",") };
@@ -181,8 +182,12 @@ fn run(a: &Args) -> Result<()> {
         if let Some((sub, publ)) = teleop.as_mut() {
             for _ in 0..64 {
                 match sub.receive() {
-                    Ok(Some(c)) => match c.validate(max_speed, robot.max_steer) {
-                        Ok(()) => node.check(publ.publish(&c)),
+                    Ok(Some(mut c)) => match c.validate(max_speed, robot.max_steer) {
+                        Ok(()) => {
+                            // the laptop's stamp on the robot's clock: the bridge drops what is stale
+                            c.header.stamp_ns = teleop_clock.map(c.header.stamp_ns, merlin_bus::node::now_ns());
+                            node.check(publ.publish(&c))
+                        }
                         Err(e) => node.status_always(Level::Warn, GatewayStatus::Rejected, &format!("teleop command rejected: {e}")),
                     },
                     Ok(None) => break,

@@ -66,6 +66,9 @@ enum Command {
         /// How many commands.
         #[arg(long)]
         count: u64,
+        /// Stamp each command this long [s] before it is sent: a burst that waited in a queue.
+        #[arg(long, default_value_t = 0.0)]
+        stamp_age: f64,
     },
     /// Publish `count` occupancy grids of `cells` cells on the map topic.
     PubGrid {
@@ -146,9 +149,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             println!("{}", serde_json::json!({ "sent": count, "topic": t.name }));
             Ok(ExitCode::SUCCESS)
         }
-        Command::PubDrive { speed, steer, rate, count } => {
+        Command::PubDrive { speed, steer, rate, count, stamp_age } => {
             if !(rate.is_finite() && rate > 0.0) {
                 anyhow::bail!("--rate: must be > 0, got {rate}");
+            }
+            if !(stamp_age.is_finite() && stamp_age >= 0.0) {
+                anyhow::bail!("--stamp-age: must be >= 0 [s], got {stamp_age}");
             }
             let node = Node::start("merlin-topic-drive", &cli.node)?;
             let p = node.bus.publisher::<DriveCommand>(&topics::DRIVE)?;
@@ -160,7 +166,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 if !node.running() {
                     break;
                 }
-                let header = stamp.next(Frame::BaseLink);
+                let mut header = stamp.next(Frame::BaseLink);
+                header.stamp_ns = header.stamp_ns.saturating_sub((stamp_age * 1e9) as u64);
                 last_stamp_ns = header.stamp_ns;
                 p.publish(&DriveCommand { header, speed, steer })?;
                 next += period;

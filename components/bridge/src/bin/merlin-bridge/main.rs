@@ -103,7 +103,11 @@ impl Commands {
         let now = self.epoch.elapsed().as_nanos() as u64;
         let (cmds, errors) = self.sub.drain();
         errors.iter().for_each(|e| node.report(e));
-        for r in cmds.iter().filter_map(|c| self.gate.on_command(now, c)) {
+        let wall = merlin_bus::node::now_ns();
+        for r in cmds.iter().filter_map(|c| self.gate.on_command(now, wall, c)) {
+            node.say(&r);
+        }
+        if let Some(r) = self.gate.stale_report() {
             node.say(&r);
         }
         let (out, report) = self.gate.output(now);
