@@ -252,6 +252,9 @@ pub enum ReplanReason {
     LeftManoeuvre = 1,
     /// It deviated again after as many manoeuvres as one trajectory may take.
     DeviatedAgain = 2,
+    /// It was told to drive and did not move (a wheel blocked by something neither the map nor
+    /// the range sensor holds).
+    Stuck = 3,
 }
 
 /// The tracker's request for a new trajectory from where the robot stands (stopped).

@@ -46,7 +46,7 @@ pub fn json_schema(payload: &str) -> Option<Value> {
         "ReplanRequest" => object(json!({
             "header": header(), "pose": pose(), "phi": number("steering angle [rad]"),
             "plan_id": integer("the trajectory given up"),
-            "reason": { "type": "string", "enum": ["no_manoeuvre", "left_manoeuvre", "deviated_again"] },
+            "reason": { "type": "string", "enum": ["no_manoeuvre", "left_manoeuvre", "deviated_again", "stuck"] },
             "attempt": integer("1 for the first request, more for its repetitions"),
         })),
         "ClearRequest" => object(json!({

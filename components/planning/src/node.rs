@@ -333,6 +333,16 @@ impl PlanningNode {
         }
         self.want(Why::TrackerAsked, r.header.stamp_ns);
         self.current = None;
+        // stuck against something unseen: the same way would be planned again; back up first
+        if r.reason == merlin_interfaces::ReplanReason::Stuck
+            && let Some(mut out) = self.back_up_stuck()
+        {
+            out.insert(
+                0,
+                status(Level::Warn, PlanningStatus::ReplanAsked, format!("tracker is stuck at ({:.2}, {:.2})", r.pose.x, r.pose.y), true),
+            );
+            return out;
+        }
         vec![status(
             Level::Warn,
             PlanningStatus::ReplanAsked,

@@ -92,6 +92,10 @@ pub struct ReplanConfig {
     pub heading: f64,
     /// A request unanswered this long is sent again [s].
     pub retry: f64,
+    /// Told to drive for this long [s] without moving `stuck_distance`: stuck, stop and ask.
+    pub stuck_after: f64,
+    /// See `stuck_after` [m].
+    pub stuck_distance: f64,
 }
 
 /// `[tracking.pure_pursuit]`: the pure-pursuit baselines.
@@ -184,6 +188,8 @@ impl TrackerConfig {
         positive(&mut e, "replan.cross_track", r.cross_track);
         positive(&mut e, "replan.heading", r.heading);
         positive(&mut e, "replan.retry", r.retry);
+        positive(&mut e, "replan.stuck_after", r.stuck_after);
+        positive(&mut e, "replan.stuck_distance", r.stuck_distance);
         if r.cross_track < c.cross_track {
             e.push(format!("tracking.replan.cross_track: {} is below correction.cross_track {}", r.cross_track, c.cross_track));
         }

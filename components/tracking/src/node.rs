@@ -226,6 +226,35 @@ mod tests {
     }
 
     #[test]
+    fn a_robot_told_to_drive_that_does_not_move_is_stuck_and_asks_for_a_replan() {
+        let mut n = node();
+        n.on_trajectory(straight(3));
+        // on the path, commanded forward, and never moving (a wheel against something unseen)
+        let mut asked = None;
+        for i in 0..200u64 {
+            let t = S + i * 20_000_000;
+            n.on_state(at(t, 0.0, 0.0));
+            let (cmd, a) = n.on_cycle(t, 0.02);
+            if let Some(r) = a.iter().find_map(|a| if let Action::Replan(r) = a { Some(*r) } else { None }) {
+                asked = Some((i, r, cmd));
+                break;
+            }
+        }
+        let (i, r, cmd) = asked.expect("a replan request");
+        assert_eq!((r.reason, cmd.speed), (merlin_interfaces::ReplanReason::Stuck, 0.0), "stopped, and why");
+        assert!((99..=102).contains(&i), "after the 2 s of stuck_after: cycle {i}");
+        // one that moves is not stuck
+        let mut n = node();
+        n.on_trajectory(straight(4));
+        for i in 0..200u64 {
+            let t = S + i * 20_000_000;
+            n.on_state(at(t, (i as f64 * 0.01).min(2.3), 0.0));
+            let (_, a) = n.on_cycle(t, 0.02);
+            assert!(!a.iter().any(|a| matches!(a, Action::Replan(_))), "moving: not stuck (cycle {i})");
+        }
+    }
+
+    #[test]
     fn a_deviation_without_a_manoeuvre_asks_for_a_replan_with_its_reason_and_again() {
         let mut n = node();
         n.on_trajectory(straight(7));

@@ -33,6 +33,9 @@ pub struct Tracker {
     cause: ReplanReason,
     /// Requests sent for the current replan (1 the first, more for repetitions).
     asks: u32,
+    /// Where the robot last made progress while told to drive, and the driving time since [s].
+    progress_at: Option<(f64, f64)>,
+    stalled: f64,
 }
 
 impl Tracker {
@@ -52,6 +55,8 @@ impl Tracker {
             reason: String::new(),
             cause: ReplanReason::default(),
             asks: 0,
+            progress_at: None,
+            stalled: 0.0,
         }
     }
 
@@ -88,7 +93,27 @@ impl Tracker {
         self.reason = reason;
         self.cause = cause;
         self.asks = 1;
+        (self.progress_at, self.stalled) = (None, 0.0);
         self.stop(steer, errors, true)
+    }
+
+    /// Stuck: told to drive for `stuck_after` seconds (counting the cycles whose command would
+    /// cover twice `stuck_distance` in that time: a creep towards the goal is not counted)
+    /// without moving `stuck_distance` from where it last made progress.
+    fn stuck(&mut self, x: f64, y: f64, speed: f64, dt: f64) -> Option<String> {
+        let r = self.cfg.replan;
+        if speed.abs() < 2.0 * r.stuck_distance / r.stuck_after {
+            return None;
+        }
+        let (px, py) = *self.progress_at.get_or_insert((x, y));
+        if (x - px).hypot(y - py) > r.stuck_distance {
+            (self.progress_at, self.stalled) = (Some((x, y)), 0.0);
+            return None;
+        }
+        self.stalled += dt;
+        (self.stalled >= r.stuck_after).then(|| {
+            format!("stuck: told to drive ({speed:.2} m/s) for {:.1} s and moved less than {:.2} m", self.stalled, r.stuck_distance)
+        })
     }
 
     fn beyond(errors: &Errors, cross_track: f64, heading: f64) -> bool {
@@ -107,6 +132,7 @@ impl Controller for Tracker {
         self.manoeuvre = None;
         self.feedback.reset();
         self.on_trajectory = 0;
+        (self.progress_at, self.stalled) = (None, 0.0);
     }
 
     fn phase(&self) -> Phase {
@@ -207,6 +233,9 @@ impl Controller for Tracker {
             None => &self.main,
         };
         let (speed, steer, errors) = self.feedback.control(&self.cfg.feedback, r, &self.vehicle, input);
+        if let Some(why) = self.stuck(x, y, speed, input.dt) {
+            return self.replan(phi, errors, ReplanReason::Stuck, why);
+        }
         Output { speed, steer, errors, phase: self.phase, replan: false, new_manoeuvre, index: self.main.index() }
     }
 }

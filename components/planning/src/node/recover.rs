@@ -81,6 +81,23 @@ impl PlanningNode {
         out
     }
 
+    /// The robot is stuck (the tracker says so): a back-up along the path driven, counted as a
+    /// recovery of the goal, then the replan from its end; `None` when it cannot back up (the
+    /// replan goes ahead from where it stands).
+    pub(super) fn back_up_stuck(&mut self) -> Option<Vec<Action>> {
+        if self.used >= self.s.recovery.max_per_goal {
+            return None;
+        }
+        let head = "the tracker is stuck".to_string();
+        let (start, goal) = (*self.states.back()?, self.goal?);
+        let checker = self.newest_planner()?.checker().clone();
+        let (why, trigger_ns) = (Why::TrackerAsked, start.header.stamp_ns);
+        let j = Job { kind: JobKind::Plan, goal, seed: 0, why, trigger_ns, start, checker };
+        let out = self.run_step(Step::BackUp, &j, &head).ok()?;
+        self.used += 1;
+        Some(out)
+    }
+
     /// Starts recovery `step`, or says why it cannot run here.
     fn run_step(&mut self, step: Step, j: &Job, head: &str) -> Result<Vec<Action>, String> {
         let cfg = self.s.recovery.clone();

@@ -301,6 +301,32 @@ fn a_door_as_narrow_as_the_robot_with_its_margins_is_squeezed_through_slowly() {
 }
 
 #[test]
+fn a_stuck_robot_backs_up_along_the_path_driven_before_the_replan() {
+    let mut n = ready();
+    for i in 0..=50 {
+        n.on_state(state(210 + i, 0.5 + i as f64 * 0.01, 3.0, 0.5));
+    }
+    n.on_goal(goal(300, 8.0, 3.0));
+    n.on_state(state(310, 1.0, 3.0, 0.0));
+    let s = search(n.on_tick()).expect("the search");
+    assert!(published(&n.on_search_done(run(&s), 0.1)).is_some(), "a way to the goal");
+    let r = ReplanRequest { header: header(400), plan_id: 1, reason: ReplanReason::Stuck, attempt: 1, ..Default::default() };
+    let out = n.on_replan(r);
+    assert_eq!(codes(&out), [PlanningStatus::ReplanAsked, PlanningStatus::RecoverBackUp]);
+    let back = published(&out).expect("the back-up");
+    assert!(back.info.recovery && back.points.iter().all(|p| p.v < 0.0), "a reverse, marked as a recovery");
+    assert!(n.on_tick().is_empty(), "the replan waits for the back-up's end");
+    // any other request replans at once
+    let mut n = ready();
+    n.on_goal(goal(300, 8.0, 3.0));
+    n.on_state(state(310, 1.0, 3.0, 0.0));
+    let s = search(n.on_tick()).unwrap();
+    n.on_search_done(run(&s), 0.1);
+    let r = ReplanRequest { reason: ReplanReason::NoManoeuvre, ..r };
+    assert_eq!(codes(&n.on_replan(r)), [PlanningStatus::ReplanAsked]);
+}
+
+#[test]
 fn a_recovery_that_cannot_run_is_skipped_with_its_reason() {
     let mut st = settings();
     st.robot.reverse = false;
