@@ -409,7 +409,7 @@ fn a_burst_of_stale_drive_commands_moves_the_robot_not_at_all() {
     drive(&["--count", "10000", "--rate", "10000", "--stamp-age", "1.0"]);
     std::thread::sleep(Duration::from_millis(500));
     let x1 = x_now();
-    let said: Vec<String> = statuses.try_iter().filter(|l| l.contains("StaleCommands") || l.contains("dropped: stamped")).collect();
+    let said: Vec<String> = statuses.try_iter().filter(|l| l.contains("dropped: stamped")).collect();
     assert!((x1 - x0).abs() < 1e-6, "the stale burst moved the robot by {:.4} m", x1 - x0);
     assert!(!said.is_empty(), "the bridge said it dropped them");
     // the same commands fresh: the robot drives (the bridge heard the topic all along)

@@ -88,13 +88,19 @@ impl MotorController {
 
     /// A line from the bridge at time `t` [s]: the reply.
     pub fn on_line(&mut self, t: f64, line: &str) -> FromController {
-        let frame = match ToController::decode(line) {
-            Ok(f) => f,
-            Err(e) => return FromController::Error { code: 1, text: e.reason },
-        };
+        match ToController::decode(line) {
+            Ok(frame) => self.on_frame(t, frame),
+            Err(e) => FromController::Error { code: 1, text: e.reason },
+        }
+    }
+
+    /// A frame (a line decoded) from the bridge at time `t` [s]: the reply.
+    pub fn on_frame(&mut self, t: f64, frame: ToController) -> FromController {
         let seq = frame.seq();
-        if self.last_seq.is_some_and(|last| seq <= last) && !self.link_lost {
-            let last = self.last_seq.unwrap_or_default();
+        if let Some(last) = self.last_seq
+            && seq <= last
+            && !self.link_lost
+        {
             return FromController::Error { code: 3, text: format!("sequence {seq} is not above {last}: refused") };
         }
         self.last_seq = Some(seq);

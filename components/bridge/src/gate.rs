@@ -19,46 +19,44 @@ pub struct CommandGate {
     watchdog: Watchdog,
     stopped: bool,
     max_age_ns: i128,
-    /// Stale commands dropped: in all, since the last report, and the oldest of those [ns].
-    stale: u64,
-    stale_unsaid: u64,
-    stale_oldest_ns: i128,
+    stale: Stale,
+}
+
+/// Stale commands dropped: in all, since the last report, and the farthest from the bridge's
+/// clock of those [ns].
+#[derive(Debug, Clone, Default)]
+struct Stale {
+    all: u64,
+    unsaid: u64,
+    farthest_ns: i128,
 }
 
 impl CommandGate {
     /// A gate with `limits` and a watchdog of `cmd_timeout` seconds (checked by the process).
     pub fn new(limits: Limits, cmd_timeout: f64) -> Self {
         let timeout_ns = (cmd_timeout * 1e9) as u64;
-        let (stale, stale_unsaid, stale_oldest_ns) = (0, 0, 0);
-        Self {
-            limits,
-            watchdog: Watchdog::new(timeout_ns),
-            stopped: true,
-            max_age_ns: timeout_ns as i128,
-            stale,
-            stale_unsaid,
-            stale_oldest_ns,
-        }
+        Self { limits, watchdog: Watchdog::new(timeout_ns), stopped: true, max_age_ns: timeout_ns as i128, stale: Stale::default() }
     }
 
     /// Stale commands dropped so far.
     pub fn stale_dropped(&self) -> u64 {
-        self.stale
+        self.stale.all
     }
 
     /// The report of the stale commands dropped since the last one, if any.
     pub fn stale_report(&mut self) -> Option<Report<BridgeStatus>> {
-        if self.stale_unsaid == 0 {
+        let s = &mut self.stale;
+        if s.unsaid == 0 {
             return None;
         }
         let reason = format!(
             "{} drive command(s) dropped: stamped up to {:.3} s from the bridge's clock, beyond cmd_timeout {:.3} s ({} in all)",
-            self.stale_unsaid,
-            self.stale_oldest_ns as f64 * 1e-9,
+            s.unsaid,
+            s.farthest_ns as f64 * 1e-9,
             self.max_age_ns as f64 * 1e-9,
-            self.stale
+            s.all
         );
-        (self.stale_unsaid, self.stale_oldest_ns) = (0, 0);
+        (s.unsaid, s.farthest_ns) = (0, 0);
         Some(Report::always(Level::Warn, BridgeStatus::StaleCommands, reason))
     }
 
@@ -72,9 +70,10 @@ impl CommandGate {
     pub fn on_command(&mut self, now_ns: u64, wall_ns: u64, c: &DriveCommand) -> Option<Report<BridgeStatus>> {
         let age = wall_ns as i128 - c.header.stamp_ns as i128;
         if age.abs() > self.max_age_ns {
-            self.stale += 1;
-            self.stale_unsaid += 1;
-            self.stale_oldest_ns = self.stale_oldest_ns.max(age.abs());
+            let s = &mut self.stale;
+            s.all += 1;
+            s.unsaid += 1;
+            s.farthest_ns = s.farthest_ns.max(age.abs());
             return None;
         }
         let a = self.limits.clamp(c.speed, c.steer);

@@ -60,6 +60,13 @@ pub struct Settings {
     pub recovery: RecoveryConfig,
 }
 
+impl Settings {
+    /// The safety margin [m] the squeeze recovery keeps: the robot's own, without the extra.
+    pub fn squeeze_margin(&self) -> f64 {
+        (self.robot.safety_margin - self.extra_margin).max(0.0)
+    }
+}
+
 /// What the process must do.
 #[derive(Debug)]
 pub enum Action {
@@ -333,17 +340,7 @@ impl PlanningNode {
         }
         self.want(Why::TrackerAsked, r.header.stamp_ns);
         self.current = None;
-        // stuck against something unseen: the same way would be planned again; back up first
-        if r.reason == merlin_interfaces::ReplanReason::Stuck
-            && let Some(mut out) = self.back_up_stuck()
-        {
-            out.insert(
-                0,
-                status(Level::Warn, PlanningStatus::ReplanAsked, format!("tracker is stuck at ({:.2}, {:.2})", r.pose.x, r.pose.y), true),
-            );
-            return out;
-        }
-        vec![status(
+        let asked = status(
             Level::Warn,
             PlanningStatus::ReplanAsked,
             format!(
@@ -351,7 +348,10 @@ impl PlanningNode {
                 r.pose.x, r.pose.y, r.reason, r.attempt, r.plan_id
             ),
             true,
-        )]
+        );
+        // stuck against something unseen: the same way would be planned again; back up first
+        let backed_up = if r.reason == merlin_interfaces::ReplanReason::Stuck { self.back_up_stuck() } else { None };
+        std::iter::once(asked).chain(backed_up.into_iter().flatten()).collect()
     }
 
     /// Once per cycle: starts the search that is wanted when the map and the state it needs are
@@ -541,7 +541,7 @@ impl PlanningNode {
 /// process's extra margin, its speeds at most the recovery's `squeeze_speed`.
 fn squeezed(p: &Planner, s: &Settings) -> Option<Planner> {
     let mut robot = p.robot().clone();
-    robot.safety_margin = (robot.safety_margin - s.extra_margin).max(0.0);
+    robot.safety_margin = s.squeeze_margin();
     robot.v_max = robot.v_max.min(s.recovery.squeeze_speed).max(robot.v_min);
     robot.v_reverse_max = Some(robot.reverse_speed().min(robot.v_max));
     let checker = CollisionChecker::new(p.checker().world().clone(), robot.collision_footprint());

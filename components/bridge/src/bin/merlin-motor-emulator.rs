@@ -17,6 +17,7 @@ use std::time::{Duration, Instant};
 use clap::Parser;
 use merlin_bridge::controller::{ControllerConfig, Happened, MotorController};
 use merlin_bridge::serial::{FromController, ToController};
+use merlin_bus::node::now_ns;
 
 /// Emulate MERLIN's motor controller on a pseudo-terminal.
 #[derive(Parser, Debug)]
@@ -73,11 +74,6 @@ fn open_pty() -> std::io::Result<(File, String, File)> {
     }
 }
 
-/// The wall clock [ns since the Unix epoch], for comparing with stamps on the bus.
-fn unix_ns() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
-}
-
 fn main() -> ExitCode {
     let args = Args::parse();
     let (mut pty, path, _slave) = match open_pty() {
@@ -107,26 +103,23 @@ fn main() -> ExitCode {
             let line: Vec<u8> = pending.drain(..=i).collect();
             let line = String::from_utf8_lossy(&line).to_string();
             let t = t0.elapsed().as_secs_f64();
-            let (t_ms, unix_ns) = ((t * 1000.0) as u64, unix_ns());
-            let reply = controller.on_line(t, &line);
-            let refused = match &reply {
-                FromController::Error { code, text } => Some(serde_json::json!({"code": code, "reason": text})),
-                _ => None,
+            let (frame, reply) = match ToController::decode(&line) {
+                Ok(frame) => (Ok(frame.clone()), controller.on_frame(t, frame)),
+                Err(e) => (Err(e.reason.clone()), FromController::Error { code: 1, text: e.reason }),
             };
-            let said = match ToController::decode(&line) {
+            let mut said = match frame {
                 Ok(ToController::Drive { seq, cmd }) => {
                     serde_json::json!({"kind": "drive", "seq": seq, "speed": cmd.speed, "steer": cmd.steer})
                 }
                 Ok(ToController::Stop(seq)) => serde_json::json!({"kind": "stop", "seq": seq}),
                 Ok(ToController::EStop(seq)) => serde_json::json!({"kind": "estop", "seq": seq}),
                 Ok(ToController::Release(seq)) => serde_json::json!({"kind": "release", "seq": seq}),
-                Err(e) => serde_json::json!({"kind": "bad_line", "reason": e.reason}),
+                Err(reason) => serde_json::json!({"kind": "bad_line", "reason": reason}),
             };
-            let mut said = said;
-            said["t_ms"] = t_ms.into();
-            said["unix_ns"] = unix_ns.into();
-            if let Some(r) = refused {
-                said["refused"] = r;
+            said["t_ms"] = ((t * 1000.0) as u64).into();
+            said["unix_ns"] = now_ns().into();
+            if let FromController::Error { code, text } = &reply {
+                said["refused"] = serde_json::json!({"code": code, "reason": text});
             }
             println!("{said}");
             let _ = pty.write_all(reply.encode().as_bytes());
@@ -139,13 +132,13 @@ fn main() -> ExitCode {
             Some(Happened::LinkLost { silent }) => {
                 println!(
                     "{}",
-                    serde_json::json!({"kind": "link_lost", "silent_s": silent, "speed": speed_before, "t_ms": (t * 1000.0) as u64, "unix_ns": unix_ns()})
+                    serde_json::json!({"kind": "link_lost", "silent_s": silent, "speed": speed_before, "t_ms": (t * 1000.0) as u64, "unix_ns": now_ns()})
                 );
                 let e = FromController::Error { code: 2, text: format!("link lost: no valid frame for {silent:.3} s; braking") };
                 let _ = pty.write_all(e.encode().as_bytes());
             }
             Some(Happened::AtRest) => {
-                println!("{}", serde_json::json!({"kind": "at_rest", "t_ms": (t * 1000.0) as u64, "unix_ns": unix_ns()}));
+                println!("{}", serde_json::json!({"kind": "at_rest", "t_ms": (t * 1000.0) as u64, "unix_ns": now_ns()}));
             }
             None => {}
         }

@@ -88,14 +88,32 @@ impl PlanningNode {
         if self.used >= self.s.recovery.max_per_goal {
             return None;
         }
-        let head = "the tracker is stuck".to_string();
-        let (start, goal) = (*self.states.back()?, self.goal?);
-        let checker = self.newest_planner()?.checker().clone();
-        let (why, trigger_ns) = (Why::TrackerAsked, start.header.stamp_ns);
-        let j = Job { kind: JobKind::Plan, goal, seed: 0, why, trigger_ns, start, checker };
-        let out = self.run_step(Step::BackUp, &j, &head).ok()?;
+        let out = self.back_up("the tracker is stuck").ok()?;
         self.used += 1;
         Some(out)
+    }
+
+    /// The back-up step: a reverse along the path driven, published as a manoeuvre, or why not.
+    fn back_up(&mut self, head: &str) -> Result<Vec<Action>, String> {
+        if !self.s.robot.reverse {
+            return Err("the robot cannot reverse".into());
+        }
+        let here = self.states.back().copied().ok_or("no state")?;
+        // the robot's real footprint stood on every pose of the path driven a moment ago: what
+        // may block it now is a finding since, not the safety margin (the path passed within it
+        // where the tracker cut a corner or a door is tight)
+        let world = self.newest_planner().ok_or("no map")?.checker().world().clone();
+        let checker = CollisionChecker::new(world, self.s.robot.footprint);
+        let cfg = &self.s.recovery;
+        let speed = cfg.back_up_speed.min(self.s.robot.reverse_speed());
+        let samples = self
+            .driven
+            .back_up(&here, cfg.back_up, speed, &checker)
+            .ok_or("no path driven behind the robot that its real footprint still fits")?;
+        let length: f64 = samples.windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum();
+        self.plan_id += 1;
+        let what = format!("{head}: backing up {length:.2} m along the path driven");
+        Ok(self.manoeuvre(samples, checker, PlanningStatus::RecoverBackUp, what))
     }
 
     /// Starts recovery `step`, or says why it cannot run here.
@@ -111,7 +129,7 @@ impl PlanningNode {
                 }
                 self.recovering = Some(Recovering::Squeeze);
                 self.retry_from = Some(j.start);
-                let (margin, speed) = (self.s.robot.safety_margin - self.s.extra_margin, cfg.squeeze_speed);
+                let (margin, speed) = (self.s.squeeze_margin(), cfg.squeeze_speed);
                 let reason = format!(
                     "{head}: searching again without the extra margin of {:.3} m (margin {margin:.3} m), at most {speed} m/s",
                     self.s.extra_margin
@@ -138,25 +156,7 @@ impl PlanningNode {
                 let reason = format!("{head}: waiting {:.1} s before searching again", cfg.wait);
                 Ok(vec![status(Level::Warn, PlanningStatus::RecoverWait, reason, true)])
             }
-            Step::BackUp => {
-                if !self.s.robot.reverse {
-                    return Err("the robot cannot reverse".into());
-                }
-                // the robot's real footprint stood on every pose of the path driven a moment
-                // ago: what may block it now is a finding since, not the safety margin (the path
-                // passed within it where the tracker cut a corner or a door is tight)
-                let world = self.newest_planner().ok_or("no map")?.checker().world().clone();
-                let checker = CollisionChecker::new(world, self.s.robot.footprint);
-                let speed = cfg.back_up_speed.min(self.s.robot.reverse_speed());
-                let samples = self
-                    .driven
-                    .back_up(&here, cfg.back_up, speed, &checker)
-                    .ok_or("no path driven behind the robot that its real footprint still fits")?;
-                let length: f64 = samples.windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum();
-                self.plan_id += 1;
-                let what = format!("{head}: backing up {length:.2} m along the path driven");
-                Ok(self.manoeuvre(samples, checker, PlanningStatus::RecoverBackUp, what))
-            }
+            Step::BackUp => self.back_up(head),
             Step::Turn => {
                 let (x, y, theta) = (here.pose.x, here.pose.y, here.pose.theta);
                 let (goal, planner) = self.turn_goal(&here, j.goal.pose)?;
