@@ -378,6 +378,86 @@ fn the_motor_controller_brakes_by_itself_when_the_bridge_is_killed_at_full_speed
 }
 
 #[test]
+fn merlin_estop_brakes_the_motor_controller_and_teleop_overrides_the_tracker_until_its_dead_man() {
+    // the tracker's stream (pub-drive on drive) at 1 m/s throughout; an e-stop 1.5 s in, its
+    // release a second later, then half a second of teleop at -0.3 m/s
+    let p = prefix("serial-estop");
+    let (lines, _emu, _bridge) = serial_bridge(&p);
+    let topic = common::bin("merlin-bus", "merlin-topic");
+    let (echo, estops) = spawn_lines(Command::new(&topic).args(["--prefix", &p, "echo", "estop", "--timeout", "20"]));
+    let _echo = Guard(Some(echo));
+    std::thread::sleep(Duration::from_millis(500));
+    let _tracker = Guard(Some(
+        Command::new(&topic).args(["--prefix", &p, "pub-drive", "--speed", "1.0", "--count", "300"]).stdout(Stdio::null()).spawn().unwrap(),
+    ));
+    let estop = |extra: &[&str]| {
+        let out = Command::new(common::merlin_bin()).args(["estop", "--prefix", &p]).args(extra).output().unwrap();
+        assert!(
+            out.status.success(),
+            "merlin estop {extra:?}: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).trim().to_string()
+    };
+    std::thread::sleep(Duration::from_millis(1500));
+    let said = estop(&["--reason", "a person in the way"]);
+    assert!(said.contains("e-stop engaged by estop: a person in the way"), "{said}");
+    std::thread::sleep(Duration::from_millis(1000));
+    let said = estop(&["--release", "--reason", "the way is clear"]);
+    assert!(said.contains("released by estop: the way is clear"), "{said}");
+    std::thread::sleep(Duration::from_millis(500));
+    let out =
+        Command::new(&topic).args(["--prefix", &p, "pub-drive", "--topic", "teleop", "--speed", "-0.3", "--count", "25"]).output().unwrap();
+    assert!(out.status.success());
+    std::thread::sleep(Duration::from_millis(500));
+    let stop_stamp = serde_json::from_str::<Value>(&estops.recv_timeout(Duration::from_secs(1)).expect("the e-stop on the bus")).unwrap()
+        ["header"]["stamp_ns"]
+        .as_u64()
+        .unwrap();
+    let frames: Vec<Value> = lines.try_iter().map(|l| serde_json::from_str(&l).unwrap()).collect();
+    let kind = |v: &Value| v["kind"].as_str().unwrap().to_string();
+    assert!(!frames.iter().any(|v| kind(v) == "bad_line"), "every line read");
+    let first = |k: &str, from: usize| frames.iter().skip(from).position(|v| kind(v) == k).map(|i| i + from);
+    let e = first("estop", 0).expect("the bridge sent e-stop frames");
+    assert!(frames[..e].iter().any(|v| kind(v) == "drive" && v["speed"] == 1.0), "driving before the stop");
+    let rest = first("at_rest", e).expect("at rest after the e-stop");
+    let stopped = (frames[rest]["unix_ns"].as_u64().unwrap() - stop_stamp) as f64 * 1e-9;
+    let r = first("release", e).expect("a release frame");
+    assert!(rest < r, "at rest before the release");
+    let held: Vec<String> = frames[e..r].iter().map(kind).filter(|k| k != "at_rest").collect();
+    assert!(held.iter().all(|k| k == "estop"), "nothing but e-stop frames while held: {:?}", held.iter().find(|k| *k != "estop"));
+    let last_teleop =
+        serde_json::from_str::<Value>(String::from_utf8_lossy(&out.stdout).trim()).unwrap()["last_stamp_ns"].as_u64().unwrap();
+    let speeds: Vec<(u64, f64)> =
+        frames[r..].iter().filter(|v| kind(v) == "drive").map(|v| (v["unix_ns"].as_u64().unwrap(), v["speed"].as_f64().unwrap())).collect();
+    let teleop_from = speeds.iter().position(|s| s.1 == -0.3).expect("teleop drove");
+    assert!(speeds[..teleop_from].iter().any(|s| s.1 == 1.0), "the tracker's commands drove again after the release");
+    let teleop_to = speeds.iter().rposition(|s| s.1 == -0.3).unwrap();
+    assert!(speeds[teleop_from..=teleop_to].iter().all(|s| s.1 == -0.3), "the tracker waits while teleop is fresh");
+    let back = speeds.get(teleop_to + 1).expect("the tracker's commands after teleop");
+    let handed_back = (back.0 - last_teleop) / 1_000_000;
+    println!("e-stop: at rest {stopped:.3} s after it was sent; teleop handed back {handed_back} ms after its last command");
+    assert!(stopped <= 0.3, "at rest {stopped:.3} s after the e-stop was sent (at most 0.3 s)");
+    assert_eq!(back.1, 1.0);
+    assert!((150..=300).contains(&handed_back), "the dead-man of 0.2 s: {handed_back} ms");
+}
+
+#[test]
+fn an_estop_mid_run_stops_the_robot_holds_it_and_the_goal_is_reached_after_the_release() {
+    let (code, v, stderr) = run("estop", &["--estop", "3,2"]);
+    assert_reached("estop", code, &v, &stderr);
+    let e = &v["estop"];
+    println!("e-stop drill: {e}");
+    let stopped = e["stopped_after_s"].as_f64().expect("at rest after the stop");
+    assert!(stopped <= 0.3, "at rest {stopped:.3} s after the e-stop (at most 0.3 s)");
+    assert!(e["moved_while_held_m"].as_f64().unwrap() < 1e-3 && e["fastest_while_held"].as_f64().unwrap() < 0.01, "{e}");
+    assert_eq!(e["released"], true);
+    assert!(e["moving_again_after_s"].as_f64().is_some_and(|t| t < 2.0), "drove on after the release: {e}");
+    assert!(stderr.contains("bridge: e-stop engaged by run") && stderr.contains("tracking: e-stop engaged by run"), "both held");
+}
+
+#[test]
 fn a_burst_of_stale_drive_commands_moves_the_robot_not_at_all() {
     // the sim bridge alone; 10,000 commands at 1 m/s stamped 1 s ago (what a queue releases
     // after a stall), then fresh ones: only those move it
@@ -435,28 +515,42 @@ fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
         );
     let graph_path = dir.path().join("graph.toml");
     std::fs::write(&graph_path, graph).unwrap();
-    let mut launch = Guard(Some(
-        Command::new(common::merlin_bin())
-            .current_dir(common::root())
-            .args(["launch", graph_path.to_str().unwrap(), "--log-dir", dir.path().join("logs").to_str().unwrap()])
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    ));
+    let logs = dir.path().join("logs");
+    let launch_cmd = || {
+        let mut c = Command::new(common::merlin_bin());
+        c.current_dir(common::root()).args(["launch", graph_path.to_str().unwrap(), "--log-dir", logs.to_str().unwrap()]);
+        c
+    };
+    let mut launch = Guard(Some(launch_cmd().stderr(Stdio::piped()).spawn().unwrap()));
     // every node of the file says it lives
     let seen = heartbeat_pids(&p, 6);
     // the five nodes of the file, and the supervisor's own node (it hears the heartbeats)
     assert_eq!(seen.keys().cloned().collect::<Vec<_>>(), ["bridge", "gateway", "launch", "mapping", "planning", "tracking"]);
+    // a second graph on the prefix is refused, naming the holder, and starts nothing
+    let second = launch_cmd().output().unwrap();
+    let said = String::from_utf8_lossy(&second.stderr);
+    let holder = launch.0.as_ref().unwrap().id();
+    assert!(!second.status.success() && said.contains(&format!("pid {holder}")), "the second launch: {said}");
+    assert_eq!(heartbeat_pids(&p, 6), seen, "the same processes, none more");
     // Ctrl-C: every node stops, the supervisor exits 0
     let child = launch.take();
     // SAFETY: kill(2) with SIGINT on the launch process this test started.
     assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let alive = merlin_launch::procfs::running;
     for (node, pid) in &seen {
-        // SAFETY: signal 0 only asks whether the process exists.
-        let alive = unsafe { libc::kill(*pid as libc::pid_t, 0) } == 0;
-        assert!(!alive, "{node} (pid {pid}) still runs after merlin launch stopped");
+        assert!(!alive(*pid), "{node} (pid {pid}) still runs after merlin launch stopped");
+    }
+    // again (the prefix free once more), and SIGKILL: no node alive a second later
+    let mut launch = Guard(Some(launch_cmd().stderr(Stdio::null()).spawn().unwrap()));
+    let seen = heartbeat_pids(&p, 6);
+    let mut child = launch.take();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    std::thread::sleep(Duration::from_secs(1));
+    for (node, pid) in seen.iter().filter(|(n, _)| *n != "launch") {
+        assert!(!alive(*pid), "{node} (pid {pid}) still runs 1 s after merlin launch was SIGKILLed");
     }
 }
 
@@ -709,6 +803,18 @@ fn over_tls_a_monitor_sees_the_robot_only_the_operator_steers_it_and_strangers_g
         .output()
         .unwrap();
     assert!(!intruder.status.success(), "an untrusted operator certificate saw the robot's state");
+    // e-stops over the network: the monitor's never arrives; the operator's, and its release,
+    // are acknowledged by the robot's bridge (its status forwarded back)
+    let estop = |config: &std::path::Path, extra: &[&str]| {
+        Command::new(common::merlin_bin()).args(["estop", "--wait", "6"]).args(extra).args(as_peer(config)).output().unwrap()
+    };
+    let denied = estop(&dir.join("monitor.json5"), &["--reason", "monitor"]);
+    assert!(!denied.status.success(), "a monitor's e-stop was acknowledged: {}", String::from_utf8_lossy(&denied.stdout));
+    let engaged = estop(&dir.join("operator.json5"), &["--reason", "operator stop"]);
+    let said = String::from_utf8_lossy(&engaged.stdout);
+    assert!(engaged.status.success() && said.contains("bridge: e-stop engaged by estop: operator stop"), "{said}");
+    let released = estop(&dir.join("operator.json5"), &["--release", "--reason", "operator go"]);
+    assert!(released.status.success(), "the operator's release: {}", String::from_utf8_lossy(&released.stderr));
     // the operator's goal is accepted and driven to
     let accepted = goal(&dir.join("operator.json5"), "11.2,15.2,0");
     assert!(accepted.status.success(), "the operator's goal: {}", String::from_utf8_lossy(&accepted.stderr));
@@ -717,6 +823,7 @@ fn over_tls_a_monitor_sees_the_robot_only_the_operator_steers_it_and_strangers_g
     let v: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap_or_else(|e| panic!("{e}\n{stderr}"));
     assert_reached("the operator's goal over TLS", out.status.code().unwrap_or(-1), &v, &stderr);
     assert!(!stderr.contains("(5.00, 3.00"), "a denied goal reached the robot: {stderr}");
+    assert!(!stderr.contains("e-stop engaged by estop: monitor"), "a denied e-stop reached the robot");
 }
 
 /// The pid of every node of graph `prefix` by its heartbeats, once `nodes` of them were heard.
@@ -784,11 +891,8 @@ fn the_local_bus_is_private_to_the_user_that_runs_the_graph() {
     run.kill().unwrap();
     run.wait().unwrap();
     let alive = merlin_launch::procfs::running;
-    let deadline = Instant::now() + Duration::from_secs(5);
-    while pids.values().any(|&pid| alive(pid)) && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    std::thread::sleep(Duration::from_secs(1));
     for (node, pid) in &pids {
-        assert!(!alive(*pid), "{node} (pid {pid}) outlived its killed supervisor");
+        assert!(!alive(*pid), "{node} (pid {pid}) still runs 1 s after its supervisor was SIGKILLed");
     }
 }

@@ -9,7 +9,8 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::messages::{
-    ClearRequest, DriveCommand, Goal, Grid, Heartbeat, PlanTree, ReplanRequest, Scan, Status, TrackingState, Trajectory, VehicleState,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, Heartbeat, PlanTree, ReplanRequest, Scan, Status, TrackingState, Trajectory,
+    VehicleState,
 };
 
 fn cbor<T: Serialize>(m: &T) -> Vec<u8> {
@@ -58,6 +59,9 @@ pub fn cbor_message(data: &[u8]) {
         let _ = m.validate();
     });
     one::<ClearRequest>(data, |m| {
+        let _ = m.validate();
+    });
+    one::<EStop>(data, |m| {
         let _ = m.validate();
     });
     one::<TrackingState>(data, |_| {});

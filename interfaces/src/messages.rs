@@ -121,6 +121,22 @@ pub struct Status {
     pub reason: Reason,
 }
 
+/// An emergency stop: engaged by anyone (`merlin estop`, the operator's gateway, the tracker's
+/// own safety check), latched by the bridge until a release, which must give a reason. The
+/// topic keeps the last one, so a restarted bridge comes up as it was left.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+pub struct EStop {
+    /// Stamp, sequence, frame (`base_link`).
+    pub header: Header,
+    /// `true`: stop now and stay stopped; `false`: release the latch.
+    pub engaged: bool,
+    /// Who sent it (`estop`, `gateway`, `tracking`, ...).
+    pub source: NodeName,
+    /// Why, for a person (required).
+    pub reason: Reason,
+}
+
 /// A node's sign of life, published at a fixed rate.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend)]

@@ -66,6 +66,10 @@ pub fn json_schema(payload: &str) -> Option<Value> {
             "along": number("along-track error [m]"), "index": integer("reference point"),
             "corrections": integer("manoeuvres so far"), "replans": integer("replans asked so far"),
         })),
+        "EStop" => object(json!({
+            "header": header(), "engaged": { "type": "boolean", "description": "true: stop and stay stopped; false: release" },
+            "source": string("who sent it"), "reason": string("why, for a person (required)"),
+        })),
         "Heartbeat" => object(json!({ "header": header(), "node": string("the node"), "pid": integer("its process id") })),
         "Grid" => object(json!({
             "info": object(json!({
@@ -176,6 +180,7 @@ mod tests {
         check("ClearRequest", &ClearRequest { header: h, x: 1.0, y: 2.0, radius: 2.0 });
         check("Status", &Status { header: h, node: text("planning"), level: Level::Warn, code: 3, reason: text("why") });
         check("TrackingState", &TrackingState { header: h, phase: TrackingPhase::Correcting, stage: 2, ..Default::default() });
+        check("EStop", &EStop { header: h, engaged: true, source: text("estop"), reason: text("a person in the way") });
         check("Heartbeat", &Heartbeat { header: h, node: text("bridge"), pid: 42 });
         check("Grid", &Grid { info: GridHeader { width: 2, height: 1, resolution: 0.1, ..Default::default() }, cells: vec![-1, 100] });
         check(

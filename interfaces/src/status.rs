@@ -70,6 +70,11 @@ status_codes! {
         ControllerError = 3: "the motor controller (serial) reported an error or cannot be reached",
         Pushed = 4: "sim: the rover was pushed (--push)",
         StateNotSaved = 5: "sim: the rover's state file cannot be written",
+        Teleop = 6: "an operator's teleop commands drive the robot (the tracker's wait)",
+        TeleopEnded = 7: "teleop ended (no teleop command within the 0.2 s dead-man): the tracker's commands again",
+        EStopReleased = 8: "the e-stop was released (with a reason): fresh commands drive again",
+        EStopped = 22: "e-stop engaged: the actuators get nothing until a release with a reason (latched)",
+        EStopRejected = 23: "an e-stop message was refused (no reason or source): an engage still stops the robot",
         CommandRejected = 20: "a drive command was refused (not finite): stopping",
         StaleCommands = 21: "drive commands stamped longer ago than cmd_timeout (or ahead of the bridge's clock) were dropped",
     }
@@ -122,8 +127,10 @@ status_codes! {
         Reached = 2: "the goal is reached: stopped",
         Holding = 3: "holding still: the planner replans",
         ReplanAsked = 4: "stopped and asked for a replan (stage 3)",
+        EStopEngaged = 22: "the robot ran away from its commands (moving while told to stop, or faster than allowed): e-stop engaged",
         OdometryStale = 5: "odometry stale: stopped",
         Correcting = 6: "driving a manoeuvre back onto the trajectory (stage 2)",
+        EStopHeld = 7: "an e-stop holds: commands of zero until it is released",
         TrajectoryRejected = 20: "a trajectory was refused: holding",
         MapRejected = 21: "a map was refused: manoeuvres are checked against the previous one",
     }
@@ -134,6 +141,7 @@ status_codes! {
     GatewayStatus for ["gateway"] {
         Forwarding = 0: "forwarding to Zenoh",
         GoalAccepted = 10: "a remote goal was accepted and passed on",
+        EStopPassedOn = 11: "a remote e-stop (or its release) was passed on to the bridge",
         Rejected = 20: "a remote goal or teleop command was refused",
     }
 }

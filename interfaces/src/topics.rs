@@ -184,6 +184,23 @@ pub const DRIVE: Topic = Topic {
     initial_slice_len: 0,
     qos: qos(0, 256, Reliability::BestEffort, Priority::Control),
 };
+/// Drive commands of an operator (teleop through the gateway, `merlin-topic pub-drive --topic
+/// teleop`): they take precedence over the tracker's while fresh (the bridge's dead-man).
+pub const TELEOP: Topic = Topic {
+    name: "teleop",
+    producer: "operator",
+    payload: "DriveCommand",
+    initial_slice_len: 0,
+    qos: qos(0, 256, Reliability::BestEffort, Priority::Control),
+};
+/// Emergency stops and their releases; the last one is kept, so the latch outlives a restart.
+pub const ESTOP: Topic = Topic {
+    name: "estop",
+    producer: "operator",
+    payload: "EStop",
+    initial_slice_len: 0,
+    qos: qos(1, 64, Reliability::Reliable, Priority::Control),
+};
 /// Requests of the tracker for a replan from where the robot stands, with the reason.
 pub const REPLAN: Topic = Topic {
     name: "replan",
@@ -226,8 +243,9 @@ pub const HEARTBEAT: Topic = Topic {
 };
 
 /// Every topic.
-pub const ALL: &[Topic] =
-    &[MAP, MAP_UPDATE, STATE, TRUTH, SCAN, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, REPLAN, MAP_CLEAR, TRACKING, STATUS, HEARTBEAT];
+pub const ALL: &[Topic] = &[
+    MAP, MAP_UPDATE, STATE, TRUTH, SCAN, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, TELEOP, ESTOP, REPLAN, MAP_CLEAR, TRACKING, STATUS, HEARTBEAT,
+];
 
 /// The topic of a name.
 pub fn by_name(name: &str) -> Option<&'static Topic> {

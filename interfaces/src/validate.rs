@@ -2,7 +2,7 @@
 //! says why (which field, what is wrong).
 
 use crate::messages::{
-    ClearRequest, DriveCommand, Goal, GridHeader, Pose2, ReplanRequest, ScanHeader, Trajectory, TrajectoryPoint, VehicleState,
+    ClearRequest, DriveCommand, EStop, Goal, GridHeader, Pose2, ReplanRequest, ScanHeader, Trajectory, TrajectoryPoint, VehicleState,
 };
 
 /// Why a message was rejected.
@@ -44,6 +44,19 @@ impl Goal {
         let yaw_ok = self.yaw_tol.is_finite() && self.yaw_tol > 0.0;
         if !(self.heading_free || yaw_ok) {
             return Err(Invalid { message: "Goal", field: "yaw_tol".into(), reason: format!("must be > 0, got {}", self.yaw_tol) });
+        }
+        Ok(())
+    }
+}
+
+impl EStop {
+    /// A reason and a source, both non-empty.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        if self.reason.to_string().trim().is_empty() {
+            return Err(Invalid::new("EStop", "reason", "must say why (an e-stop or its release without a reason is refused)"));
+        }
+        if self.source.is_empty() {
+            return Err(Invalid::new("EStop", "source", "must name who sent it"));
         }
         Ok(())
     }

@@ -1,16 +1,18 @@
-//! The logic of the MERLIN actuator bridge, the only process that moves the robot: command limits,
-//! the command watchdog, the simulated rover of the `sim` backend, and the motor controller at the
+//! The logic of the MERLIN actuator bridge, the only process that moves the robot: who drives
+//! (e-stop, teleop, tracker), command limits, the command watchdog, the simulated rover of the `sim` backend, and the motor controller at the
 //! serial line's other end (its own watchdog, physics and e-stop; run by `merlin-motor-emulator`). No I/O: the bridge process
 //! wires these to the bus and to the motor controller.
 
 #![warn(missing_docs)]
 
+pub mod arbiter;
 pub mod controller;
 pub mod gate;
 pub mod serial;
 pub mod sim;
 pub mod watchdog;
 
+pub use arbiter::{Arbiter, DEAD_MAN, Driver};
 pub use gate::CommandGate;
 pub use sim::{Push, SimConfig, SimSnapshot, SimVehicle};
 pub use watchdog::Watchdog;

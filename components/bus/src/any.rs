@@ -3,8 +3,8 @@
 //! and the viewer bridge handle every topic this way without a match per message type.
 
 use merlin_interfaces::{
-    ClearRequest, DriveCommand, Goal, Grid, Header, Heartbeat, PlanTree, ReplanRequest, Scan, Status, Topic, TrackingState, Trajectory,
-    VehicleState,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, Header, Heartbeat, PlanTree, ReplanRequest, Scan, Status, Topic, TrackingState,
+    Trajectory, VehicleState,
 };
 
 use crate::{Bus, BusError, Message, Pub, Sub};
@@ -115,6 +115,7 @@ any_messages!(
     VehicleState,
     Goal,
     DriveCommand,
+    EStop,
     ReplanRequest,
     ClearRequest,
     TrackingState,
@@ -136,6 +137,7 @@ impl AnyMessage {
         match self {
             AnyMessage::Status(s) => Some(s.node.to_string()),
             AnyMessage::Heartbeat(h) => Some(h.node.to_string()),
+            AnyMessage::EStop(e) => Some(e.source.to_string()),
             _ => None,
         }
     }

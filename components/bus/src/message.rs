@@ -5,8 +5,8 @@
 use std::fmt::Debug;
 
 use merlin_interfaces::{
-    ClearRequest, DriveCommand, Goal, Grid, GridHeader, Header, Heartbeat, PlanTree, PlanTreeHeader, ReplanRequest, Scan, ScanHeader,
-    Status, Topic, TrackingState, Trajectory, TrajectoryHeader, TrajectoryPoint, TreeEdge, VehicleState,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, GridHeader, Header, Heartbeat, PlanTree, PlanTreeHeader, ReplanRequest, Scan,
+    ScanHeader, Status, Topic, TrackingState, Trajectory, TrajectoryHeader, TrajectoryPoint, TreeEdge, VehicleState,
 };
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -67,7 +67,7 @@ macro_rules! fixed_message {
     )*};
 }
 
-fixed_message!(VehicleState, Goal, DriveCommand, ReplanRequest, ClearRequest, TrackingState, Status, Heartbeat);
+fixed_message!(VehicleState, Goal, DriveCommand, EStop, ReplanRequest, ClearRequest, TrackingState, Status, Heartbeat);
 
 macro_rules! slice_message {
     ($t:ty, $h:ty, $e:ty, $info:ident, $items:ident) => {

@@ -11,6 +11,7 @@
 //! - `merlin launch GRAPH`: start and supervise a graph from a file.
 //! - `merlin certs`: test certificates and Zenoh configurations for TLS with access control.
 //! - `merlin goal X,Y,THETA`: send a goal to a running graph, locally or over Zenoh.
+//! - `merlin estop --reason TEXT [--release]`: engage or release the e-stop, locally or over Zenoh.
 //! - `merlin record FILE`: every bus message to MCAP; `merlin replay FILE`: back onto the bus.
 //! - `merlin viz FILE --save OUT.rrd`: a recording as a Rerun file.
 //!
@@ -25,7 +26,7 @@ mod commands;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use commands::{goal, launch, plan, recording, run};
+use commands::{estop, goal, launch, plan, recording, run};
 use merlin_evaluation::{bench, bench_bus, bench_link, bench_load, bench_track, bench_worlds, tune};
 use merlin_launch::certs;
 
@@ -64,6 +65,8 @@ enum Command {
     Launch(launch::LaunchArgs),
     /// Send a goal to a running graph.
     Goal(goal::GoalArgs),
+    /// Engage (or `--release`) the e-stop of a running graph.
+    Estop(estop::EStopArgs),
     /// Record every message of a running graph to an MCAP file.
     Record(merlin_recorder::cli::RecordArgs),
     /// Republish a recording on the bus at its recorded timing, optionally leaving out nodes that run live.
@@ -95,6 +98,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run::run(&a),
         Command::Launch(a) => launch::run(&a),
         Command::Goal(a) => goal::run(&a),
+        Command::Estop(a) => estop::run(&a),
         Command::Record(a) => recording::record(&a),
         Command::Replay(a) => recording::replay(&a),
         Command::Viz(a) => recording::viz(&a),

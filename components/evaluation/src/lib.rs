@@ -23,6 +23,7 @@ pub mod bench_track;
 pub mod bench_worlds;
 pub mod clock;
 pub mod closed_loop;
+pub mod estop_drill;
 pub mod judge;
 pub mod live;
 pub mod ompl_log;

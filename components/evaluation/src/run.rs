@@ -14,7 +14,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{DriveCommand, Frame, Goal, Heartbeat, Pose2, Status, Trajectory, VehicleState, topics};
+use merlin_interfaces::{DriveCommand, EStop, Frame, Goal, Heartbeat, Pose2, Status, Trajectory, VehicleState, text, topics};
 use merlin_maps::LoadOptions;
 use merlin_world::CollisionChecker;
 
@@ -23,6 +23,7 @@ use merlin_launch::graph::{Graph, observers};
 use merlin_launch::supervisor::{Event, Supervisor};
 use merlin_launch::watch::{announce, print_events, stop_flag, stopped};
 
+use crate::estop_drill::{EStopDrill, EStopReport, Step};
 use crate::judge::{Counts, Judge, Verdict};
 use crate::scene::SceneArgs;
 
@@ -100,6 +101,10 @@ pub struct RunArgs {
     /// alive but silent), which the supervisor must find by its heartbeat (repeatable).
     #[arg(long, value_name = "NODE@T")]
     pub hang: Vec<String>,
+    /// An e-stop drill: engage the e-stop AT s after the robot first moved, release it HOLD s
+    /// later; the outcome's `estop` measures the stop and the hold on the ground truth.
+    #[arg(long, value_name = "AT,HOLD")]
+    pub estop: Option<String>,
 }
 
 fn path_arg(p: &Path) -> String {
@@ -125,6 +130,8 @@ struct Outcome {
     shm_files_checked: usize,
     /// Of those, the ones left behind (there, but mapped by no living process).
     stale_shm_at_end: Vec<String>,
+    /// The e-stop drill (`--estop`), measured.
+    estop: Option<EStopReport>,
 }
 
 /// `merlin run`'s graph: the shipped graph (`config/graph.toml`) with this run's world, map, start,
@@ -252,6 +259,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         bail!("--kill/--hang {}@{}: no node {:?} in the graph (nodes: {})", f.node, f.at, f.node, names.join(", "));
     }
     let mut faults = Faults::new(specs, 0.2);
+    let mut drill = a.estop.as_deref().map(EStopDrill::parse).transpose()?;
 
     stop_flag();
     let t0 = Instant::now();
@@ -263,6 +271,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     let mut trajectories = watcher.bus.subscriber::<Trajectory>(&topics::TRAJECTORY)?;
     let mut drives = watcher.bus.subscriber::<DriveCommand>(&topics::DRIVE)?;
     let goal_pub = watcher.bus.publisher::<Goal>(&topics::GOAL)?;
+    let estop_pub = watcher.bus.publisher::<EStop>(&topics::ESTOP)?;
     let mut goals = watcher.bus.subscriber::<Goal>(&topics::GOAL)?;
     let (mut sup, events) = Supervisor::start(graph, "robot", &a.log_dir)?;
     print_events(&events, t0);
@@ -288,6 +297,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         faults: Vec::new(),
         shm_files_checked: 0,
         stale_shm_at_end: Vec::new(),
+        estop: None,
     };
     let mut next_progress = Instant::now() + Duration::from_secs(2);
     let mut moving_since: Option<Instant> = None;
@@ -330,6 +340,16 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         }
         for line in faults.inject_due(moving_since.map(|t| t.elapsed().as_secs_f64()), &sup, merlin_bus::node::now_ns())? {
             eprintln!("[{:7.2} s] run: {line}", t0.elapsed().as_secs_f64());
+        }
+        if let Some(d) = drill.as_mut() {
+            let step = d.step(moving_since.map(|t| t.elapsed().as_secs_f64()), merlin_bus::node::now_ns());
+            if step != Step::Wait {
+                let engaged = step == Step::Engage;
+                let reason = if engaged { "merlin run --estop: the drill's stop" } else { "merlin run --estop: the drill is over" };
+                let e = EStop { header: Stamper::default().next(Frame::BaseLink), engaged, source: text("run"), reason: text(reason) };
+                estop_pub.publish(&e)?;
+                eprintln!("[{:7.2} s] run: {}", t0.elapsed().as_secs_f64(), if engaged { "e-stop engaged" } else { "e-stop released" });
+            }
         }
         // commands first: the stream counts as stopped only after what waited was read
         for d in drives.drain().0 {
@@ -379,6 +399,9 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         }
         for s in truth.drain().0 {
             faults.on_truth(s.header.stamp_ns, s.v);
+            if let Some(d) = drill.as_mut() {
+                d.on_truth(s.header.stamp_ns, s.pose.x, s.pose.y, s.v);
+            }
             if moving_since.is_none() && s.v.abs() > 0.05 {
                 moving_since = Some(Instant::now());
             }
@@ -435,9 +458,10 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         std::thread::sleep(Duration::from_millis(10));
     }
     sup.stop();
-    drop((heartbeats, status, truth, trajectories, drives, goal_pub, goals));
+    drop((heartbeats, status, truth, trajectories, drives, goal_pub, goals, estop_pub));
     drop(watcher);
     out.faults = faults.reports();
+    out.estop = drill.map(|d| d.report());
     let files = faults.shm_files();
     out.shm_files_checked = files.len();
     out.stale_shm_at_end = merlin_launch::procfs::stale_shm(&files).iter().map(|p| p.display().to_string()).collect();

@@ -1,7 +1,8 @@
 //! `merlin-gateway`: the robot's door to the network. It forwards chosen local (iceoryx2) topics
 //! to Zenoh under `merlin/<robot_id>/<topic>`, and takes goals from `merlin/<robot_id>/goal`
 //! (and, with `--allow-teleop`, drive commands from `merlin/<robot_id>/teleop`) into the local
-//! graph after validating them. It is a process of its own, so the local control loop never
+//! graph after validating them. E-stops from `merlin/<robot_id>/estop` always come in: one that
+//! engages is passed on even when malformed (the bridge stops on it and says what was wrong). It is a process of its own, so the local control loop never
 //! waits on the network: a slow or absent remote side only ever slows the gateway.
 //!
 //! Status codes: `merlin_interfaces::GatewayStatus`.
@@ -15,8 +16,8 @@ use clap::Parser;
 use merlin_bus::remote::{ZenohPublisher, ZenohSubscriber};
 use merlin_bus::{Bus, BusError, LocalBus, Message, Node, NodeArgs, Pub, Sub, ZenohBus};
 use merlin_interfaces::{
-    ClearRequest, DriveCommand, GatewayStatus, Goal, Grid, Heartbeat, Level, ReplanRequest, Scan, Status, Topic, Trajectory, VehicleState,
-    topics,
+    ClearRequest, DriveCommand, EStop, GatewayStatus, Goal, Grid, Heartbeat, Level, ReplanRequest, Scan, Status, Topic, Trajectory,
+    VehicleState, topics,
 };
 
 /// Forward local topics to Zenoh; take goals from it.
@@ -27,7 +28,7 @@ struct Args {
     #[command(flatten)]
     node: NodeArgs,
     /// Local topics forwarded to Zenoh, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "state,truth,trajectory,status,heartbeat,map,map_update,scan")]
+    #[arg(long, value_delimiter = ',', default_value = "state,truth,trajectory,status,heartbeat,map,map_update,scan,estop")]
     forward: Vec<String>,
     /// Topics taken from Zenoh into the local bus, comma-separated: for nodes that run on
     /// another machine (e.g. `trajectory,status,heartbeat` for a planner on a laptop). The gateway
@@ -96,7 +97,7 @@ fn mover(local: &Bus, zenoh: &ZenohBus, t: &Topic, import: bool) -> Result<Box<d
         };
     }
     by_type!("Grid" => Grid, "VehicleState" => VehicleState, "Scan" => Scan, "Goal" => Goal, "Trajectory" => Trajectory,
-        "Status" => Status, "Heartbeat" => Heartbeat, "DriveCommand" => DriveCommand, "ReplanRequest" => ReplanRequest, "ClearRequest" => ClearRequest)
+        "Status" => Status, "Heartbeat" => Heartbeat, "DriveCommand" => DriveCommand, "ReplanRequest" => ReplanRequest, "ClearRequest" => ClearRequest, "EStop" => EStop)
 }
 
 struct Forwarder<M: Message> {
@@ -131,9 +132,9 @@ fn run(a: &Args) -> Result<()> {
         for name in names {
             let flag = if import { "--import" } else { "--forward" };
             let t = topics::by_name(name).ok_or_else(|| anyhow!("{flag}: unknown topic {name:?}"))?;
-            if import && (t.name == topics::GOAL.name || t.name == topics::DRIVE.name) {
+            if import && [topics::GOAL, topics::DRIVE, topics::TELEOP, topics::ESTOP].iter().any(|own| own.name == t.name) {
                 return Err(anyhow!(
-                    "--import: {name} comes in only through the gateway's own checks (goals always, drive with --allow-teleop)"
+                    "--import: {name} comes in only through the gateway's own checks (goals and e-stops always, teleop with --allow-teleop)"
                 ));
             }
             movers.push(mover(&local, &zenoh, t, import).map_err(|e| anyhow!("{flag}: {e}"))?);
@@ -141,10 +142,12 @@ fn run(a: &Args) -> Result<()> {
     }
     let mut remote_goals: ZenohSubscriber<Goal> = zenoh.subscriber_on(&topics::GOAL.zenoh_key(&a.node.robot_id), false)?;
     let goal_pub: Pub<Goal> = local.publisher(&topics::GOAL)?;
-    let teleop_key = format!("merlin/{}/teleop", a.node.robot_id);
+    let teleop_key = topics::TELEOP.zenoh_key(&a.node.robot_id);
     let mut teleop_clock = merlin_bus::RemoteClock::default();
     let mut teleop: Option<(ZenohSubscriber<DriveCommand>, Pub<DriveCommand>)> =
-        if a.allow_teleop { Some((zenoh.subscriber_on(&teleop_key, false)?, local.publisher(&topics::DRIVE)?)) } else { None };
+        if a.allow_teleop { Some((zenoh.subscriber_on(&teleop_key, false)?, local.publisher(&topics::TELEOP)?)) } else { None };
+    let mut remote_estops: ZenohSubscriber<EStop> = zenoh.subscriber_on(&topics::ESTOP.zenoh_key(&a.node.robot_id), false)?;
+    let estop_pub: Pub<EStop> = local.publisher(&topics::ESTOP)?;
     let imports = if a.import.is_empty() { "nothing".to_string() } else { a.import.join(",") };
     let goal_key = topics::GOAL.zenoh_key(&a.node.robot_id);
     node.status(
@@ -157,6 +160,20 @@ fn run(a: &Args) -> Result<()> {
         node.tick();
         let cycle = Instant::now() + Duration::from_millis(5);
         node.check(goal_pub.serve());
+        node.check(estop_pub.serve());
+        // e-stops first, and more of them per cycle than of anything else
+        for _ in 0..1024 {
+            match remote_estops.receive() {
+                Ok(Some(e)) => {
+                    node.check(estop_pub.publish(&e));
+                    let what = if e.engaged { "e-stop" } else { "e-stop release" };
+                    let why = format!("remote {what} from {} passed on: {}", e.source, e.reason);
+                    node.status_always(Level::Warn, GatewayStatus::EStopPassedOn, &why);
+                }
+                Ok(None) => break,
+                Err(e) => node.status_always(Level::Warn, GatewayStatus::Rejected, &format!("remote e-stop message unreadable: {e}")),
+            }
+        }
         for f in movers.iter_mut() {
             let (_, errors) = f.pump();
             errors.iter().for_each(|e| node.report(e));

@@ -1,7 +1,7 @@
 //! `merlin certs`: a certificate authority and certificates for Zenoh over TLS with mutual
 //! authentication, and the Zenoh configurations that use them: the robot's (listening on TLS
 //! only, every peer authenticated by its certificate, access control by the certificate's
-//! common name, everything denied by default), the operator's (may send goals and teleop
+//! common name, everything denied by default), the operator's (may send goals, e-stops and teleop
 //! commands) and the monitor's (may subscribe to the robot's data and nothing more).
 //!
 //! For tests and a first setup; a fleet's real certificates come from its own authority. The
@@ -96,7 +96,7 @@ fn tls(dir: &Path, role: &str) -> Value {
 }
 
 /// The robot's access control: a monitor may subscribe to the robot's keys and receive what is
-/// published there; an operator may also put goals and teleop commands; anyone else, nothing.
+/// published there; an operator may also put goals, teleop commands and e-stops; anyone else, nothing.
 pub fn access_control(robot_id: &str) -> Value {
     let all = format!("merlin/{robot_id}/**");
     json!({
@@ -110,7 +110,7 @@ pub fn access_control(robot_id: &str) -> Value {
             { "id": "reply-out", "messages": ["reply", "declare_queryable"], "flows": ["egress"], "permission": "allow", "key_exprs": [all] },
             {
                 "id": "command-in", "messages": ["put"], "flows": ["ingress"], "permission": "allow",
-                "key_exprs": [format!("merlin/{robot_id}/goal"), format!("merlin/{robot_id}/teleop")],
+                "key_exprs": [format!("merlin/{robot_id}/goal"), format!("merlin/{robot_id}/teleop"), format!("merlin/{robot_id}/estop")],
             },
         ],
         "subjects": [

@@ -3,12 +3,16 @@
 //! (`on_state`), and runs one control cycle at its rate (`on_cycle`); it answers with what to
 //! publish and report. What it owns: a hold is held, an invalid trajectory (or an empty one that
 //! is not a hold) is refused and the robot holds still, stale odometry stops the robot, stage 3's
-//! request goes out with its reason and attempt, every change of stage is reported.
+//! request goes out with its reason and attempt, every change of stage is reported. An e-stop
+//! holds the tracker too (commands of zero, the trajectory kept, nothing judged) until its
+//! release, so a restarted bridge finds no command to drive on; and the tracker's own safety
+//! check engages one when the robot runs away from its commands (faster than any trajectory
+//! may go, or moving while told to stop with no operator driving).
 
 use std::sync::Arc;
 
 use merlin_interfaces::{
-    DriveCommand, Header, Level, ReplanRequest, Report, TrackingPhase, TrackingState, TrackingStatus, Trajectory, VehicleState,
+    DriveCommand, EStop, Header, Level, ReplanRequest, Report, TrackingPhase, TrackingState, TrackingStatus, Trajectory, VehicleState,
 };
 use merlin_world::CollisionChecker;
 
@@ -23,7 +27,19 @@ pub enum Action {
     Replan(ReplanRequest),
     /// The stage and errors of this cycle (the process stamps the header).
     Tracking(TrackingState),
+    /// Engage the e-stop (the process stamps the header).
+    EStop(EStop),
 }
+
+/// The runaway check: moving faster than this over the fastest a trajectory may ask [m/s] ...
+const OVERSPEED: f64 = 0.1;
+/// ... or faster than this [m/s] ...
+const CREEP: f64 = 0.2;
+/// ... after commands of zero for this long [s] (the robot's braking time, with room), with no
+/// teleop command for as long ...
+const STOPPED_FOR: f64 = 1.0;
+/// ... for this long [s] engages the e-stop.
+const RUNAWAY_FOR: f64 = 0.3;
 
 fn status(level: Level, code: TrackingStatus, reason: impl Into<String>, always: bool) -> Action {
     Action::Status(if always { Report::always(level, code, reason) } else { Report::new(level, code, reason) })
@@ -51,12 +67,17 @@ pub struct TrackingNode {
     state_timeout: f64,
     state: Option<VehicleState>,
     plan_id: u64,
+    /// Who engaged the e-stop that holds, if one does.
+    estop: Option<String>,
+    /// Seconds of commands of zero (and no teleop), and of running away.
+    zero_for: f64,
+    runaway_for: f64,
 }
 
 impl TrackingNode {
     /// A node around `tracker`, for trajectories within `max_speed` and `max_steer`.
     pub fn new(tracker: Tracker, max_speed: f64, max_steer: f64, state_timeout: f64) -> Self {
-        Self { tracker, max_speed, max_steer, state_timeout, state: None, plan_id: 0 }
+        Self { tracker, max_speed, max_steer, state_timeout, state: None, plan_id: 0, estop: None, zero_for: 0.0, runaway_for: 0.0 }
     }
 
     /// The status to start with.
@@ -98,6 +119,57 @@ impl TrackingNode {
         }
     }
 
+    /// An e-stop message: engaged, the tracker holds until a release with a reason.
+    pub fn on_estop(&mut self, e: &EStop) -> Vec<Action> {
+        match (e.engaged, &self.estop) {
+            (true, None) => {
+                self.estop = Some(e.source.to_string());
+                let why = format!("e-stop engaged by {}: {}; holding until it is released", e.source, e.reason);
+                vec![status(Level::Warn, TrackingStatus::EStopHeld, why, true)]
+            }
+            (false, Some(by)) if e.validate().is_ok() => {
+                let why = format!("e-stop (engaged by {by}) released by {}: {}; following again", e.source, e.reason);
+                self.estop = None;
+                (self.zero_for, self.runaway_for) = (0.0, 0.0);
+                vec![status(Level::Ok, TrackingStatus::Following, why, true)]
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    /// An operator's teleop command was seen: the robot may move while the tracker says stop.
+    pub fn on_teleop(&mut self) {
+        self.zero_for = 0.0;
+    }
+
+    /// Whether an e-stop holds.
+    pub fn estopped(&self) -> bool {
+        self.estop.is_some()
+    }
+
+    /// The runaway check on state `s` after a cycle that commanded `speed`: the e-stop to engage.
+    fn runaway(&mut self, s: &VehicleState, speed: f64, dt: f64) -> Option<Action> {
+        self.zero_for = if speed == 0.0 { self.zero_for + dt } else { 0.0 };
+        let over = s.v.abs() > self.max_speed + OVERSPEED;
+        let unbidden = self.zero_for >= STOPPED_FOR && s.v.abs() > CREEP;
+        self.runaway_for = if over || unbidden { self.runaway_for + dt } else { 0.0 };
+        if self.runaway_for < RUNAWAY_FOR || self.estop.is_some() {
+            return None;
+        }
+        let why = if over {
+            format!("runaway: {:.2} m/s for {:.1} s, faster than {:.2} m/s", s.v, self.runaway_for, self.max_speed + OVERSPEED)
+        } else {
+            format!("runaway: {:.2} m/s for {:.1} s while told to stop for {:.1} s", s.v, self.runaway_for, self.zero_for)
+        };
+        self.estop = Some("tracking".into());
+        Some(Action::EStop(EStop {
+            header: Header::default(),
+            engaged: true,
+            source: merlin_interfaces::text("tracking"),
+            reason: merlin_interfaces::text(&why),
+        }))
+    }
+
     /// A state (validated by the process).
     pub fn on_state(&mut self, s: VehicleState) {
         self.state = Some(s);
@@ -115,6 +187,9 @@ impl TrackingNode {
             };
             return (command(0.0, self.state.map_or(0.0, |s| s.phi)), actions);
         };
+        if self.estop.is_some() {
+            return (command(0.0, s.phi), Vec::new());
+        }
         let before = self.tracker.phase();
         let out = self.tracker.update(&Input { x: s.pose.x, y: s.pose.y, theta: s.pose.theta, phi: s.phi, dt });
         let e = out.errors;
@@ -148,6 +223,13 @@ impl TrackingNode {
         }
         if out.phase == Phase::Following && before != Phase::Following {
             actions.push(status(Level::Ok, TrackingStatus::Following, "following", false));
+        }
+        if let Some(stop) = self.runaway(&s, out.speed, dt) {
+            if let Action::EStop(e) = &stop {
+                actions.push(status(Level::Error, TrackingStatus::EStopEngaged, e.reason.to_string(), true));
+            }
+            actions.push(stop);
+            return (command(0.0, s.phi), actions);
         }
         let counts = self.tracker.counts();
         actions.push(Action::Tracking(TrackingState {
@@ -213,6 +295,68 @@ mod tests {
         fast.points[3].v = 5.0;
         assert_eq!(codes(&n.on_trajectory(fast)), [TrackingStatus::TrajectoryRejected]);
         assert_eq!(n.on_cycle(S, 0.02).0.speed, 0.0, "the one before a refused trajectory is not followed either");
+    }
+
+    fn estop(engaged: bool, reason: &str) -> EStop {
+        EStop { header: Header::default(), engaged, source: merlin_interfaces::text("estop"), reason: merlin_interfaces::text(reason) }
+    }
+
+    #[test]
+    fn an_estop_holds_the_tracker_until_a_release_with_a_reason() {
+        let mut n = node();
+        n.on_trajectory(straight(1));
+        n.on_state(at(S, 0.0, 0.0));
+        assert!(n.on_cycle(S, 0.02).0.speed > 0.0);
+        assert_eq!(codes(&n.on_estop(&estop(true, "test"))), [TrackingStatus::EStopHeld]);
+        for i in 0..500u64 {
+            let t = S + i * 20_000_000;
+            n.on_state(at(t, 0.0, 0.0));
+            let (cmd, a) = n.on_cycle(t, 0.02);
+            assert_eq!(cmd.speed, 0.0, "cycle {i}");
+            assert!(!a.iter().any(|a| matches!(a, Action::Replan(_))), "an e-stopped robot is not stuck (cycle {i})");
+        }
+        assert!(n.on_estop(&estop(false, "")).is_empty() && n.estopped(), "a release without a reason is no release");
+        assert_eq!(codes(&n.on_estop(&estop(false, "clear"))), [TrackingStatus::Following]);
+        n.on_state(at(11 * S, 0.0, 0.0));
+        assert!(n.on_cycle(11 * S, 0.02).0.speed > 0.0, "following the same trajectory again");
+    }
+
+    #[test]
+    fn a_runaway_robot_engages_the_estop() {
+        // idle (commands of zero) and the robot moves at 0.5 m/s: after 1 s + 0.3 s, an e-stop
+        let mut n = node();
+        let mut engaged = None;
+        for i in 0..200u64 {
+            let t = S + i * 20_000_000;
+            n.on_state(VehicleState { v: 0.5, ..at(t, i as f64 * 0.01, 0.0) });
+            let (cmd, a) = n.on_cycle(t, 0.02);
+            if let Some(e) = a.iter().find_map(|a| if let Action::EStop(e) = a { Some(*e) } else { None }) {
+                engaged = Some((i, e, cmd, codes(&a)));
+                break;
+            }
+        }
+        let (i, e, cmd, said) = engaged.expect("an e-stop");
+        assert!((62..=65).contains(&i), "after 1.3 s: cycle {i}");
+        assert!(e.engaged && e.validate().is_ok() && e.reason.to_string().contains("while told to stop"), "{e:?}");
+        assert_eq!((cmd.speed, said), (0.0, vec![TrackingStatus::EStopEngaged]));
+        assert!(n.estopped());
+        // an operator driving is no runaway
+        let mut n = node();
+        for i in 0..200u64 {
+            let t = S + i * 20_000_000;
+            n.on_teleop();
+            n.on_state(VehicleState { v: 0.5, ..at(t, i as f64 * 0.01, 0.0) });
+            assert!(!n.on_cycle(t, 0.02).1.iter().any(|a| matches!(a, Action::EStop(_))), "teleop: cycle {i}");
+        }
+        // faster than any trajectory may go: 0.3 s
+        let mut n = node();
+        n.on_trajectory(straight(1));
+        let first = (0..100u64).find(|i| {
+            let t = S + i * 20_000_000;
+            n.on_state(VehicleState { v: 1.5, ..at(t, 0.0, 0.0) });
+            n.on_cycle(t, 0.02).1.iter().any(|a| matches!(a, Action::EStop(_)))
+        });
+        assert!(matches!(first, Some(14..=16)), "{first:?}");
     }
 
     #[test]

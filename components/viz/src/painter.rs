@@ -173,7 +173,8 @@ impl Painter {
                 Ok(()) => self.goal(g),
                 Err(e) => return self.reject(topic, &e.to_string()),
             },
-            AnyMessage::DriveCommand(d) => self.drive(d),
+            AnyMessage::DriveCommand(d) => self.drive(topic, d),
+            AnyMessage::EStop(e) => self.estop(e),
             AnyMessage::TrackingState(t) => self.tracking(t),
             AnyMessage::ReplanRequest(r) => match r.validate() {
                 Ok(()) => self.replan(r),
@@ -354,9 +355,19 @@ impl Painter {
         self.rec.log("log/recovery", &TextLog::new(text).with_level(level(Level::Warn)))
     }
 
-    fn drive(&mut self, d: &DriveCommand) -> re_sdk::RecordingStreamResult<()> {
-        self.rec.log("plots/speed/command", &Scalars::single(d.speed))?;
-        self.rec.log("plots/steer/command", &Scalars::single(d.steer))
+    /// The tracker's commands (`command`) and an operator's (`teleop`) beside each other.
+    fn drive(&mut self, topic: &Topic, d: &DriveCommand) -> re_sdk::RecordingStreamResult<()> {
+        let who = if topic.name == topics::TELEOP.name { "teleop" } else { "command" };
+        self.rec.log(format!("plots/speed/{who}"), &Scalars::single(d.speed))?;
+        self.rec.log(format!("plots/steer/{who}"), &Scalars::single(d.steer))
+    }
+
+    /// An e-stop as a step in a plot (1 engaged, 0 released) and a line of the log.
+    fn estop(&mut self, e: &merlin_interfaces::EStop) -> re_sdk::RecordingStreamResult<()> {
+        self.rec.log("plots/estop", &Scalars::single(if e.engaged { 1.0 } else { 0.0 }))?;
+        let what = if e.engaged { "e-stop engaged" } else { "e-stop released" };
+        let level = if e.engaged { TextLogLevel::ERROR } else { TextLogLevel::INFO };
+        self.rec.log("log/estop", &TextLog::new(format!("{what} by {}: {}", e.source, e.reason)).with_level(TextLogLevel::from(level)))
     }
 
     /// The tracker's own view: its stage (1 feedback, 2 manoeuvre, 3 replan) and errors.

@@ -69,6 +69,9 @@ enum Command {
         /// Stamp each command this long [s] before it is sent: a burst that waited in a queue.
         #[arg(long, default_value_t = 0.0)]
         stamp_age: f64,
+        /// The topic: `drive` (as the tracker) or `teleop` (as an operator).
+        #[arg(long, default_value = "drive")]
+        topic: String,
     },
     /// Publish `count` occupancy grids of `cells` cells on the map topic.
     PubGrid {
@@ -127,6 +130,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 "TrackingState" => echo::<TrackingState>(&node, t, count, timeout),
                 "Status" => echo::<Status>(&node, t, count, timeout),
                 "Heartbeat" => echo::<Heartbeat>(&node, t, count, timeout),
+                "EStop" => echo::<merlin_interfaces::EStop>(&node, t, count, timeout),
                 other => Err(anyhow::anyhow!("topic {} carries {other}, which echo cannot print", t.name)),
             }
         }
@@ -149,7 +153,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             println!("{}", serde_json::json!({ "sent": count, "topic": t.name }));
             Ok(ExitCode::SUCCESS)
         }
-        Command::PubDrive { speed, steer, rate, count, stamp_age } => {
+        Command::PubDrive { speed, steer, rate, count, stamp_age, topic } => {
+            let t = [topics::DRIVE, topics::TELEOP]
+                .into_iter()
+                .find(|t| t.name == topic)
+                .ok_or_else(|| anyhow::anyhow!("--topic: {topic:?} is not drive or teleop"))?;
             if !(rate.is_finite() && rate > 0.0) {
                 anyhow::bail!("--rate: must be > 0, got {rate}");
             }
@@ -157,7 +165,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 anyhow::bail!("--stamp-age: must be >= 0 [s], got {stamp_age}");
             }
             let node = Node::start("merlin-topic-drive", &cli.node)?;
-            let p = node.bus.publisher::<DriveCommand>(&topics::DRIVE)?;
+            let p = node.bus.publisher::<DriveCommand>(&t)?;
             let mut stamp = Stamper::default();
             let period = Duration::from_secs_f64(1.0 / rate);
             let mut next = Instant::now();

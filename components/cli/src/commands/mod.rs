@@ -2,6 +2,7 @@
 //! The evaluation commands' options live with their code in `merlin-evaluation`, `merlin certs`'
 //! in `merlin-launch`.
 
+pub mod estop;
 pub mod goal;
 pub mod launch;
 pub mod plan;

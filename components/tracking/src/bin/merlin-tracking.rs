@@ -1,6 +1,7 @@
 //! `merlin-tracking`: follows the trajectory in a fixed-rate loop (50 Hz by default) with the
 //! three-stage tracker, publishes drive commands and its stage and errors (`tracking`), asks the
-//! planner for a replan when no correction manoeuvre brings the robot back, and reports.
+//! planner for a replan when no correction manoeuvre brings the robot back, and reports. It holds
+//! while an e-stop does, and engages one when the robot runs away from its commands.
 //!
 //! The map (for collision-checking manoeuvres) is turned into a collision checker on a worker
 //! thread, so a large map never stalls the control loop.
@@ -19,7 +20,9 @@ use anyhow::{Result, anyhow};
 use clap::Parser;
 use merlin_bus::node::{Stamper, now_ns};
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{BusStatus, DriveCommand, Frame, Grid, Level, ReplanRequest, TrackingState, Trajectory, VehicleState, topics};
+use merlin_interfaces::{
+    BusStatus, DriveCommand, EStop, Frame, Grid, Level, ReplanRequest, TrackingState, Trajectory, VehicleState, topics,
+};
 use merlin_tracking::node::{Action, TrackingNode};
 use merlin_tracking::{Tracker, TrackerConfig, Vehicle};
 use merlin_world::CollisionChecker;
@@ -78,10 +81,14 @@ fn run(a: &Args) -> Result<()> {
     let mut trajectories = node.bus.subscriber::<Trajectory>(&topics::TRAJECTORY)?;
     let mut maps = node.bus.subscriber::<Grid>(&topics::MAP)?;
     let mut updates = node.bus.subscriber::<Grid>(&topics::MAP_UPDATE)?;
+    let mut estops = node.bus.subscriber::<EStop>(&topics::ESTOP)?;
+    let mut teleop = node.bus.subscriber::<DriveCommand>(&topics::TELEOP)?;
     let drive = node.bus.publisher::<DriveCommand>(&topics::DRIVE)?;
+    let estop = node.bus.publisher::<EStop>(&topics::ESTOP)?;
     let replan = node.bus.publisher::<ReplanRequest>(&topics::REPLAN)?;
     let tracking = node.bus.publisher::<TrackingState>(&topics::TRACKING)?;
     let (mut drive_stamp, mut replan_stamp, mut tracking_stamp) = (Stamper::default(), Stamper::default(), Stamper::default());
+    let mut estop_stamp = Stamper::default();
     let (grid_tx, checkers) = map_worker(robot.collision_footprint(), !a.unknown_free);
     let period = Duration::from_secs_f64(1.0 / cfg.rate_hz);
     let max_speed = robot.v_max.max(robot.reverse_speed());
@@ -100,6 +107,16 @@ fn run(a: &Args) -> Result<()> {
         }
         while let Ok(built) = checkers.try_recv() {
             actions.extend(tracking_node.on_map(built.map(|(_, c)| c)));
+        }
+        let (es, errors) = estops.drain();
+        errors.iter().for_each(|e| node.report(e));
+        for e in &es {
+            actions.extend(tracking_node.on_estop(e));
+        }
+        let (ts, errors) = teleop.drain();
+        errors.iter().for_each(|e| node.report(e));
+        if !ts.is_empty() {
+            tracking_node.on_teleop();
         }
         let (t, errors) = trajectories.latest();
         errors.iter().for_each(|e| node.report(e));
@@ -121,10 +138,12 @@ fn run(a: &Args) -> Result<()> {
                 Action::Status(r) => node.say(&r),
                 Action::Replan(r) => node.check(replan.publish(&ReplanRequest { header: replan_stamp.next(Frame::Map), ..r })),
                 Action::Tracking(t) => node.check(tracking.publish(&TrackingState { header: tracking_stamp.next(Frame::Map), ..t })),
+                Action::EStop(e) => node.check(estop.publish(&EStop { header: estop_stamp.next(Frame::BaseLink), ..e })),
             }
         }
         command.header = drive_stamp.next(Frame::BaseLink);
         node.check(drive.publish(&command));
+        node.check(estop.serve());
         if Instant::now() > next + period {
             // fell behind (the machine was busy): skip the lost cycles instead of bursting
             next = Instant::now();

@@ -5,6 +5,10 @@
 //! noise and a range sensor against a ground-truth world) or MERLIN's motor controller over a
 //! serial line (`--backend serial`, protocol in `merlin_bridge::serial`).
 //!
+//! Who drives: an engaged e-stop (`estop`, latched until a release with a reason) over an
+//! operator's `teleop` commands while fresh (a 0.2 s dead-man) over the tracker's `drive`
+//! (`merlin_bridge::arbiter`).
+//!
 //! Publishes `state` (sim: the localised pose in `map`; serial: wheel odometry in `odom`),
 //! `scan` (sim), `truth` (sim: the true state, for evaluation only) and its status.
 //!
@@ -19,10 +23,12 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
 use merlin_bridge::serial::{DeadReckoning, FromController, ToController};
-use merlin_bridge::{Actuation, CommandGate, Limits, SimConfig, SimSnapshot, SimVehicle};
+use merlin_bridge::{Actuation, Arbiter, DEAD_MAN, Limits, SimConfig, SimSnapshot, SimVehicle};
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs, Pub};
-use merlin_interfaces::{BridgeStatus, BusStatus, DriveCommand, Frame, Header, Level, Pose2, Scan, ScanHeader, VehicleState, topics};
+use merlin_interfaces::{
+    BridgeStatus, BusStatus, DriveCommand, EStop, Frame, Header, Level, Pose2, Scan, ScanHeader, VehicleState, topics,
+};
 use merlin_maps::LoadOptions;
 use merlin_planner::State;
 
@@ -82,11 +88,14 @@ fn main() -> ExitCode {
     merlin_bus::node::exit_code("merlin-bridge", r)
 }
 
-/// The commands side, shared by both backends: limits, watchdog, status.
+/// The commands side, shared by both backends: e-stop, teleop and tracker arbitrated, limits,
+/// watchdogs, status (the decisions are the arbiter's: `merlin_bridge::arbiter`).
 struct Commands {
-    sub: merlin_bus::Sub<DriveCommand>,
-    gate: CommandGate,
-    /// The watchdog's monotonic clock: a step of the wall clock never keeps a command fresh.
+    drive: merlin_bus::Sub<DriveCommand>,
+    teleop: merlin_bus::Sub<DriveCommand>,
+    estop: merlin_bus::Sub<EStop>,
+    arbiter: Arbiter,
+    /// The watchdogs' monotonic clock: a step of the wall clock never keeps a command fresh.
     epoch: Instant,
 }
 
@@ -95,30 +104,42 @@ impl Commands {
         if !(cmd_timeout.is_finite() && cmd_timeout > 0.0) {
             bail!("--cmd-timeout: must be a number > 0 [s], got {cmd_timeout}");
         }
-        Ok(Self { sub: node.bus.subscriber(&topics::DRIVE)?, gate: CommandGate::new(limits, cmd_timeout), epoch: Instant::now() })
+        Ok(Self {
+            drive: node.bus.subscriber(&topics::DRIVE)?,
+            teleop: node.bus.subscriber(&topics::TELEOP)?,
+            estop: node.bus.subscriber(&topics::ESTOP)?,
+            arbiter: Arbiter::new(limits, cmd_timeout, DEAD_MAN),
+            epoch: Instant::now(),
+        })
     }
 
-    /// What the actuators get now (the decisions are the gate's: `merlin_bridge::gate`).
+    /// What the actuators get now. E-stops are read first, so a stop and the commands queued
+    /// behind it in one cycle never drive.
     fn output(&mut self, node: &mut Node) -> Actuation {
         let now = self.epoch.elapsed().as_nanos() as u64;
-        let (cmds, errors) = self.sub.drain();
-        errors.iter().for_each(|e| node.report(e));
         let wall = merlin_bus::node::now_ns();
-        for r in cmds.iter().filter_map(|c| self.gate.on_command(now, wall, c)) {
+        let (estops, errors) = self.estop.drain();
+        errors.iter().for_each(|e| node.report(e));
+        for r in estops.iter().flat_map(|e| self.arbiter.on_estop(e)) {
             node.say(&r);
         }
-        if let Some(r) = self.gate.stale_report() {
+        let (cmds, errors) = self.drive.drain();
+        errors.iter().for_each(|e| node.report(e));
+        for r in cmds.iter().filter_map(|c| self.arbiter.on_drive(now, wall, c)) {
             node.say(&r);
         }
-        let (out, report) = self.gate.output(now);
-        if let Some(r) = report {
+        let (cmds, errors) = self.teleop.drain();
+        errors.iter().for_each(|e| node.report(e));
+        for r in cmds.iter().filter_map(|c| self.arbiter.on_teleop(now, wall, c)) {
             node.say(&r);
         }
+        let (out, reports) = self.arbiter.output(now);
+        reports.iter().for_each(|r| node.say(r));
         out
     }
 
     fn stopped(&self) -> bool {
-        self.gate.stopped()
+        self.arbiter.stopped()
     }
 }
 
@@ -261,6 +282,7 @@ fn run_serial(a: &Args) -> Result<()> {
     let period = Duration::from_secs_f64(1.0 / a.serial_rate);
     let mut seq = 0u64;
     let mut serial_errors = 0u32;
+    let mut controller_estopped = false;
     let mut next = Instant::now();
     node.status(Level::Warn, BridgeStatus::Stopped, &format!("serial bridge on {}, waiting for drive commands", device.display()));
     while node.running() {
@@ -268,7 +290,15 @@ fn run_serial(a: &Args) -> Result<()> {
         next += period;
         let out = commands.output(&mut node);
         seq += 1;
-        let line = if commands.stopped() { ToController::Stop(seq) } else { ToController::Drive { seq, cmd: out } };
+        // the controller latches an e-stop too (braking at its emergency limit): told every
+        // cycle while it holds, released once
+        let line = match (commands.arbiter.estopped(), controller_estopped) {
+            (true, _) => ToController::EStop(seq),
+            (false, true) => ToController::Release(seq),
+            (false, false) if commands.stopped() => ToController::Stop(seq),
+            (false, false) => ToController::Drive { seq, cmd: out },
+        };
+        controller_estopped = commands.arbiter.estopped();
         let lines = port.write_line(&line.encode()).and_then(|()| port.read_lines());
         let lines = match lines {
             Ok(l) => {
