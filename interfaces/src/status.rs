@@ -58,6 +58,7 @@ status_codes! {
     /// The bus's own codes, reported by any node.
     BusStatus for [] {
         BadMessage = 900: "a message could not be received or failed its checks; dropped",
+        Lost = 901: "messages of a reliable topic were lost (a subscriber's buffer overflowed): the newest was read",
     }
 }
 

@@ -11,13 +11,17 @@
 //!   heartbeat and status.
 //!
 //! [`SERIALIZED_BYTES`] counts every byte any merlin transport serialises in this process; the
-//! local path never adds to it, which the zero-copy test checks.
+//! local path never adds to it. [`COPIED_BYTES`] counts every byte the local path copies (a
+//! message written from the caller's memory into shared memory, or read out of it into an owned
+//! one); the in-place paths (a loan written in place, a view read in place) never add to it. The
+//! zero-copy test checks both. [`gaps`] makes losses on reliable topics visible.
 
 #![warn(missing_docs)]
 
 pub mod any;
 pub mod bus;
 pub mod clock;
+pub mod gaps;
 pub mod local;
 pub mod message;
 pub mod node;
@@ -41,6 +45,20 @@ pub static SERIALIZED_BYTES: AtomicU64 = AtomicU64::new(0);
 /// The current value of [`SERIALIZED_BYTES`].
 pub fn serialized_bytes() -> u64 {
     SERIALIZED_BYTES.load(Ordering::Relaxed)
+}
+
+/// Bytes the local (shared-memory) path copied in this process: publishing from the caller's
+/// memory, receiving into an owned message. Loans written in place and views read in place
+/// add nothing.
+pub static COPIED_BYTES: AtomicU64 = AtomicU64::new(0);
+
+/// The current value of [`COPIED_BYTES`].
+pub fn copied_bytes() -> u64 {
+    COPIED_BYTES.load(Ordering::Relaxed)
+}
+
+pub(crate) fn copied(bytes: usize) {
+    COPIED_BYTES.fetch_add(bytes as u64, Ordering::Relaxed);
 }
 
 /// A bus failure, naming the topic (or key) and what was being done.

@@ -9,7 +9,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use merlin_interfaces::Topic;
 
-use crate::{BusError, err};
+use crate::{BusError, copied, err};
 
 /// Publishers per service: the graph's own, the tools (`merlin goal`, `merlin-topic`), and the
 /// slots of a crashed process until its resources are reclaimed.
@@ -152,9 +152,10 @@ pub struct Publisher<T: ZeroCopySend + Debug + Copy + 'static> {
 }
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Publisher<T> {
-    /// Sends `msg` (written straight into shared memory).
+    /// Sends `msg`: one copy of it into the loaned shared memory (counted).
     pub fn publish(&self, msg: T) -> Result<(), BusError> {
         let sample = self.inner.loan_uninit().map_err(|e| err(&self.topic, "loan", e))?;
+        copied(std::mem::size_of::<T>());
         sample.write_payload(msg).send().map_err(|e| err(&self.topic, "send", e))?;
         Ok(())
     }
@@ -173,9 +174,22 @@ pub struct Subscriber<T: ZeroCopySend + Debug + Copy + 'static> {
 }
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Subscriber<T> {
-    /// The next message, if one is waiting.
+    /// The next message, if one is waiting: a copy out of shared memory (counted).
     pub fn receive(&self) -> Result<Option<T>, BusError> {
-        Ok(self.inner.receive().map_err(|e| err(&self.topic, "receive", e))?.map(|s| *s.payload()))
+        Ok(self.receive_from()?.map(|(m, _)| m))
+    }
+
+    /// The same, with the id of the publisher that sent it.
+    pub fn receive_from(&self) -> Result<Option<(T, u128)>, BusError> {
+        let Some(s) = self.inner.receive().map_err(|e| err(&self.topic, "receive", e))? else { return Ok(None) };
+        copied(std::mem::size_of::<T>());
+        Ok(Some((*s.payload(), s.header().publisher_id().value())))
+    }
+
+    /// Calls `read(publisher, message)` on the next message, read in place, if one is waiting.
+    pub fn receive_in_place<R>(&self, read: impl FnOnce(u128, &T) -> R) -> Result<Option<R>, BusError> {
+        let Some(s) = self.inner.receive().map_err(|e| err(&self.topic, "receive", e))? else { return Ok(None) };
+        Ok(Some(read(s.header().publisher_id().value(), s.payload())))
     }
 }
 
@@ -206,9 +220,10 @@ impl<H: ZeroCopySend + Debug + Copy + Default + 'static, E: ZeroCopySend + Debug
     }
 
     /// Sends `header` with a copy of `items`: one copy (a `memcpy`) from the caller's memory into
-    /// the loaned shared memory, none after.
+    /// the loaned shared memory (counted), none after.
     pub fn publish_slice(&self, header: H, items: &[E]) -> Result<(), BusError> {
         let mut sample = self.inner.loan_slice_uninit(items.len()).map_err(|e| err(&self.topic, "loan", e))?;
+        copied(std::mem::size_of::<H>() + std::mem::size_of_val(items));
         *sample.user_header_mut() = header;
         sample.write_from_slice(items).send().map_err(|e| err(&self.topic, "send", e))?;
         Ok(())
@@ -257,7 +272,38 @@ impl<H: ZeroCopySend + Debug + Copy + Default + 'static, E: ZeroCopySend + Debug
     /// Calls `read(header, elements)` on the next sample, if one is waiting, with the elements
     /// still in shared memory; returns what `read` returned.
     pub fn receive_with<R>(&self, read: impl FnOnce(&H, &[E]) -> R) -> Result<Option<R>, BusError> {
+        self.receive_from_with(|_, h, items| read(h, items))
+    }
+
+    /// The same, `read` also given the id of the publisher that sent it.
+    pub fn receive_from_with<R>(&self, read: impl FnOnce(u128, &H, &[E]) -> R) -> Result<Option<R>, BusError> {
         let Some(sample) = self.inner.receive().map_err(|e| err(&self.topic, "receive", e))? else { return Ok(None) };
-        Ok(Some(read(sample.user_header(), sample.payload())))
+        Ok(Some(read(sample.header().publisher_id().value(), sample.user_header(), sample.payload())))
+    }
+
+    /// Reads every waiting sample (at most 1024) in place: `seen(publisher, header)` for each,
+    /// `read(header, elements)` for each or, with `newest_only`, for the newest alone (the older
+    /// ones are released unread). Returns the errors met.
+    pub fn views(&self, newest_only: bool, seen: &mut dyn FnMut(u128, &H), read: &mut dyn FnMut(&H, &[E])) -> Vec<BusError> {
+        let mut errors = Vec::new();
+        let mut newest = None;
+        for _ in 0..1024 {
+            match self.inner.receive() {
+                Ok(Some(s)) => {
+                    seen(s.header().publisher_id().value(), s.user_header());
+                    if newest_only {
+                        newest = Some(s);
+                    } else {
+                        read(s.user_header(), s.payload());
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => errors.push(err(&self.topic, "receive", e)),
+            }
+        }
+        if let Some(s) = newest {
+            read(s.user_header(), s.payload());
+        }
+        errors
     }
 }

@@ -1,6 +1,9 @@
 //! [`Message`]: what a type needs to travel on both transports. Fixed-size messages go through
 //! iceoryx2 as they are; the variable-size ones ([`Grid`], [`Trajectory`], [`Scan`]) as their
-//! header plus a slice written straight into the loaned shared memory.
+//! header plus a slice written straight into the loaned shared memory. A subscriber either takes
+//! an owned message (a copy out of shared memory, counted in [`crate::COPIED_BYTES`]) or reads a
+//! [`Message::View`] in place: a reference to a fixed-size message, the header and the elements
+//! of a variable-size one, still in shared memory.
 
 use std::fmt::Debug;
 
@@ -11,8 +14,8 @@ use merlin_interfaces::{
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::BusError;
 use crate::local::{LocalBus, Publisher, SlicePublisher, SliceSubscriber, Subscriber};
+use crate::{BusError, copied};
 
 /// Sends one kind of message on the local bus.
 pub trait LocalSend<M> {
@@ -23,13 +26,21 @@ pub trait LocalSend<M> {
 }
 
 /// Receives one kind of message on the local bus.
-pub trait LocalReceive<M> {
-    /// The next message, if one waits.
-    fn receive(&self) -> Result<Option<M>, BusError>;
+pub trait LocalReceive<M: Message> {
+    /// The next message and the id of the publisher that sent it, if one waits (a copy).
+    fn receive(&self) -> Result<Option<(M, u128)>, BusError>;
+    /// Every waiting message (at most 1024) read in place: `seen(publisher, header)` for each,
+    /// `read(view)` for each or, with `newest_only`, for the newest alone. The errors met.
+    fn views(&self, newest_only: bool, seen: &mut dyn FnMut(u128, Header), read: &mut dyn FnMut(M::View<'_>)) -> Vec<BusError>;
 }
 
 /// A message of merlin's graph: serde for the network and recordings, and a way onto iceoryx2.
 pub trait Message: Serialize + DeserializeOwned + Clone + Debug + 'static {
+    /// The message read in place: a reference for a fixed-size message, the header and the
+    /// elements for a variable-size one.
+    type View<'a>;
+    /// An owned message's view (what a subscriber on Zenoh hands to a reader of views).
+    fn view(&self) -> Self::View<'_>;
     /// A local publisher of this message on `topic`.
     fn local_publisher(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalSend<Self>>, BusError>;
     /// A local subscriber of this message on `topic`.
@@ -49,11 +60,43 @@ macro_rules! fixed_message {
             }
         }
         impl LocalReceive<$t> for Subscriber<$t> {
-            fn receive(&self) -> Result<Option<$t>, BusError> {
-                Subscriber::receive(self)
+            fn receive(&self) -> Result<Option<($t, u128)>, BusError> {
+                Subscriber::receive_from(self)
+            }
+            fn views(
+                &self,
+                newest_only: bool,
+                seen: &mut dyn FnMut(u128, Header),
+                read: &mut dyn FnMut(<$t as Message>::View<'_>),
+            ) -> Vec<BusError> {
+                let (mut errors, mut newest) = (Vec::new(), None);
+                for _ in 0..1024 {
+                    let got = self.receive_in_place(|id, m| {
+                        seen(id, m.header);
+                        if newest_only {
+                            copied(std::mem::size_of::<$t>());
+                            newest = Some(*m);
+                        } else {
+                            read(m);
+                        }
+                    });
+                    match got {
+                        Ok(Some(())) => {}
+                        Ok(None) => break,
+                        Err(e) => errors.push(e),
+                    }
+                }
+                if let Some(m) = &newest {
+                    read(m);
+                }
+                errors
             }
         }
         impl Message for $t {
+            type View<'a> = &'a $t;
+            fn view(&self) -> &$t {
+                self
+            }
             fn local_publisher(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalSend<Self>>, BusError> {
                 Ok(Box::new(bus.publisher::<$t>(topic)?))
             }
@@ -80,11 +123,26 @@ macro_rules! slice_message {
             }
         }
         impl LocalReceive<$t> for SliceSubscriber<$h, $e> {
-            fn receive(&self) -> Result<Option<$t>, BusError> {
-                self.receive_with(|h, items| <$t>::from_parts(*h, items.to_vec()))
+            fn receive(&self) -> Result<Option<($t, u128)>, BusError> {
+                self.receive_from_with(|id, h, items| {
+                    copied(std::mem::size_of::<$h>() + std::mem::size_of_val(items));
+                    (<$t>::from_parts(*h, items.to_vec()), id)
+                })
+            }
+            fn views(
+                &self,
+                newest_only: bool,
+                seen: &mut dyn FnMut(u128, Header),
+                read: &mut dyn FnMut(<$t as Message>::View<'_>),
+            ) -> Vec<BusError> {
+                SliceSubscriber::views(self, newest_only, &mut |id, h: &$h| seen(id, h.header), &mut |h, items| read((h, items)))
             }
         }
         impl Message for $t {
+            type View<'a> = (&'a $h, &'a [$e]);
+            fn view(&self) -> Self::View<'_> {
+                (&self.$info, &self.$items)
+            }
             fn local_publisher(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalSend<Self>>, BusError> {
                 Ok(Box::new(bus.slice_publisher::<$h, $e>(topic)?))
             }

@@ -217,7 +217,8 @@ impl Node {
     /// Reports a bus error (a message that could not be read or sent) as a warning status; the
     /// node goes on.
     pub fn report(&mut self, e: &BusError) {
-        self.status_always(Level::Warn, BusStatus::BadMessage, &e.to_string());
+        let code = if e.what == "lost" { BusStatus::Lost } else { BusStatus::BadMessage };
+        self.status_always(Level::Warn, code, &e.to_string());
     }
 
     /// Reports the error of a failed send or serve, if any, as a warning status; the node goes on

@@ -7,7 +7,7 @@
 //! fused at a noisy pose, the robot's own wheel seen); a loaded obstacle under the robot is the
 //! map's mistake or the pose's, and stays for the planner to refuse with that reason.
 
-use merlin_interfaces::Scan;
+use merlin_interfaces::{Scan, ScanHeader};
 use merlin_world::{Cell, Footprint, OccupancyGrid};
 
 /// Settings of the fusion.
@@ -138,9 +138,14 @@ impl ScanFuser {
     /// Fuses `scan`, taken at pose (x, y, theta) of the sensor; returns the cells that became
     /// occupied.
     pub fn fuse(&mut self, x: f64, y: f64, theta: f64, scan: &Scan) -> Vec<(usize, usize)> {
+        self.fuse_ranges(x, y, theta, &scan.info, &scan.ranges)
+    }
+
+    /// [`ScanFuser::fuse`] on a scan's header and ranges where they lie (a view of the bus's
+    /// shared memory: nothing copied).
+    pub fn fuse_ranges(&mut self, x: f64, y: f64, theta: f64, info: &ScanHeader, ranges: &[f32]) -> Vec<(usize, usize)> {
         let mut added = Vec::new();
-        let info = &scan.info;
-        for (i, &r) in scan.ranges.iter().enumerate() {
+        for (i, &r) in ranges.iter().enumerate() {
             if !r.is_finite() || r < info.range_min || r >= info.range_max {
                 continue;
             }

@@ -7,7 +7,7 @@
 
 use std::collections::VecDeque;
 
-use merlin_interfaces::{ClearRequest, Level, MappingStatus, Report, Scan, VehicleState};
+use merlin_interfaces::{ClearRequest, Level, MappingStatus, Report, Scan, ScanHeader, VehicleState};
 use merlin_world::{Footprint, OccupancyGrid};
 
 use crate::ScanFuser;
@@ -76,7 +76,12 @@ impl MappingNode {
 
     /// A scan (validated by the process): fused at the state stamped nearest to it.
     pub fn on_scan(&mut self, scan: &Scan) -> Vec<Action> {
-        let stamp = scan.info.header.stamp_ns;
+        self.on_scan_view(&scan.info, &scan.ranges)
+    }
+
+    /// [`MappingNode::on_scan`] on a scan read in place (header and ranges in shared memory).
+    pub fn on_scan_view(&mut self, info: &ScanHeader, ranges: &[f32]) -> Vec<Action> {
+        let stamp = info.header.stamp_ns;
         let Some(p) = self.history.iter().min_by_key(|s| s.header.stamp_ns.abs_diff(stamp)).copied() else {
             return vec![Action::Status(Report::new(
                 Level::Warn,
@@ -91,7 +96,7 @@ impl MappingNode {
                 "no odometry within 20 ms of a scan: not fused",
             ))];
         }
-        let added = self.fuser.fuse(p.pose.x, p.pose.y, p.pose.theta, scan);
+        let added = self.fuser.fuse_ranges(p.pose.x, p.pose.y, p.pose.theta, info, ranges);
         if !added.is_empty() {
             self.added_total += added.len();
             self.dirty = true;

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use clap::{Parser, Subcommand};
 use merlin_bus::any::AnyMessage;
 use merlin_bus::node::Stamper;
-use merlin_bus::{LocalBus, Message, Node, NodeArgs, serialized_bytes};
+use merlin_bus::{LocalBus, Message, Node, NodeArgs, copied_bytes, serialized_bytes};
 use merlin_interfaces::{
     ClearRequest, DriveCommand, Frame, Goal, Grid, GridHeader, Header, Heartbeat, Pose2, ReplanRequest, Scan, Status, TrackingState,
     Trajectory, VehicleState, topics,
@@ -27,7 +27,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Print every message on TOPIC as one JSON line.
+    /// Print every message on TOPIC as one JSON line (and each loss found on a reliable topic as
+    /// one JSON line on stderr, `{"lost": N, "said": ...}`).
     Echo {
         /// The topic (map, map_update, state, truth, scan, goal, trajectory, drive, replan, status, heartbeat).
         topic: String,
@@ -37,6 +38,9 @@ enum Command {
         /// Give up after this long [s] (exit status 1 if fewer than --count arrived).
         #[arg(long)]
         timeout: Option<f64>,
+        /// Wait this long [ms] between reads (a slow subscriber, whose buffer overflows).
+        #[arg(long, default_value_t = 2)]
+        poll_ms: u64,
     },
     /// Publish MESSAGE, JSON as `echo` prints it, on TOPIC: any message, also one the nodes must
     /// refuse (what their input checks are tested with). Its header is stamped now and numbered.
@@ -48,6 +52,10 @@ enum Command {
         /// How many times.
         #[arg(long, default_value_t = 1)]
         count: u64,
+        /// The first alone, then after this pause [ms] all the others back to back (a burst; the
+        /// subscribers have seen the publisher before it).
+        #[arg(long)]
+        burst_after_ms: Option<u64>,
         /// Pause between them [ms] (the first waits as long, for subscribers to connect).
         #[arg(long, default_value_t = 200)]
         interval_ms: u64,
@@ -84,15 +92,33 @@ enum Command {
         /// Pause between grids [ms].
         #[arg(long, default_value_t = 20)]
         interval_ms: u64,
+        /// The first alone, then after this pause [ms] the others back to back (a burst).
+        #[arg(long)]
+        burst_after_ms: Option<u64>,
+        /// Build each grid in the process's memory and publish a copy (the copying path), instead
+        /// of writing it straight into the loaned shared memory.
+        #[arg(long)]
+        copy: bool,
     },
-    /// Receive `count` grids on the map topic and print one JSON line each.
+    /// Receive `count` grids on the map topic and print one JSON line each (and one per loss
+    /// found: `{"lost": N, ...}`).
     EchoGrid {
         /// How many grids before exiting.
         #[arg(long, default_value_t = 1)]
         count: u64,
-        /// Give up after this long [s].
+        /// Give up after this long [s] (exit status 1 if fewer than --count arrived).
         #[arg(long, default_value_t = 20.0)]
         timeout: f64,
+        /// Take each grid as an owned message (a copy out of shared memory) instead of reading it
+        /// in place.
+        #[arg(long)]
+        copy: bool,
+        /// Wait this long [ms] between reads (a slow subscriber, whose buffer overflows).
+        #[arg(long, default_value_t = 2)]
+        poll_ms: u64,
+        /// Exit (successfully) once the grid numbered this was read, whatever --count says.
+        #[arg(long)]
+        last_seq: Option<u64>,
     },
 }
 
@@ -110,7 +136,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let (prefix, robot) = (cli.node.prefix.clone(), cli.node.robot_id.clone());
     match cli.command {
-        Command::Echo { topic, count, timeout } => {
+        Command::Echo { topic, count, timeout, poll_ms } => {
             let t = topics::by_name(&topic).ok_or_else(|| {
                 anyhow::anyhow!(
                     "unknown topic {topic:?}; the topics are: {}",
@@ -119,28 +145,33 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             })?;
             let node = Node::start("merlin-topic-echo", &cli.node)?;
             match t.payload {
-                "Grid" => echo::<Grid>(&node, t, count, timeout),
-                "VehicleState" => echo::<VehicleState>(&node, t, count, timeout),
-                "Scan" => echo::<Scan>(&node, t, count, timeout),
-                "Goal" => echo::<Goal>(&node, t, count, timeout),
-                "Trajectory" => echo::<Trajectory>(&node, t, count, timeout),
-                "DriveCommand" => echo::<DriveCommand>(&node, t, count, timeout),
-                "ReplanRequest" => echo::<ReplanRequest>(&node, t, count, timeout),
-                "ClearRequest" => echo::<ClearRequest>(&node, t, count, timeout),
-                "TrackingState" => echo::<TrackingState>(&node, t, count, timeout),
-                "Status" => echo::<Status>(&node, t, count, timeout),
-                "Heartbeat" => echo::<Heartbeat>(&node, t, count, timeout),
-                "EStop" => echo::<merlin_interfaces::EStop>(&node, t, count, timeout),
+                "Grid" => echo::<Grid>(&node, t, count, timeout, poll_ms),
+                "VehicleState" => echo::<VehicleState>(&node, t, count, timeout, poll_ms),
+                "Scan" => echo::<Scan>(&node, t, count, timeout, poll_ms),
+                "Goal" => echo::<Goal>(&node, t, count, timeout, poll_ms),
+                "Trajectory" => echo::<Trajectory>(&node, t, count, timeout, poll_ms),
+                "DriveCommand" => echo::<DriveCommand>(&node, t, count, timeout, poll_ms),
+                "ReplanRequest" => echo::<ReplanRequest>(&node, t, count, timeout, poll_ms),
+                "ClearRequest" => echo::<ClearRequest>(&node, t, count, timeout, poll_ms),
+                "TrackingState" => echo::<TrackingState>(&node, t, count, timeout, poll_ms),
+                "Status" => echo::<Status>(&node, t, count, timeout, poll_ms),
+                "Heartbeat" => echo::<Heartbeat>(&node, t, count, timeout, poll_ms),
+                "EStop" => echo::<merlin_interfaces::EStop>(&node, t, count, timeout, poll_ms),
                 other => Err(anyhow::anyhow!("topic {} carries {other}, which echo cannot print", t.name)),
             }
         }
-        Command::Pub { topic, message, count, interval_ms } => {
+        Command::Pub { topic, message, count, interval_ms, burst_after_ms } => {
             let t = topics::by_name(&topic).ok_or_else(|| anyhow::anyhow!("unknown topic {topic:?}"))?;
             let mut value: serde_json::Value = serde_json::from_str(&message).map_err(|e| anyhow::anyhow!("message: not JSON: {e}"))?;
             let node = Node::start("merlin-topic-pub", &cli.node)?;
             let publ = merlin_bus::any::TopicPublisher::new(&node.bus, t)?;
             for seq in 1..=count {
-                node.sleep_until(Instant::now() + Duration::from_millis(interval_ms));
+                let pause = match burst_after_ms {
+                    Some(b) if seq == 2 => b,
+                    Some(_) if seq > 2 => 0,
+                    _ => interval_ms,
+                };
+                node.sleep_until(Instant::now() + Duration::from_millis(pause));
                 let header = if value.get("header").is_some() { value.get_mut("header") } else { value.pointer_mut("/info/header") };
                 if let Some(h) = header {
                     h["stamp_ns"] = merlin_bus::node::now_ns().into();
@@ -184,12 +215,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             println!("{}", serde_json::json!({ "sent": count, "last_stamp_ns": last_stamp_ns }));
             Ok(ExitCode::SUCCESS)
         }
-        Command::PubGrid { cells, count, interval_ms } => {
+        Command::PubGrid { cells, count, interval_ms, burst_after_ms, copy } => {
             let bus = LocalBus::new(&prefix, &robot, "merlin-topic-pub")?;
             let publisher = bus.slice_publisher::<GridHeader, i8>(&topics::MAP)?;
             let width = (cells as f64).sqrt().floor().max(1.0) as u32;
             let height = cells.div_ceil(width as usize) as u32;
-            for seq in 0..count {
+            for seq in 1..=count {
                 let info = GridHeader {
                     header: Header { stamp_ns: 0, seq, frame: Frame::Map },
                     width,
@@ -198,62 +229,98 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     origin: Pose2::default(),
                 };
                 let n = width as usize * height as usize;
-                publisher.publish_with(info, n, |i| cell(i, seq))?;
                 let sum = checksum(&(0..n).map(|i| cell(i, seq)).collect::<Vec<_>>());
-                println!("{}", serde_json::json!({"seq": seq, "cells": n, "checksum": sum}));
-                bus.wait(Duration::from_millis(interval_ms));
+                if copy {
+                    let cells: Vec<i8> = (0..n).map(|i| cell(i, seq)).collect();
+                    publisher.publish_slice(info, &cells)?;
+                } else {
+                    publisher.publish_with(info, n, |i| cell(i, seq))?;
+                }
+                println!("{}", serde_json::json!({"seq": seq, "cells": n, "checksum": sum, "copied_bytes": copied_bytes()}));
+                let pause = match burst_after_ms {
+                    Some(b) if seq == 1 => b,
+                    Some(_) => 0,
+                    None => interval_ms,
+                };
+                if pause > 0 {
+                    bus.wait(Duration::from_millis(pause));
+                }
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::EchoGrid { count, timeout } => {
-            let bus = LocalBus::new(&prefix, &robot, "merlin-topic-echo")?;
-            let subscriber = bus.slice_subscriber::<GridHeader, i8>(&topics::MAP)?;
+        Command::EchoGrid { count, timeout, copy, poll_ms, last_seq } => {
+            let node = Node::start("merlin-topic-echo", &cli.node)?;
+            let mut subscriber = node.bus.subscriber::<Grid>(&topics::MAP)?;
             println!("{}", serde_json::json!({"ready": true}));
             let t0 = Instant::now();
             let mut got = 0;
-            while got < count {
-                // read in place: the checksum runs over the shared-memory slice itself
-                while let Some((seq, n, sum, valid)) =
-                    subscriber.receive_with(|h, cells| (h.header.seq, cells.len(), checksum(cells), h.validate(cells.len()).is_ok()))?
-                {
-                    println!(
-                        "{}",
-                        serde_json::json!({"seq": seq, "cells": n, "checksum": sum, "valid": valid, "serialized_bytes": serialized_bytes()})
-                    );
-                    got += 1;
+            let mut newest = 0;
+            let line = |seq: u64, n: usize, sum: u64, valid: bool| {
+                serde_json::json!({"seq": seq, "cells": n, "checksum": sum, "valid": valid,
+                    "serialized_bytes": serialized_bytes(), "copied_bytes": copied_bytes()})
+            };
+            while got < count && last_seq.is_none_or(|l| newest < l) {
+                let errors = if copy {
+                    let (all, errors) = subscriber.drain();
+                    for g in all {
+                        println!("{}", line(g.info.header.seq, g.cells.len(), checksum(&g.cells), g.info.validate(g.cells.len()).is_ok()));
+                        (got, newest) = (got + 1, g.info.header.seq);
+                    }
+                    errors
+                } else {
+                    // read in place: the checksum runs over the shared-memory slice itself
+                    subscriber.drain_view(|(h, cells)| {
+                        println!("{}", line(h.header.seq, cells.len(), checksum(cells), h.validate(cells.len()).is_ok()));
+                        (got, newest) = (got + 1, h.header.seq);
+                    })
+                };
+                for e in errors {
+                    println!("{}", serde_json::json!({"lost": subscriber.lost(), "what": e.what, "said": e.to_string()}));
                 }
                 if t0.elapsed().as_secs_f64() > timeout {
                     eprintln!("merlin-topic: timeout after {got} of {count} grids");
                     return Ok(ExitCode::from(1));
                 }
-                bus.wait(Duration::from_millis(2));
+                std::thread::sleep(Duration::from_millis(poll_ms));
             }
             Ok(ExitCode::SUCCESS)
         }
     }
 }
 
-/// Prints messages `M` of topic `t` as JSON lines until `count` or `timeout`.
-fn echo<M: Message>(node: &Node, t: &merlin_interfaces::Topic, count: Option<u64>, timeout: Option<f64>) -> anyhow::Result<ExitCode> {
+/// Prints messages `M` of topic `t` as JSON lines until `count` or `timeout`, reading every
+/// `poll_ms`.
+fn echo<M: Message>(
+    node: &Node,
+    t: &merlin_interfaces::Topic,
+    count: Option<u64>,
+    timeout: Option<f64>,
+    poll_ms: u64,
+) -> anyhow::Result<ExitCode> {
     let mut sub = node.bus.subscriber::<M>(t)?;
     let t0 = Instant::now();
     let mut got = 0u64;
     while node.running() {
-        while let Some(m) = sub.receive().unwrap_or_else(|e| {
-            eprintln!("merlin-topic: {e}");
-            None
-        }) {
+        let (all, errors) = sub.drain();
+        for m in all {
             println!("{}", serde_json::to_string(&m)?);
             got += 1;
             if count.is_some_and(|c| got >= c) {
                 return Ok(ExitCode::SUCCESS);
             }
         }
+        for e in errors {
+            match e.what {
+                // a loss is a finding: one JSON line on stderr (stdout holds only messages)
+                "lost" => eprintln!("{}", serde_json::json!({"lost": sub.lost(), "said": e.to_string()})),
+                _ => eprintln!("merlin-topic: {e}"),
+            }
+        }
         if timeout.is_some_and(|t| t0.elapsed().as_secs_f64() > t) {
             eprintln!("merlin-topic: timeout after {got} messages on {}", t.name);
             return Ok(if count.is_some() { ExitCode::from(1) } else { ExitCode::SUCCESS });
         }
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(Duration::from_millis(poll_ms));
     }
     Ok(ExitCode::SUCCESS)
 }

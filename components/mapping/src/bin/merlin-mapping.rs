@@ -114,13 +114,15 @@ fn run(a: &Args) -> Result<()> {
             }
         }
         if a.fuse_scans {
-            let (all, errors) = scans.drain();
+            // each scan read in place, in shared memory: fused, never copied
+            let mut rejected = Vec::new();
+            let errors = scans.drain_view(|(info, ranges)| match info.validate() {
+                Ok(()) => actions.extend(mapping.on_scan_view(info, ranges)),
+                Err(e) => rejected.push(format!("scan rejected: {e}")),
+            });
             errors.iter().for_each(|e| node.report(e));
-            for scan in all {
-                match scan.info.validate() {
-                    Ok(()) => actions.extend(mapping.on_scan(&scan)),
-                    Err(e) => node.status_always(Level::Warn, BusStatus::BadMessage, &format!("scan rejected: {e}")),
-                }
+            for why in rejected {
+                node.status_always(Level::Warn, BusStatus::BadMessage, &why);
             }
             actions.extend(mapping.on_tick(epoch.elapsed().as_secs_f64()));
         }
