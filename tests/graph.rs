@@ -444,6 +444,33 @@ fn merlin_estop_brakes_the_motor_controller_and_teleop_overrides_the_tracker_unt
 }
 
 #[test]
+fn the_emulated_rover_brakes_by_its_own_physics_when_the_bridge_dies_or_hangs_and_obeys_an_estop() {
+    // the rover as a process of its own behind the serial line; the bridge killed at 3 s and hung
+    // at 10 s, an e-stop at 17 s held for a second
+    let (code, v, stderr) = run("emulated", &["--rover", "emulated", "--kill", "bridge@3", "--hang", "bridge@10", "--estop", "17,1"]);
+    assert_reached("the emulated rover", code, &v, &stderr);
+    let faults = v["faults"].as_array().unwrap();
+    for f in faults {
+        let (speed, stopped) = (f["speed_at_fault"].as_f64().unwrap(), f["rover_stopped_after_s"].as_f64());
+        println!(
+            "emulated rover: {} of the bridge at {speed:.2} m/s: at rest {stopped:?} s after it; driving again {} s after it",
+            f["kind"], f["moving_again_s"]
+        );
+        assert!(speed > 0.3, "the fault hit a moving rover: {f}");
+        let stopped = stopped.unwrap_or_else(|| panic!("the rover came to rest by itself: {f}"));
+        // from the fault; the bridge's last frame went at most one 10 ms cycle before it
+        assert!(stopped <= 0.5, "at rest {stopped:.3} s after the bridge's {} (at most 0.5 s)", f["kind"]);
+        assert!(f["moving_again_s"].as_f64().is_some(), "driving again after the restart: {f}");
+    }
+    assert_eq!(faults.len(), 2);
+    let e = &v["estop"];
+    println!("emulated rover: e-stop drill {e}");
+    assert!(e["stopped_after_s"].as_f64().is_some_and(|t| t <= 0.3), "at rest within 0.3 s of the e-stop: {e}");
+    assert!(e["moved_while_held_m"].as_f64().unwrap() < 0.01, "{e}");
+    assert!(stderr.contains("rover: link lost"), "the controller's own watchdog braked");
+}
+
+#[test]
 fn an_estop_mid_run_stops_the_robot_holds_it_and_the_goal_is_reached_after_the_release() {
     let (code, v, stderr) = run("estop", &["--estop", "3,2"]);
     assert_reached("estop", code, &v, &stderr);
@@ -458,9 +485,9 @@ fn an_estop_mid_run_stops_the_robot_holds_it_and_the_goal_is_reached_after_the_r
 }
 
 #[test]
-fn a_burst_of_stale_drive_commands_moves_the_robot_not_at_all() {
-    // the sim bridge alone; 10,000 commands at 1 m/s stamped 1 s ago (what a queue releases
-    // after a stall), then fresh ones: only those move it
+fn a_burst_of_stale_teleop_commands_moves_the_robot_not_at_all() {
+    // the sim bridge alone; 10,000 teleop commands at 1 m/s stamped 1 s ago (what a queue
+    // releases after a stall), then fresh ones: only those move it
     let p = prefix("stale");
     let _bridge = Guard(Some(
         Command::new(common::bin("merlin-bridge", "merlin-bridge"))
@@ -483,7 +510,8 @@ fn a_burst_of_stale_drive_commands_moves_the_robot_not_at_all() {
     std::thread::sleep(Duration::from_millis(500));
     let x0 = x_now();
     let drive = |extra: &[&str]| {
-        let out = Command::new(&topic).args(["--prefix", &p, "pub-drive", "--speed", "1.0"]).args(extra).output().unwrap();
+        let out =
+            Command::new(&topic).args(["--prefix", &p, "pub-drive", "--topic", "teleop", "--speed", "1.0"]).args(extra).output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     };
     drive(&["--count", "10000", "--rate", "10000", "--stamp-age", "1.0"]);
@@ -496,7 +524,7 @@ fn a_burst_of_stale_drive_commands_moves_the_robot_not_at_all() {
     drive(&["--count", "50"]);
     std::thread::sleep(Duration::from_millis(500));
     let x2 = x_now();
-    println!("stale burst: moved {:.4} m; 50 fresh commands: {:.3} m; {}", x1 - x0, x2 - x1, said[0]);
+    println!("stale teleop burst: moved {:.4} m; 50 fresh commands: {:.3} m; {}", x1 - x0, x2 - x1, said[0]);
     assert!(x2 - x1 > 0.2, "fresh commands move it: {:.3} m", x2 - x1);
 }
 

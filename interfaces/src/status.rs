@@ -82,6 +82,15 @@ status_codes! {
 }
 
 status_codes! {
+    /// `merlin-motor-emulator --world`: the simulated rover behind the serial line.
+    RoverStatus for ["rover"] {
+        Running = 0: "the simulated rover runs, its motor controller on the pseudo-terminal",
+        LinkLost = 1: "the controller heard no valid frame for its link timeout: braking by itself",
+        AtRest = 2: "the rover's wheels came to rest",
+    }
+}
+
+status_codes! {
     /// `merlin-mapping`.
     MappingStatus for ["mapping"] {
         MapPublished = 0: "the map is published",
@@ -218,6 +227,7 @@ pub fn table() -> Vec<(&'static [&'static str], u32, &'static str)> {
     }
     let mut out = Vec::new();
     rows::<BridgeStatus>(&mut out);
+    rows::<RoverStatus>(&mut out);
     rows::<MappingStatus>(&mut out);
     rows::<PlanningStatus>(&mut out);
     rows::<TrackingStatus>(&mut out);

@@ -152,6 +152,15 @@ pub const SCAN: Topic = Topic {
     initial_slice_len: 1024,
     qos: qos(1, 64, Reliability::BestEffort, Priority::Bulk),
 };
+/// Wheel odometry in `odom` (dead reckoning from the motor controller's reports) where something
+/// else gives the pose on `state` (`merlin-bridge --backend serial --odometry-topic odom`).
+pub const ODOM: Topic = Topic {
+    name: "odom",
+    producer: "bridge",
+    payload: "VehicleState",
+    initial_slice_len: 0,
+    qos: qos(1, 256, Reliability::BestEffort, Priority::Data),
+};
 /// Goals.
 pub const GOAL: Topic = Topic {
     name: "goal",
@@ -244,7 +253,8 @@ pub const HEARTBEAT: Topic = Topic {
 
 /// Every topic.
 pub const ALL: &[Topic] = &[
-    MAP, MAP_UPDATE, STATE, TRUTH, SCAN, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, TELEOP, ESTOP, REPLAN, MAP_CLEAR, TRACKING, STATUS, HEARTBEAT,
+    MAP, MAP_UPDATE, STATE, ODOM, TRUTH, SCAN, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, TELEOP, ESTOP, REPLAN, MAP_CLEAR, TRACKING, STATUS,
+    HEARTBEAT,
 ];
 
 /// The topic of a name.

@@ -50,6 +50,28 @@ pub enum Happened {
     AtRest,
 }
 
+/// MERLIN's motor controller driving the simulated vehicle: the rover behind the serial line
+/// (`merlin-motor-emulator --world`). The controller's wheel speed and servo angle (its watchdog,
+/// acceleration limits and e-stop) are what the vehicle model gets; the model adds the servo lag,
+/// quantisation, steering bias, slip and noise of [`crate::SimVehicle`].
+#[derive(Debug)]
+pub struct EmulatedRover {
+    /// The controller.
+    pub controller: MotorController,
+    /// The vehicle it drives.
+    pub vehicle: crate::SimVehicle,
+}
+
+impl EmulatedRover {
+    /// Moves controller and vehicle on by one step of the vehicle model, to time `t` [s]; what
+    /// the controller did by itself.
+    pub fn step(&mut self, t: f64) -> Option<Happened> {
+        let happened = self.controller.step(t, self.vehicle.dt());
+        self.vehicle.step(crate::Actuation { speed: self.controller.speed(), steer: self.controller.servo() });
+        happened
+    }
+}
+
 /// The controller's state.
 #[derive(Debug, Clone)]
 pub struct MotorController {
@@ -155,6 +177,11 @@ impl MotorController {
     /// The wheel speed now [m/s].
     pub fn speed(&self) -> f64 {
         self.speed
+    }
+
+    /// The servo angle now [rad].
+    pub fn servo(&self) -> f64 {
+        self.servo
     }
 
     /// Whether an e-stop holds.

@@ -59,6 +59,11 @@ pub struct RunArgs {
     /// [rad] (a forced deviation; repeatable).
     #[arg(long, value_name = "T,DX,DY,DTHETA", allow_hyphen_values = true)]
     pub push: Vec<String>,
+    /// The simulated rover: `sim` (inside the bridge, its sim backend) or `emulated` (a process of
+    /// its own playing MERLIN's motor controller on a pseudo-terminal, with the vehicle and the
+    /// range sensor behind it; the bridge runs its serial backend, the rover's code path).
+    #[arg(long, default_value = "sim")]
+    pub rover: String,
     /// Where the nodes' logs go.
     #[arg(long, default_value = "logs/latest")]
     pub log_dir: PathBuf,
@@ -134,6 +139,37 @@ struct Outcome {
     estop: Option<EStopReport>,
 }
 
+/// `--rover emulated`: the simulated rover as a node of its own (`merlin-motor-emulator --world`,
+/// on a pseudo-terminal linked at `<log dir>/rover.tty`) publishing state, truth and scans, and the
+/// bridge on its serial backend against it, its wheel odometry on `odom`.
+fn emulated_rover(g: &mut Graph, a: &RunArgs, world: &Path, start: (f64, f64, f64)) -> Result<()> {
+    if !a.push.is_empty() {
+        bail!("--push: the emulated rover takes no pushes (use --rover sim)");
+    }
+    let link = path_arg(&std::path::absolute(a.log_dir.join("rover.tty"))?);
+    let mut rover = g.node_mut("bridge")?.clone();
+    rover.name = "rover".into();
+    rover.binary = "merlin-motor-emulator".into();
+    rover.args.clear();
+    rover.set("--world", path_arg(world)).set("--start", format!("{},{},{}", start.0, start.1, start.2));
+    rover.set("--link", &link).set("--duration", 0);
+    rover.inputs.clear();
+    rover.outputs = ["state", "truth", "scan"].iter().map(|t| (t.to_string(), "VehicleState".to_string())).collect();
+    rover.outputs.insert("scan".into(), "Scan".into());
+    // a rover that died took its world with it: nothing to restart
+    rover.restart = merlin_launch::graph::Restart::Never;
+    let bridge = g.node_mut("bridge")?;
+    bridge.args.clear();
+    bridge.set("--backend", "serial").set("--device", &link).set("--odometry-topic", "odom");
+    // restarted after the controller has braked to rest by itself (link timeout 0.25 s, then
+    // 1 m/s at 5 m/s²), not into its braking with a sequence it refuses until the link times out
+    bridge.backoff = bridge.backoff.max(1.0);
+    bridge.outputs = [("odom".to_string(), "VehicleState".to_string())].into_iter().collect();
+    let at = g.nodes.iter().position(|n| n.name == "bridge").expect("the bridge was found above");
+    g.nodes.insert(at, rover);
+    Ok(())
+}
+
 /// `merlin run`'s graph: the shipped graph (`config/graph.toml`) with this run's world, map, start,
 /// preset and options; the gateway only when a Zenoh option asks for it.
 pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f64, f64, f64), state_file: &Path) -> Result<Graph> {
@@ -146,10 +182,16 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
     for p in &a.push {
         bridge.push("--push", p);
     }
+    match a.rover.as_str() {
+        "sim" => {}
+        "emulated" => emulated_rover(&mut g, a, world, start)?,
+        other => bail!("--rover: {other:?} is not sim or emulated"),
+    }
     let mapping = g.node_mut("mapping")?;
     mapping.set("--map", path_arg(map)).switch("--fuse-scans");
     if let Some(c) = a.problem.cell_size {
-        g.node_mut("bridge")?.set("--cell-size", c);
+        let simulator = if a.rover == "emulated" { "rover" } else { "bridge" };
+        g.node_mut(simulator)?.set("--cell-size", c);
         g.node_mut("mapping")?.set("--cell-size", c);
     }
     let planning = g.node_mut("planning")?;
@@ -160,9 +202,11 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
     if let Some(c) = &a.tracking_config {
         g.node_mut("tracking")?.set("--config", path_arg(c));
     }
-    for name in ["bridge", "mapping", "planning", "tracking"] {
-        if let Some(r) = &a.problem.robot {
-            g.node_mut(name)?.set("--robot", path_arg(r));
+    for name in ["bridge", "rover", "mapping", "planning", "tracking"] {
+        if let Some(r) = &a.problem.robot
+            && let Ok(n) = g.node_mut(name)
+        {
+            n.set("--robot", path_arg(r));
         }
     }
     if a.problem.unknown_free {
@@ -258,7 +302,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     if let Some(f) = specs.iter().find(|f| !names.contains(&f.node)) {
         bail!("--kill/--hang {}@{}: no node {:?} in the graph (nodes: {})", f.node, f.at, f.node, names.join(", "));
     }
-    let mut faults = Faults::new(specs, 0.2);
+    let mut faults = Faults::new(specs, 0.2, a.rover == "emulated");
     let mut drill = a.estop.as_deref().map(EStopDrill::parse).transpose()?;
 
     stop_flag();

@@ -70,6 +70,13 @@ pub struct FaultReport {
     pub resumed_s: Option<f64>,
     /// From the fault until the robot drove again [s] (when it had stopped).
     pub moving_again_s: Option<f64>,
+    /// The true speed when it was injected [m/s].
+    pub speed_at_fault: Option<f64>,
+    /// A fault of the bridge: from the fault to the first true state at rest [s] (on the
+    /// emulated rover, `merlin run --rover emulated`, whose world goes on without the bridge:
+    /// braking by the controller's own watchdog and physics; the bridge's last frame went at most
+    /// one bridge cycle, 10 ms, before the fault).
+    pub rover_stopped_after_s: Option<f64>,
     /// Shared-memory files (/dev/shm) the hit process had mapped.
     pub shm_files: usize,
     /// Of those, the ones still there but mapped by no living process, a second after the node
@@ -126,11 +133,18 @@ pub struct Faults {
     active: Vec<Active>,
     cmd_timeout_ns: u64,
     last_cmd_ns: u64,
+    /// The newest true speed [m/s].
+    speed: Option<f64>,
+    /// The simulated world goes on without the bridge (the emulated rover): its braking is
+    /// measured.
+    rover_outlives_bridge: bool,
 }
 
 impl Faults {
     /// The faults `specs`, against a bridge whose command watchdog trips after `cmd_timeout` [s].
-    pub fn new(specs: Vec<FaultSpec>, cmd_timeout: f64) -> Self {
+    /// `rover_outlives_bridge`: the rover is a process of its own, whose braking after a fault of
+    /// the bridge is measured (`rover_stopped_after_s`).
+    pub fn new(specs: Vec<FaultSpec>, cmd_timeout: f64, rover_outlives_bridge: bool) -> Self {
         let active = specs
             .into_iter()
             .map(|spec| Active {
@@ -147,7 +161,7 @@ impl Faults {
                 truths: Vec::new(),
             })
             .collect();
-        Self { active, cmd_timeout_ns: (cmd_timeout * 1e9) as u64, last_cmd_ns: 0 }
+        Self { active, cmd_timeout_ns: (cmd_timeout * 1e9) as u64, last_cmd_ns: 0, speed: None, rover_outlives_bridge }
     }
 
     /// Injects the faults that are due, `moved_for` seconds after the robot first moved; returns
@@ -164,6 +178,7 @@ impl Faults {
             a.injected_ns = now_ns;
             a.last_cmd_ns = self.last_cmd_ns;
             a.report.pid = pid;
+            a.report.speed_at_fault = self.speed;
             a.report.shm_files = a.shm.len();
             let what = if a.spec.kind == FaultKind::Kill { "SIGKILL" } else { "SIGSTOP (hang)" };
             said.push(format!("fault: {what} to {} (pid {pid}), {} shared-memory files mapped", a.spec.node, a.shm.len()));
@@ -198,9 +213,14 @@ impl Faults {
 
     /// A true state stamped `stamp_ns` with speed `v` arrived.
     pub fn on_truth(&mut self, stamp_ns: u64, v: f64) {
+        self.speed = Some(v);
+        let rover = self.rover_outlives_bridge;
         for a in self.active.iter_mut().filter(|a| a.measuring()) {
             if stamp_ns <= a.injected_ns {
                 continue;
+            }
+            if rover && a.spec.node == "bridge" && a.report.rover_stopped_after_s.is_none() && !a.at_rest && v.abs() < 1e-3 {
+                a.report.rover_stopped_after_s = Some((stamp_ns - a.injected_ns) as f64 * 1e-9);
             }
             if a.report.stop_after_last_command_s.is_none() && a.truths.len() < MAX_TRUTHS {
                 a.truths.push((stamp_ns, v));

@@ -29,7 +29,9 @@ pub fn check(nodes: &[NodeSpec]) -> Result<()> {
     for (i, n) in nodes.iter().enumerate() {
         for (name, payload) in &n.outputs {
             let t = topic(&format!("node[{i}].outputs"), name, payload)?;
-            if t.producer != n.name && t.producer != OPERATOR && t.producer != EVERY_NODE {
+            // the simulated rover (`merlin-motor-emulator --world`) stands in for the bridge's sensors
+            let stands_in = t.producer == "bridge" && n.name == "rover";
+            if t.producer != n.name && t.producer != OPERATOR && t.producer != EVERY_NODE && !stands_in {
                 bail!("node[{i}].outputs.{name}: the topic is published by {}, not by {}", t.producer, n.name);
             }
         }
@@ -82,8 +84,12 @@ mod tests {
         assert!(e.contains("node[0].outputs.drive") && e.contains("published by tracking"), "{e}");
         let e = check(&[node("bridge", &[], &[("state", "Grid")])]).unwrap_err().to_string();
         assert!(e.contains("outputs.state") && e.contains("carries VehicleState"), "{e}");
-        let e = check(&[node("bridge", &[], &[("odom", "VehicleState")])]).unwrap_err().to_string();
-        assert!(e.contains("outputs.odom: no such topic"), "{e}");
+        let e = check(&[node("bridge", &[], &[("odometry", "VehicleState")])]).unwrap_err().to_string();
+        assert!(e.contains("outputs.odometry: no such topic"), "{e}");
+        // the emulated rover stands in for the bridge's sensors, nobody else does
+        check(&[node("rover", &[], &[("state", "VehicleState"), ("scan", "Scan")])]).unwrap();
+        let e = check(&[node("mapping", &[], &[("state", "VehicleState")])]).unwrap_err().to_string();
+        assert!(e.contains("published by bridge"), "{e}");
         // goals come from operators outside the graph
         check(&[node("planning", &[("goal", "Goal")], &[])]).unwrap();
     }

@@ -5,6 +5,14 @@
 //! it did by itself (`link_lost`, `at_rest`); it answers each frame (`A` or `E`) and reports
 //! odometry (`O`) at 50 Hz. The controller's rules (its own watchdog, acceleration limits, rising
 //! sequence numbers, e-stop) are `merlin_bridge::controller`'s; this is its I/O.
+//!
+//! With `--world` it is the simulated rover itself (`merlin run --rover emulated`): the
+//! controller drives the simulated vehicle (`merlin_bridge::controller::EmulatedRover`), its
+//! odometry reports are the vehicle's wheels, and on the bus it plays the sensors the bridge does
+//! not own: the range scans, the localised pose on `state` (standing in for a localisation
+//! system, as the sim bridge does) and the ground truth on `truth` (for the judges). The bridge
+//! then runs its serial backend, the rover's code path, against it; killing the bridge no longer
+//! freezes the world, and the rover brakes by its own physics.
 
 use std::ffi::CStr;
 use std::fs::File;
@@ -14,10 +22,18 @@ use std::os::unix::fs::OpenOptionsExt;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
-use merlin_bridge::controller::{ControllerConfig, Happened, MotorController};
+use merlin_bridge::controller::{ControllerConfig, EmulatedRover, Happened, MotorController};
 use merlin_bridge::serial::{FromController, ToController};
-use merlin_bus::node::now_ns;
+use merlin_bridge::{SimConfig, SimVehicle};
+use merlin_bus::node::{Stamper, now_ns};
+use merlin_bus::{Node, NodeArgs, Pub};
+use merlin_interfaces::{Frame, Header, Level, Pose2, RoverStatus, Scan, ScanHeader, VehicleState, topics};
+use merlin_maps::LoadOptions;
+use merlin_planner::State;
 
 /// Emulate MERLIN's motor controller on a pseudo-terminal.
 #[derive(Parser, Debug)]
@@ -29,6 +45,28 @@ struct Args {
     /// No valid frame for this long [s]: the controller brakes to a stop by itself.
     #[arg(long, default_value_t = ControllerConfig::default().link_timeout)]
     link_timeout: f64,
+    /// Be the simulated rover in this ground-truth world (scene `.json`, map_server `.yaml` or
+    /// MovingAI `.map`), publishing its sensors on the bus; `--duration 0` then runs until stopped.
+    #[arg(long)]
+    world: Option<PathBuf>,
+    /// Cell size [m] of a MovingAI world.
+    #[arg(long)]
+    cell_size: Option<f64>,
+    /// Start pose X,Y,THETA (default: the scene's start).
+    #[arg(long, allow_hyphen_values = true)]
+    start: Option<String>,
+    /// Simulator settings (TOML with a [sim] table); default config/nodes/sim.toml.
+    #[arg(long)]
+    sim_config: Option<PathBuf>,
+    /// Robot file (TOML with a [robot] table); default MERLIN.
+    #[arg(long)]
+    robot: Option<PathBuf>,
+    /// Make this path a symbolic link to the pseudo-terminal (a fixed device for the bridge).
+    #[arg(long)]
+    link: Option<PathBuf>,
+    /// The bus (with `--world`).
+    #[command(flatten)]
+    node: NodeArgs,
 }
 
 /// Sets the terminal behind `fd` raw: no echo, no line editing.
@@ -87,7 +125,22 @@ fn main() -> ExitCode {
         eprintln!("merlin-motor-emulator: error: --link-timeout: must be > 0 [s], got {}", args.link_timeout);
         return ExitCode::from(2);
     }
+    if let Some(link) = &args.link {
+        let _ = std::fs::remove_file(link);
+        if let Err(e) = std::os::unix::fs::symlink(&path, link) {
+            eprintln!("merlin-motor-emulator: error: --link {}: {e}", link.display());
+            return ExitCode::from(1);
+        }
+    }
     println!("{}", serde_json::json!({ "device": path }));
+    let _ = std::io::stdout().flush();
+    if args.world.is_some() {
+        let r = run_rover(&args, pty);
+        if let Some(link) = &args.link {
+            let _ = std::fs::remove_file(link);
+        }
+        return merlin_bus::node::exit_code("merlin-motor-emulator", r);
+    }
     let t0 = Instant::now();
     let mut controller = MotorController::new(ControllerConfig { link_timeout: args.link_timeout, ..ControllerConfig::default() });
     let mut last = 0.0;
@@ -151,4 +204,106 @@ fn main() -> ExitCode {
         std::thread::sleep(Duration::from_millis(2));
     }
     ExitCode::SUCCESS
+}
+
+/// Reads the complete lines waiting on the pty into `pending`'s lines.
+fn read_lines(pty: &mut File, pending: &mut Vec<u8>, buf: &mut [u8]) -> Vec<String> {
+    while let Ok(n) = pty.read(buf) {
+        if n == 0 {
+            break;
+        }
+        pending.extend_from_slice(&buf[..n]);
+    }
+    let mut lines = Vec::new();
+    while let Some(i) = pending.iter().position(|&b| b == b'\n') {
+        let line: Vec<u8> = pending.drain(..=i).collect();
+        lines.push(String::from_utf8_lossy(&line).to_string());
+    }
+    lines
+}
+
+fn state_msg(stamp: &mut Stamper, s: State, v: f64) -> VehicleState {
+    VehicleState { header: stamp.next(Frame::Map), pose: Pose2 { x: s.x, y: s.y, theta: s.theta }, v, phi: s.phi }
+}
+
+/// The simulated rover behind the serial line: controller and vehicle at the model's rate,
+/// odometry to the bridge at 50 Hz, scans at 10 Hz, state and truth every step.
+fn run_rover(a: &Args, mut pty: File) -> Result<()> {
+    let robot = merlin_presets::robot(a.robot.as_deref())?;
+    let cfg: SimConfig = merlin_presets::node_table(a.sim_config.as_deref(), "sim", merlin_presets::SIM)?;
+    let name = a.sim_config.as_ref().map_or("config/nodes/sim.toml".to_string(), |p| p.display().to_string());
+    cfg.validate().map_err(|e| anyhow!("{name}: {e}"))?;
+    let path = a.world.as_ref().expect("world mode");
+    let world = merlin_maps::load(path, LoadOptions { unknown_is_obstacle: true, cell_size: a.cell_size })
+        .with_context(|| format!("--world {}", path.display()))?;
+    let start = match (&a.start, &world.scene) {
+        (Some(s), _) => merlin_presets::parse_pose("start", s)?,
+        (None, Some(sc)) => (sc.start.x, sc.start.y, sc.start.theta),
+        (None, None) => bail!("--start X,Y,THETA is required for a world without its own start"),
+    };
+    let vehicle = SimVehicle::new(robot.clone(), cfg, State::new(start.0, start.1, start.2, 0.0));
+    let controller = MotorController::new(ControllerConfig { link_timeout: a.link_timeout, ..ControllerConfig::default() });
+    let mut rover = EmulatedRover { controller, vehicle };
+    let mut node = Node::start("rover", &a.node)?;
+    let state_pub: Pub<VehicleState> = node.bus.publisher(&topics::STATE)?;
+    let truth_pub: Pub<VehicleState> = node.bus.publisher(&topics::TRUTH)?;
+    let scan_pub: Pub<Scan> = node.bus.publisher(&topics::SCAN)?;
+    let (mut state_stamp, mut truth_stamp, mut scan_stamp) = (Stamper::default(), Stamper::default(), Stamper::default());
+    let dt = rover.vehicle.dt();
+    let period = Duration::from_secs_f64(dt);
+    let scan_every = (1.0 / (10.0 * dt)).round().max(1.0) as u64;
+    let odom_every = (1.0 / (50.0 * dt)).round().max(1.0) as u64;
+    let n = cfg.beams.max(1);
+    let scan_info = |h| ScanHeader {
+        header: h,
+        angle_min: (-cfg.fov / 2.0) as f32,
+        angle_increment: if n > 1 { (cfg.fov / (n - 1) as f64) as f32 } else { 0.0 },
+        range_min: 0.02,
+        range_max: cfg.range_max as f32,
+    };
+    node.status(
+        Level::Ok,
+        RoverStatus::Running,
+        &format!("rover at ({:.2}, {:.2}, {:.2}), controller on the pty", start.0, start.1, start.2),
+    );
+    let (mut pending, mut buf) = (Vec::new(), [0u8; 4096]);
+    let (t0, mut next, mut step) = (Instant::now(), Instant::now(), 0u64);
+    while node.running() && (a.duration <= 0.0 || t0.elapsed().as_secs_f64() < a.duration) {
+        node.tick();
+        next += period;
+        let t = step as f64 * dt;
+        for line in read_lines(&mut pty, &mut pending, &mut buf) {
+            let reply = rover.controller.on_line(t, &line);
+            let _ = pty.write_all(reply.encode().as_bytes());
+        }
+        let speed_before = rover.controller.speed();
+        match rover.step(t) {
+            Some(Happened::LinkLost { silent }) => {
+                let why = format!("link lost: no valid frame for {silent:.3} s at {speed_before:.2} m/s; braking by itself");
+                node.status_always(Level::Warn, RoverStatus::LinkLost, &why);
+                let e = FromController::Error { code: 2, text: format!("link lost: no valid frame for {silent:.3} s; braking") };
+                let _ = pty.write_all(e.encode().as_bytes());
+            }
+            Some(Happened::AtRest) => node.status_always(Level::Ok, RoverStatus::AtRest, "the wheels came to rest"),
+            None => {}
+        }
+        step += 1;
+        let v = rover.vehicle.wheel_speed();
+        let state = state_msg(&mut state_stamp, rover.vehicle.localised(), v);
+        node.check(state_pub.publish(&state));
+        node.check(truth_pub.publish(&state_msg(&mut truth_stamp, rover.vehicle.truth(), v * (1.0 - cfg.slip))));
+        if step.is_multiple_of(scan_every) {
+            let ranges = rover.vehicle.scan(&world.world);
+            let header = Header { stamp_ns: state.header.stamp_ns, ..scan_stamp.next(Frame::BaseLink) };
+            node.check(scan_pub.publish(&Scan { info: scan_info(header), ranges }));
+        }
+        if step.is_multiple_of(odom_every) {
+            let _ = pty.write_all(rover.controller.odometry((t * 1000.0) as u64).encode().as_bytes());
+        }
+        if Instant::now() > next + period * 10 {
+            next = Instant::now();
+        }
+        node.sleep_until(next);
+    }
+    Ok(())
 }

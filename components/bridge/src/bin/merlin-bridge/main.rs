@@ -9,7 +9,8 @@
 //! operator's `teleop` commands while fresh (a 0.2 s dead-man) over the tracker's `drive`
 //! (`merlin_bridge::arbiter`).
 //!
-//! Publishes `state` (sim: the localised pose in `map`; serial: wheel odometry in `odom`),
+//! Publishes `state` (sim: the localised pose in `map`; serial: wheel odometry in `odom`, or on
+//! the `odom` topic with `--odometry-topic odom`),
 //! `scan` (sim), `truth` (sim: the true state, for evaluation only) and its status.
 //!
 //! Status codes: `merlin_interfaces::BridgeStatus`.
@@ -76,6 +77,13 @@ struct Args {
     /// Control rate of the serial backend [Hz].
     #[arg(long, default_value_t = 100.0)]
     serial_rate: f64,
+    /// Serial backend: the topic of the wheel odometry, `state` (the robot's pose, when nothing
+    /// else localises it) or `odom` (beside a localisation, or the simulated rover, on `state`).
+    #[arg(long, default_value = "state")]
+    odometry_topic: String,
+    /// Serial backend: wait this long [s] for the device to appear (a rover started beside).
+    #[arg(long, default_value_t = 5.0)]
+    device_wait: f64,
 }
 
 fn main() -> ExitCode {
@@ -265,6 +273,15 @@ fn write_snapshot(path: &std::path::Path, snap: SimSnapshot) -> std::io::Result<
 fn run_serial(a: &Args) -> Result<()> {
     let robot = merlin_presets::robot(a.robot.as_deref())?;
     let device = a.device.as_ref().ok_or_else(|| anyhow!("--device PATH is required for the serial backend"))?;
+    let odometry_topic = match a.odometry_topic.as_str() {
+        "state" => topics::STATE,
+        "odom" => topics::ODOM,
+        other => bail!("--odometry-topic: {other:?} is not state or odom"),
+    };
+    let waited = Instant::now();
+    while !device.exists() && waited.elapsed().as_secs_f64() < a.device_wait {
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let mut port =
         serial_port::SerialPort::open(device, a.baud).with_context(|| format!("{}: cannot open the serial device", device.display()))?;
     let start = match &a.start {
@@ -274,7 +291,7 @@ fn run_serial(a: &Args) -> Result<()> {
     let mut odom = DeadReckoning::new(State::new(start.0, start.1, start.2, 0.0), robot.wheelbase, robot.max_steer);
     let mut node = Node::start("bridge", &a.node)?;
     let mut commands = Commands::new(&node, Limits::of(&robot), a.cmd_timeout)?;
-    let state_pub: Pub<VehicleState> = node.bus.publisher(&topics::STATE)?;
+    let state_pub: Pub<VehicleState> = node.bus.publisher(&odometry_topic)?;
     let mut stamp = Stamper::default();
     if !(a.serial_rate.is_finite() && a.serial_rate > 0.0) {
         bail!("--serial-rate: must be > 0, got {}", a.serial_rate);
