@@ -14,6 +14,9 @@
 //! then runs its serial backend, the rover's code path, against it; killing the bridge no longer
 //! freezes the world, and the rover brakes by its own physics.
 
+#[path = "shared/simulated.rs"]
+mod simulated;
+
 use std::ffi::CStr;
 use std::fs::File;
 use std::io::{Read, Write};
@@ -24,15 +27,14 @@ use std::time::{Duration, Instant};
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::Result;
 use clap::Parser;
+use merlin_bridge::SimVehicle;
 use merlin_bridge::controller::{ControllerConfig, EmulatedRover, Happened, MotorController};
 use merlin_bridge::serial::{FromController, ToController};
-use merlin_bridge::{SimConfig, SimVehicle};
 use merlin_bus::node::{Stamper, now_ns};
 use merlin_bus::{Node, NodeArgs, Pub};
-use merlin_interfaces::{Frame, Header, Level, Pose2, RoverStatus, Scan, ScanHeader, VehicleState, topics};
-use merlin_maps::LoadOptions;
+use merlin_interfaces::{Frame, Header, Level, Pose2, RoverStatus, Scan, VehicleState, topics};
 use merlin_planner::State;
 
 /// Emulate MERLIN's motor controller on a pseudo-terminal.
@@ -229,18 +231,8 @@ fn state_msg(stamp: &mut Stamper, s: State, v: f64) -> VehicleState {
 /// The simulated rover behind the serial line: controller and vehicle at the model's rate,
 /// odometry to the bridge at 50 Hz, scans at 10 Hz, state and truth every step.
 fn run_rover(a: &Args, mut pty: File) -> Result<()> {
-    let robot = merlin_presets::robot(a.robot.as_deref())?;
-    let cfg: SimConfig = merlin_presets::node_table(a.sim_config.as_deref(), "sim", merlin_presets::SIM)?;
-    let name = a.sim_config.as_ref().map_or("config/nodes/sim.toml".to_string(), |p| p.display().to_string());
-    cfg.validate().map_err(|e| anyhow!("{name}: {e}"))?;
-    let path = a.world.as_ref().expect("world mode");
-    let world = merlin_maps::load(path, LoadOptions { unknown_is_obstacle: true, cell_size: a.cell_size })
-        .with_context(|| format!("--world {}", path.display()))?;
-    let start = match (&a.start, &world.scene) {
-        (Some(s), _) => merlin_presets::parse_pose("start", s)?,
-        (None, Some(sc)) => (sc.start.x, sc.start.y, sc.start.theta),
-        (None, None) => bail!("--start X,Y,THETA is required for a world without its own start"),
-    };
+    let simulated::Simulated { robot, cfg, world, start } =
+        simulated::load(a.robot.as_deref(), a.sim_config.as_deref(), a.world.as_deref(), a.cell_size, a.start.as_deref())?;
     let vehicle = SimVehicle::new(robot.clone(), cfg, State::new(start.0, start.1, start.2, 0.0));
     let controller = MotorController::new(ControllerConfig { link_timeout: a.link_timeout, ..ControllerConfig::default() });
     let mut rover = EmulatedRover { controller, vehicle };
@@ -253,14 +245,7 @@ fn run_rover(a: &Args, mut pty: File) -> Result<()> {
     let period = Duration::from_secs_f64(dt);
     let scan_every = (1.0 / (10.0 * dt)).round().max(1.0) as u64;
     let odom_every = (1.0 / (50.0 * dt)).round().max(1.0) as u64;
-    let n = cfg.beams.max(1);
-    let scan_info = |h| ScanHeader {
-        header: h,
-        angle_min: (-cfg.fov / 2.0) as f32,
-        angle_increment: if n > 1 { (cfg.fov / (n - 1) as f64) as f32 } else { 0.0 },
-        range_min: 0.02,
-        range_max: cfg.range_max as f32,
-    };
+    let scan_info = |h| simulated::scan_header(&cfg, h);
     node.status(
         Level::Ok,
         RoverStatus::Running,

@@ -16,6 +16,8 @@
 //! Status codes: `merlin_interfaces::BridgeStatus`.
 
 mod serial_port;
+#[path = "../shared/simulated.rs"]
+mod simulated;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -24,13 +26,10 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
 use merlin_bridge::serial::{DeadReckoning, FromController, ToController};
-use merlin_bridge::{Actuation, Arbiter, DEAD_MAN, Limits, SimConfig, SimSnapshot, SimVehicle};
+use merlin_bridge::{Actuation, Arbiter, DEAD_MAN, Limits, SimSnapshot, SimVehicle};
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs, Pub};
-use merlin_interfaces::{
-    BridgeStatus, BusStatus, DriveCommand, EStop, Frame, Header, Level, Pose2, Scan, ScanHeader, VehicleState, topics,
-};
-use merlin_maps::LoadOptions;
+use merlin_interfaces::{BridgeStatus, BusStatus, DriveCommand, EStop, Frame, Header, Level, Pose2, Scan, VehicleState, topics};
 use merlin_planner::State;
 
 /// Drive the robot: simulated, or MERLIN's motor controller.
@@ -167,17 +166,8 @@ fn state_msg(stamp: &mut Stamper, frame: Frame, s: State, v: f64) -> VehicleStat
 }
 
 fn run_sim(a: &Args) -> Result<()> {
-    let robot = merlin_presets::robot(a.robot.as_deref())?;
-    let cfg: SimConfig = merlin_presets::node_table(a.sim_config.as_deref(), "sim", merlin_presets::SIM)?;
-    let name = a.sim_config.as_ref().map_or("config/nodes/sim.toml".to_string(), |p| p.display().to_string());
-    cfg.validate().map_err(|e| anyhow!("{name}: {e}"))?;
-    let path = a.world.as_ref().ok_or_else(|| anyhow!("--world FILE is required for the sim backend (the ground truth)"))?;
-    let world = merlin_maps::load(path, LoadOptions { unknown_is_obstacle: true, cell_size: a.cell_size })?;
-    let start = match (&a.start, &world.scene) {
-        (Some(s), _) => merlin_presets::parse_pose("start", s)?,
-        (None, Some(sc)) => (sc.start.x, sc.start.y, sc.start.theta),
-        (None, None) => bail!("--start X,Y,THETA is required for a world without its own start"),
-    };
+    let simulated::Simulated { robot, cfg, world, start } =
+        simulated::load(a.robot.as_deref(), a.sim_config.as_deref(), a.world.as_deref(), a.cell_size, a.start.as_deref())?;
     let mut pushes = a.push.iter().map(|p| merlin_bridge::Push::parse(p)).collect::<Result<Vec<_>, String>>().map_err(|e| anyhow!(e))?;
     let mut moving_since: Option<Instant> = None;
     let resumed = match &a.state_file {
@@ -196,14 +186,7 @@ fn run_sim(a: &Args) -> Result<()> {
     let (mut state_stamp, mut truth_stamp, mut scan_stamp) = (Stamper::default(), Stamper::default(), Stamper::default());
     let period = Duration::from_secs_f64(sim.dt());
     let scan_every = (cfg.rate_hz / 10.0).round().max(1.0) as u64;
-    let n = cfg.beams.max(1);
-    let scan_info = |h| ScanHeader {
-        header: h,
-        angle_min: (-cfg.fov / 2.0) as f32,
-        angle_increment: if n > 1 { (cfg.fov / (n - 1) as f64) as f32 } else { 0.0 },
-        range_min: 0.02,
-        range_max: cfg.range_max as f32,
-    };
+    let scan_info = |h| simulated::scan_header(&cfg, h);
     let at = sim.truth();
     let whence = if resumed.is_some() { "resumed from the state file" } else { "at its start" };
     node.status(
