@@ -396,6 +396,45 @@ pub struct PlanTree {
 
 /// Grid cells: a byte string in binary formats (CBOR: one length and the megabyte as it is,
 /// instead of a million one-byte integers), signed numbers in human-readable ones (JSON).
+/// A [`Grid`] read in place (its cells in the bus's shared memory), encoded exactly as the owned
+/// one: what a forwarder encodes without copying the cells first.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct GridRef<'a> {
+    /// The fixed part.
+    pub info: &'a GridHeader,
+    /// The cells.
+    #[serde(serialize_with = "cells_serde::serialize")]
+    pub cells: &'a [i8],
+}
+
+/// A [`Trajectory`] read in place, encoded as the owned one.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct TrajectoryRef<'a> {
+    /// The fixed part.
+    pub info: &'a TrajectoryHeader,
+    /// The points.
+    pub points: &'a [TrajectoryPoint],
+}
+
+/// A [`Scan`] read in place, encoded as the owned one.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ScanRef<'a> {
+    /// The fixed part.
+    pub info: &'a ScanHeader,
+    /// The ranges.
+    #[serde(serialize_with = "ranges_serde::serialize")]
+    pub ranges: &'a [f32],
+}
+
+/// A [`PlanTree`] read in place, encoded as the owned one.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PlanTreeRef<'a> {
+    /// The fixed part.
+    pub info: &'a PlanTreeHeader,
+    /// The edges.
+    pub edges: &'a [TreeEdge],
+}
+
 mod cells_serde {
     use serde::{Deserialize, Deserializer, Serializer};
 

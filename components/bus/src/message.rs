@@ -41,6 +41,9 @@ pub trait Message: Serialize + DeserializeOwned + Clone + Debug + 'static {
     type View<'a>;
     /// An owned message's view (what a subscriber on Zenoh hands to a reader of views).
     fn view(&self) -> Self::View<'_>;
+    /// The network encoding (CBOR) of a view, byte for byte that of the owned message: a
+    /// forwarder encodes what it reads in place without copying it out first.
+    fn encode_view(v: Self::View<'_>) -> Vec<u8>;
     /// A local publisher of this message on `topic`.
     fn local_publisher(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalSend<Self>>, BusError>;
     /// A local subscriber of this message on `topic`.
@@ -97,6 +100,9 @@ macro_rules! fixed_message {
             fn view(&self) -> &$t {
                 self
             }
+            fn encode_view(v: &$t) -> Vec<u8> {
+                crate::remote::encode_value(v)
+            }
             fn local_publisher(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalSend<Self>>, BusError> {
                 Ok(Box::new(bus.publisher::<$t>(topic)?))
             }
@@ -113,7 +119,7 @@ macro_rules! fixed_message {
 fixed_message!(VehicleState, Goal, DriveCommand, EStop, ReplanRequest, ClearRequest, TrackingState, Status, Heartbeat);
 
 macro_rules! slice_message {
-    ($t:ty, $h:ty, $e:ty, $info:ident, $items:ident) => {
+    ($t:ty, $r:ident, $h:ty, $e:ty, $info:ident, $items:ident) => {
         impl LocalSend<$t> for SlicePublisher<$h, $e> {
             fn send(&self, m: &$t) -> Result<(), BusError> {
                 self.publish_slice(m.$info, &m.$items)
@@ -142,6 +148,9 @@ macro_rules! slice_message {
             type View<'a> = (&'a $h, &'a [$e]);
             fn view(&self) -> Self::View<'_> {
                 (&self.$info, &self.$items)
+            }
+            fn encode_view((info, items): Self::View<'_>) -> Vec<u8> {
+                crate::remote::encode_value(&merlin_interfaces::$r { $info: info, $items: items })
             }
             fn local_publisher(bus: &LocalBus, topic: &Topic) -> Result<Box<dyn LocalSend<Self>>, BusError> {
                 Ok(Box::new(bus.slice_publisher::<$h, $e>(topic)?))
@@ -185,7 +194,30 @@ impl FromParts<PlanTreeHeader, TreeEdge> for PlanTree {
     }
 }
 
-slice_message!(Grid, GridHeader, i8, info, cells);
-slice_message!(PlanTree, PlanTreeHeader, TreeEdge, info, edges);
-slice_message!(Trajectory, TrajectoryHeader, TrajectoryPoint, info, points);
-slice_message!(Scan, ScanHeader, f32, info, ranges);
+slice_message!(Grid, GridRef, GridHeader, i8, info, cells);
+slice_message!(PlanTree, PlanTreeRef, PlanTreeHeader, TreeEdge, info, edges);
+slice_message!(Trajectory, TrajectoryRef, TrajectoryHeader, TrajectoryPoint, info, points);
+slice_message!(Scan, ScanRef, ScanHeader, f32, info, ranges);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use merlin_interfaces::{Frame, TrajectoryPoint, TreeEdge};
+
+    fn same<M: Message + PartialEq>(m: M) {
+        assert_eq!(M::encode_view(m.view()), crate::remote::encode(&m), "{}", std::any::type_name::<M>());
+    }
+
+    #[test]
+    fn a_view_encodes_as_its_owned_message() {
+        let header = Header { stamp_ns: 5, seq: 6, frame: Frame::Map };
+        same(Grid { info: GridHeader { header, width: 3, height: 1, resolution: 0.1, ..Default::default() }, cells: vec![-1, 0, 100] });
+        same(Scan { info: ScanHeader { header, ..Default::default() }, ranges: vec![1.5, f32::INFINITY, 0.25] });
+        same(Trajectory {
+            info: TrajectoryHeader { header, plan_id: 3, ..Default::default() },
+            points: vec![TrajectoryPoint { x: 1.0, ..Default::default() }; 3],
+        });
+        same(PlanTree { info: PlanTreeHeader { header, ..Default::default() }, edges: vec![TreeEdge::default(); 2] });
+        same(VehicleState { header, v: 0.5, ..Default::default() });
+    }
+}

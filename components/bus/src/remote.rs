@@ -76,6 +76,11 @@ pub struct ZenohBus {
 
 /// Encodes a message as CBOR, counting the bytes in [`SERIALIZED_BYTES`].
 pub fn encode<M: Message>(m: &M) -> Vec<u8> {
+    encode_value(m)
+}
+
+/// Encodes any value as [`encode`] does (a view of a message, [`Message::encode_view`]).
+pub fn encode_value<T: serde::Serialize + ?Sized>(m: &T) -> Vec<u8> {
     let mut out = Vec::with_capacity(256);
     ciborium::into_writer(m, &mut out).expect("CBOR encoding of a merlin message writes to memory and cannot fail");
     SERIALIZED_BYTES.fetch_add(out.len() as u64, Ordering::Relaxed);
@@ -196,7 +201,11 @@ pub struct ZenohPublisher<M> {
 impl<M: Message> ZenohPublisher<M> {
     /// Publishes `m`.
     pub fn publish(&self, m: &M) -> Result<(), BusError> {
-        let bytes = encode(m);
+        self.publish_encoded(encode(m))
+    }
+
+    /// Publishes a message already encoded (by [`Message::encode_view`]).
+    pub fn publish_encoded(&self, bytes: Vec<u8>) -> Result<(), BusError> {
         if self._queryable.is_some()
             && let Ok(mut l) = self.last.lock()
         {

@@ -106,14 +106,18 @@ struct Forwarder<M: Message> {
 }
 
 impl<M: Message> Forward for Forwarder<M> {
+    /// Each message encoded where it lies (a view of the shared memory): not copied out first.
     fn pump(&mut self) -> (usize, Vec<BusError>) {
-        let (all, mut errors) = self.from.drain();
-        for m in &all {
-            if let Err(e) = self.to.publish(m) {
-                errors.push(e);
+        let (mut n, mut failed) = (0, Vec::new());
+        let to = &self.to;
+        let mut errors = self.from.drain_view(|v| {
+            n += 1;
+            if let Err(e) = to.publish_encoded(M::encode_view(v)) {
+                failed.push(e);
             }
-        }
-        (all.len(), errors)
+        });
+        errors.extend(failed);
+        (n, errors)
     }
 }
 
