@@ -42,6 +42,7 @@ pub struct Arbiter {
     tracker: CommandGate,
     teleop: CommandGate,
     latch: Option<Latch>,
+    /// Whose commands the actuators got at the last output outside an e-stop.
     driver: Driver,
 }
 
@@ -58,7 +59,7 @@ impl Arbiter {
 
     /// Who drives now.
     pub fn driver(&self) -> Driver {
-        self.driver
+        if self.latch.is_some() { Driver::EStopped } else { self.driver }
     }
 
     /// Whether an e-stop holds.
@@ -89,7 +90,6 @@ impl Arbiter {
             (true, None) => {
                 out.push(Report::always(Level::Error, BridgeStatus::EStopped, format!("e-stop engaged by {source}: {reason} (latched)")));
                 self.latch = Some(Latch { source, reason, dropped: 0 });
-                self.driver = Driver::EStopped;
             }
             (false, Some(l)) if invalid.is_none() => {
                 let said = format!(
@@ -98,7 +98,6 @@ impl Arbiter {
                 );
                 out.push(Report::always(Level::Ok, BridgeStatus::EStopReleased, said));
                 self.latch = None;
-                self.driver = Driver::Tracker;
             }
             (true, Some(l)) => out.push(Report::always(
                 Level::Error,
@@ -156,7 +155,7 @@ impl Arbiter {
                 BridgeStatus::TeleopEnded,
                 format!("teleop ended: no teleop command for {DEAD_MAN} s (the dead-man); the tracker's commands drive again"),
             )),
-            (_, Driver::Teleop) if self.driver != Driver::Teleop => {
+            (Driver::Tracker, Driver::Teleop) => {
                 out.push(Report::always(Level::Warn, BridgeStatus::Teleop, "teleop: an operator drives (the tracker's commands wait)"))
             }
             _ => {}

@@ -62,8 +62,8 @@ pub struct RunArgs {
     /// The simulated rover: `sim` (inside the bridge, its sim backend) or `emulated` (a process of
     /// its own playing MERLIN's motor controller on a pseudo-terminal, with the vehicle and the
     /// range sensor behind it; the bridge runs its serial backend, the rover's code path).
-    #[arg(long, default_value = "sim")]
-    pub rover: String,
+    #[arg(long, value_enum, default_value_t = Rover::Sim)]
+    pub rover: Rover,
     /// Where the nodes' logs go.
     #[arg(long, default_value = "logs/latest")]
     pub log_dir: PathBuf,
@@ -139,6 +139,15 @@ struct Outcome {
     estop: Option<EStopReport>,
 }
 
+/// Where `merlin run`'s simulated rover lives.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rover {
+    /// Inside the bridge (its sim backend): fast, no inertia.
+    Sim,
+    /// A process of its own behind the serial line (`merlin-motor-emulator --world`).
+    Emulated,
+}
+
 /// `--rover emulated`: the simulated rover as a node of its own (`merlin-motor-emulator --world`,
 /// on a pseudo-terminal linked at `<log dir>/rover.tty`) publishing state, truth and scans, and the
 /// bridge on its serial backend against it, its wheel odometry on `odom`.
@@ -154,8 +163,7 @@ fn emulated_rover(g: &mut Graph, a: &RunArgs, world: &Path, start: (f64, f64, f6
     rover.set("--world", path_arg(world)).set("--start", format!("{},{},{}", start.0, start.1, start.2));
     rover.set("--link", &link).set("--duration", 0);
     rover.inputs.clear();
-    rover.outputs = ["state", "truth", "scan"].iter().map(|t| (t.to_string(), "VehicleState".to_string())).collect();
-    rover.outputs.insert("scan".into(), "Scan".into());
+    rover.outputs = [("state", "VehicleState"), ("truth", "VehicleState"), ("scan", "Scan")].map(|(t, p)| (t.into(), p.into())).into();
     // a rover that died took its world with it: nothing to restart
     rover.restart = merlin_launch::graph::Restart::Never;
     let bridge = g.node_mut("bridge")?;
@@ -182,15 +190,13 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
     for p in &a.push {
         bridge.push("--push", p);
     }
-    match a.rover.as_str() {
-        "sim" => {}
-        "emulated" => emulated_rover(&mut g, a, world, start)?,
-        other => bail!("--rover: {other:?} is not sim or emulated"),
+    if a.rover == Rover::Emulated {
+        emulated_rover(&mut g, a, world, start)?;
     }
     let mapping = g.node_mut("mapping")?;
     mapping.set("--map", path_arg(map)).switch("--fuse-scans");
     if let Some(c) = a.problem.cell_size {
-        let simulator = if a.rover == "emulated" { "rover" } else { "bridge" };
+        let simulator = if a.rover == Rover::Emulated { "rover" } else { "bridge" };
         g.node_mut(simulator)?.set("--cell-size", c);
         g.node_mut("mapping")?.set("--cell-size", c);
     }
@@ -302,7 +308,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     if let Some(f) = specs.iter().find(|f| !names.contains(&f.node)) {
         bail!("--kill/--hang {}@{}: no node {:?} in the graph (nodes: {})", f.node, f.at, f.node, names.join(", "));
     }
-    let mut faults = Faults::new(specs, 0.2, a.rover == "emulated");
+    let mut faults = Faults::new(specs, 0.2, a.rover == Rover::Emulated);
     let mut drill = a.estop.as_deref().map(EStopDrill::parse).transpose()?;
 
     stop_flag();

@@ -32,37 +32,24 @@ use clap::Parser;
 use merlin_bridge::SimVehicle;
 use merlin_bridge::controller::{ControllerConfig, EmulatedRover, Happened, MotorController};
 use merlin_bridge::serial::{FromController, ToController};
-use merlin_bus::node::{Stamper, now_ns};
-use merlin_bus::{Node, NodeArgs, Pub};
-use merlin_interfaces::{Frame, Header, Level, Pose2, RoverStatus, Scan, VehicleState, topics};
+use merlin_bus::node::now_ns;
+use merlin_bus::{Node, NodeArgs};
+use merlin_interfaces::{Level, RoverStatus};
 use merlin_planner::State;
 
 /// Emulate MERLIN's motor controller on a pseudo-terminal.
 #[derive(Parser, Debug)]
 #[command(name = "merlin-motor-emulator", version, about)]
 struct Args {
-    /// Exit after this long [s].
+    /// Exit after this long [s] (0, with `--world`: run until stopped).
     #[arg(long, default_value_t = 30.0)]
     duration: f64,
     /// No valid frame for this long [s]: the controller brakes to a stop by itself.
     #[arg(long, default_value_t = ControllerConfig::default().link_timeout)]
     link_timeout: f64,
-    /// Be the simulated rover in this ground-truth world (scene `.json`, map_server `.yaml` or
-    /// MovingAI `.map`), publishing its sensors on the bus; `--duration 0` then runs until stopped.
-    #[arg(long)]
-    world: Option<PathBuf>,
-    /// Cell size [m] of a MovingAI world.
-    #[arg(long)]
-    cell_size: Option<f64>,
-    /// Start pose X,Y,THETA (default: the scene's start).
-    #[arg(long, allow_hyphen_values = true)]
-    start: Option<String>,
-    /// Simulator settings (TOML with a [sim] table); default config/nodes/sim.toml.
-    #[arg(long)]
-    sim_config: Option<PathBuf>,
-    /// Robot file (TOML with a [robot] table); default MERLIN.
-    #[arg(long)]
-    robot: Option<PathBuf>,
+    /// With `--world`: be the simulated rover in that world, its sensors on the bus.
+    #[command(flatten)]
+    sim: simulated::WorldArgs,
     /// Make this path a symbolic link to the pseudo-terminal (a fixed device for the bridge).
     #[arg(long)]
     link: Option<PathBuf>,
@@ -136,7 +123,7 @@ fn main() -> ExitCode {
     }
     println!("{}", serde_json::json!({ "device": path }));
     let _ = std::io::stdout().flush();
-    if args.world.is_some() {
+    if args.sim.world.is_some() {
         let r = run_rover(&args, pty);
         if let Some(link) = &args.link {
             let _ = std::fs::remove_file(link);
@@ -150,13 +137,7 @@ fn main() -> ExitCode {
     let mut pending = Vec::new();
     let mut buf = [0u8; 4096];
     while t0.elapsed().as_secs_f64() < args.duration {
-        match pty.read(&mut buf) {
-            Ok(n) if n > 0 => pending.extend_from_slice(&buf[..n]),
-            _ => {}
-        }
-        while let Some(i) = pending.iter().position(|&b| b == b'\n') {
-            let line: Vec<u8> = pending.drain(..=i).collect();
-            let line = String::from_utf8_lossy(&line).to_string();
+        for line in read_lines(&mut pty, &mut pending, &mut buf) {
             let t = t0.elapsed().as_secs_f64();
             let (frame, reply) = match ToController::decode(&line) {
                 Ok(frame) => (Ok(frame.clone()), controller.on_frame(t, frame)),
@@ -224,28 +205,18 @@ fn read_lines(pty: &mut File, pending: &mut Vec<u8>, buf: &mut [u8]) -> Vec<Stri
     lines
 }
 
-fn state_msg(stamp: &mut Stamper, s: State, v: f64) -> VehicleState {
-    VehicleState { header: stamp.next(Frame::Map), pose: Pose2 { x: s.x, y: s.y, theta: s.theta }, v, phi: s.phi }
-}
-
 /// The simulated rover behind the serial line: controller and vehicle at the model's rate,
 /// odometry to the bridge at 50 Hz, scans at 10 Hz, state and truth every step.
 fn run_rover(a: &Args, mut pty: File) -> Result<()> {
-    let simulated::Simulated { robot, cfg, world, start } =
-        simulated::load(a.robot.as_deref(), a.sim_config.as_deref(), a.world.as_deref(), a.cell_size, a.start.as_deref())?;
+    let simulated::Simulated { robot, cfg, world, start } = simulated::load(&a.sim)?;
     let vehicle = SimVehicle::new(robot.clone(), cfg, State::new(start.0, start.1, start.2, 0.0));
     let controller = MotorController::new(ControllerConfig { link_timeout: a.link_timeout, ..ControllerConfig::default() });
     let mut rover = EmulatedRover { controller, vehicle };
     let mut node = Node::start("rover", &a.node)?;
-    let state_pub: Pub<VehicleState> = node.bus.publisher(&topics::STATE)?;
-    let truth_pub: Pub<VehicleState> = node.bus.publisher(&topics::TRUTH)?;
-    let scan_pub: Pub<Scan> = node.bus.publisher(&topics::SCAN)?;
-    let (mut state_stamp, mut truth_stamp, mut scan_stamp) = (Stamper::default(), Stamper::default(), Stamper::default());
+    let mut sensors = simulated::Sensors::new(&node, &rover.vehicle)?;
     let dt = rover.vehicle.dt();
     let period = Duration::from_secs_f64(dt);
-    let scan_every = (1.0 / (10.0 * dt)).round().max(1.0) as u64;
-    let odom_every = (1.0 / (50.0 * dt)).round().max(1.0) as u64;
-    let scan_info = |h| simulated::scan_header(&cfg, h);
+    let odom_every = (0.02 / dt).round().max(1.0) as u64;
     node.status(
         Level::Ok,
         RoverStatus::Running,
@@ -273,15 +244,7 @@ fn run_rover(a: &Args, mut pty: File) -> Result<()> {
             None => {}
         }
         step += 1;
-        let v = rover.vehicle.wheel_speed();
-        let state = state_msg(&mut state_stamp, rover.vehicle.localised(), v);
-        node.check(state_pub.publish(&state));
-        node.check(truth_pub.publish(&state_msg(&mut truth_stamp, rover.vehicle.truth(), v * (1.0 - cfg.slip))));
-        if step.is_multiple_of(scan_every) {
-            let ranges = rover.vehicle.scan(&world.world);
-            let header = Header { stamp_ns: state.header.stamp_ns, ..scan_stamp.next(Frame::BaseLink) };
-            node.check(scan_pub.publish(&Scan { info: scan_info(header), ranges }));
-        }
+        sensors.publish(&mut node, &mut rover.vehicle, &world, &cfg);
         if step.is_multiple_of(odom_every) {
             let _ = pty.write_all(rover.controller.odometry((t * 1000.0) as u64).encode().as_bytes());
         }

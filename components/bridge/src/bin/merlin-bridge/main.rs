@@ -29,7 +29,7 @@ use merlin_bridge::serial::{DeadReckoning, FromController, ToController};
 use merlin_bridge::{Actuation, Arbiter, DEAD_MAN, Limits, SimSnapshot, SimVehicle};
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs, Pub};
-use merlin_interfaces::{BridgeStatus, BusStatus, DriveCommand, EStop, Frame, Header, Level, Pose2, Scan, VehicleState, topics};
+use merlin_interfaces::{BridgeStatus, BusStatus, DriveCommand, EStop, Frame, Level, VehicleState, topics};
 use merlin_planner::State;
 
 /// Drive the robot: simulated, or MERLIN's motor controller.
@@ -41,15 +41,9 @@ struct Args {
     /// `sim` (the simulated rover) or `serial` (MERLIN's motor controller).
     #[arg(long, default_value = "sim")]
     backend: String,
-    /// Ground-truth world of the simulation: scene `.json`, map_server `.yaml` or MovingAI `.map`.
-    #[arg(long)]
-    world: Option<PathBuf>,
-    /// Cell size [m] of a MovingAI world.
-    #[arg(long)]
-    cell_size: Option<f64>,
-    /// Start pose X,Y,THETA (default: the scene's start; odometry starts here for serial).
-    #[arg(long, allow_hyphen_values = true)]
-    start: Option<String>,
+    /// The simulated rover (sim backend), the robot and the start (both backends).
+    #[command(flatten)]
+    sim: simulated::WorldArgs,
     /// Sim backend: shove the true pose at T seconds after the robot first moves, by DX, DY [m]
     /// (map frame) and DTHETA [rad]: a forced deviation for tests (repeatable).
     #[arg(long, value_name = "T,DX,DY,DTHETA", allow_hyphen_values = true)]
@@ -58,12 +52,6 @@ struct Args {
     /// file exists at the start (a restarted bridge drives on the same rover from where it stood).
     #[arg(long)]
     state_file: Option<PathBuf>,
-    /// Simulator settings (TOML with a [sim] table); default config/nodes/sim.toml.
-    #[arg(long)]
-    sim_config: Option<PathBuf>,
-    /// Robot file (TOML with a [robot] table); default MERLIN.
-    #[arg(long)]
-    robot: Option<PathBuf>,
     /// Command watchdog timeout [s].
     #[arg(long, default_value_t = 0.2)]
     cmd_timeout: f64,
@@ -154,20 +142,8 @@ impl Commands {
 /// telling the controller to stop.
 const MAX_SERIAL_ERRORS: u32 = 100;
 
-/// Reports a failed publish as a warning status; the bridge goes on.
-fn report(node: &mut Node, r: Result<(), merlin_bus::BusError>) {
-    if let Err(e) = r {
-        node.report(&e);
-    }
-}
-
-fn state_msg(stamp: &mut Stamper, frame: Frame, s: State, v: f64) -> VehicleState {
-    VehicleState { header: stamp.next(frame), pose: Pose2 { x: s.x, y: s.y, theta: s.theta }, v, phi: s.phi }
-}
-
 fn run_sim(a: &Args) -> Result<()> {
-    let simulated::Simulated { robot, cfg, world, start } =
-        simulated::load(a.robot.as_deref(), a.sim_config.as_deref(), a.world.as_deref(), a.cell_size, a.start.as_deref())?;
+    let simulated::Simulated { robot, cfg, world, start } = simulated::load(&a.sim)?;
     let mut pushes = a.push.iter().map(|p| merlin_bridge::Push::parse(p)).collect::<Result<Vec<_>, String>>().map_err(|e| anyhow!(e))?;
     let mut moving_since: Option<Instant> = None;
     let resumed = match &a.state_file {
@@ -180,13 +156,8 @@ fn run_sim(a: &Args) -> Result<()> {
     };
     let mut node = Node::start("bridge", &a.node)?;
     let mut commands = Commands::new(&node, Limits::of(&robot), a.cmd_timeout)?;
-    let state_pub: Pub<VehicleState> = node.bus.publisher(&topics::STATE)?;
-    let truth_pub: Pub<VehicleState> = node.bus.publisher(&topics::TRUTH)?;
-    let scan_pub: Pub<Scan> = node.bus.publisher(&topics::SCAN)?;
-    let (mut state_stamp, mut truth_stamp, mut scan_stamp) = (Stamper::default(), Stamper::default(), Stamper::default());
+    let mut sensors = simulated::Sensors::new(&node, &sim)?;
     let period = Duration::from_secs_f64(sim.dt());
-    let scan_every = (cfg.rate_hz / 10.0).round().max(1.0) as u64;
-    let scan_info = |h| simulated::scan_header(&cfg, h);
     let at = sim.truth();
     let whence = if resumed.is_some() { "resumed from the state file" } else { "at its start" };
     node.status(
@@ -195,7 +166,6 @@ fn run_sim(a: &Args) -> Result<()> {
         &format!("sim rover {whence} ({:.2}, {:.2}, {:.2}), waiting for drive commands", at.x, at.y, at.theta),
     );
     let mut next = Instant::now();
-    let mut step = 0u64;
     while node.running() {
         node.tick();
         next += period;
@@ -212,22 +182,12 @@ fn run_sim(a: &Args) -> Result<()> {
             node.status_always(Level::Warn, BridgeStatus::Pushed, &what);
         }
         sim.step(out);
-        step += 1;
         if let Some(p) = &a.state_file
             && let Err(e) = write_snapshot(p, sim.snapshot())
         {
             node.status(Level::Warn, BridgeStatus::StateNotSaved, &format!("{}: cannot save the rover's state: {e}", p.display()));
         }
-        let truth = sim.truth();
-        let state = state_msg(&mut state_stamp, Frame::Map, sim.localised(), sim.wheel_speed());
-        report(&mut node, state_pub.publish(&state));
-        report(&mut node, truth_pub.publish(&state_msg(&mut truth_stamp, Frame::Map, truth, sim.wheel_speed() * (1.0 - cfg.slip))));
-        if step.is_multiple_of(scan_every) {
-            let ranges = sim.scan(&world.world);
-            // stamped as the state of this step: the pose the scan was taken from
-            let header = Header { stamp_ns: state.header.stamp_ns, ..scan_stamp.next(Frame::BaseLink) };
-            report(&mut node, scan_pub.publish(&Scan { info: scan_info(header), ranges }));
-        }
+        sensors.publish(&mut node, &mut sim, &world, &cfg);
         if Instant::now() > next + period * 10 {
             next = Instant::now();
         }
@@ -254,7 +214,7 @@ fn write_snapshot(path: &std::path::Path, snap: SimSnapshot) -> std::io::Result<
 }
 
 fn run_serial(a: &Args) -> Result<()> {
-    let robot = merlin_presets::robot(a.robot.as_deref())?;
+    let robot = merlin_presets::robot(a.sim.robot.as_deref())?;
     let device = a.device.as_ref().ok_or_else(|| anyhow!("--device PATH is required for the serial backend"))?;
     let odometry_topic = match a.odometry_topic.as_str() {
         "state" => topics::STATE,
@@ -267,7 +227,7 @@ fn run_serial(a: &Args) -> Result<()> {
     }
     let mut port =
         serial_port::SerialPort::open(device, a.baud).with_context(|| format!("{}: cannot open the serial device", device.display()))?;
-    let start = match &a.start {
+    let start = match &a.sim.start {
         Some(s) => merlin_presets::parse_pose("start", s)?,
         None => (0.0, 0.0, 0.0),
     };
@@ -323,7 +283,7 @@ fn run_serial(a: &Args) -> Result<()> {
             match FromController::decode(&l) {
                 Ok(FromController::Odometry { speed, servo, distance, .. }) => {
                     let s = odom.report(distance, servo);
-                    report(&mut node, state_pub.publish(&state_msg(&mut stamp, Frame::Odom, s, speed)));
+                    node.check(state_pub.publish(&simulated::state_msg(&mut stamp, Frame::Odom, s, speed)));
                 }
                 Ok(FromController::Accepted(_)) => {}
                 Ok(FromController::Error { code, text }) => {

@@ -1,15 +1,38 @@
-//! What both simulators of this crate load, once: the sim backend of `merlin-bridge` and the
-//! rover of `merlin-motor-emulator --world`. The robot, the simulator's settings, the
-//! ground-truth world and the start, each error naming its file or option; and the header of
-//! the range sensor's scans.
+//! What both simulators of this crate share, once: the sim backend of `merlin-bridge` and the
+//! rover of `merlin-motor-emulator --world`. Their options ([`WorldArgs`]) and what those load
+//! (the robot, the simulator's settings, the ground-truth world and the start, each error naming
+//! its file or option), and the sensors they publish each step ([`Sensors`]: the localised
+//! state, the truth, the range scans).
 
-use std::path::Path;
+use std::path::PathBuf;
 
 use anyhow::{Result, anyhow, bail};
-use merlin_bridge::SimConfig;
-use merlin_interfaces::{Header, ScanHeader};
+use merlin_bridge::{SimConfig, SimVehicle};
+use merlin_bus::node::Stamper;
+use merlin_bus::{Node, Pub};
+use merlin_interfaces::{Frame, Header, Pose2, Scan, ScanHeader, VehicleState, topics};
 use merlin_maps::{LoadOptions, LoadedMap};
-use merlin_planner::Robot;
+use merlin_planner::{Robot, State};
+
+/// The options of a simulated rover.
+#[derive(clap::Args, Debug)]
+pub struct WorldArgs {
+    /// Ground-truth world of the simulated rover: scene `.json`, map_server `.yaml` or MovingAI `.map`.
+    #[arg(long)]
+    pub world: Option<PathBuf>,
+    /// Cell size [m] of a MovingAI world.
+    #[arg(long)]
+    pub cell_size: Option<f64>,
+    /// Start pose X,Y,THETA (default: the scene's start; wheel odometry starts here too).
+    #[arg(long, allow_hyphen_values = true)]
+    pub start: Option<String>,
+    /// Simulator settings (TOML with a [sim] table); default config/nodes/sim.toml.
+    #[arg(long)]
+    pub sim_config: Option<PathBuf>,
+    /// Robot file (TOML with a [robot] table); default MERLIN.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+}
 
 /// A simulated rover's surroundings.
 pub struct Simulated {
@@ -23,28 +46,68 @@ pub struct Simulated {
     pub start: (f64, f64, f64),
 }
 
-/// Loads what a simulator needs from its options (`--robot`, `--sim-config`, `--world`,
-/// `--cell-size`, `--start`).
-pub fn load(
-    robot: Option<&Path>,
-    sim_config: Option<&Path>,
-    world: Option<&Path>,
-    cell_size: Option<f64>,
-    start: Option<&str>,
-) -> Result<Simulated> {
-    let robot = merlin_presets::robot(robot)?;
+/// Loads what a simulator needs from its options.
+pub fn load(a: &WorldArgs) -> Result<Simulated> {
+    let (sim_config, cell_size) = (a.sim_config.as_deref(), a.cell_size);
+    let robot = merlin_presets::robot(a.robot.as_deref())?;
     let cfg: SimConfig = merlin_presets::node_table(sim_config, "sim", merlin_presets::SIM)?;
     let name = sim_config.map_or("config/nodes/sim.toml".to_string(), |p| p.display().to_string());
     cfg.validate().map_err(|e| anyhow!("{name}: {e}"))?;
-    let path = world.ok_or_else(|| anyhow!("--world FILE is required for the simulated rover (the ground truth)"))?;
+    let path = a.world.as_deref().ok_or_else(|| anyhow!("--world FILE is required for the simulated rover (the ground truth)"))?;
     let world = merlin_maps::load(path, LoadOptions { unknown_is_obstacle: true, cell_size })
         .map_err(|e| anyhow!("--world {}: {e}", path.display()))?;
-    let start = match (start, &world.scene) {
+    let start = match (a.start.as_deref(), &world.scene) {
         (Some(s), _) => merlin_presets::parse_pose("start", s)?,
         (None, Some(sc)) => (sc.start.x, sc.start.y, sc.start.theta),
         (None, None) => bail!("--start X,Y,THETA is required for a world without its own start"),
     };
     Ok(Simulated { robot, cfg, world, start })
+}
+
+/// A vehicle state message of `s` at speed `v` in `frame`.
+pub fn state_msg(stamp: &mut Stamper, frame: Frame, s: State, v: f64) -> VehicleState {
+    VehicleState { header: stamp.next(frame), pose: Pose2 { x: s.x, y: s.y, theta: s.theta }, v, phi: s.phi }
+}
+
+/// The sensors of a simulated rover on the bus: every step the localised state (standing in for
+/// a localisation system) and the truth (for the judges), every tenth of a second a range scan.
+pub struct Sensors {
+    state: Pub<VehicleState>,
+    truth: Pub<VehicleState>,
+    scan: Pub<Scan>,
+    stamps: [Stamper; 3],
+    scan_every: u64,
+    step: u64,
+}
+
+impl Sensors {
+    /// The publishers, on `node`, of a rover stepped at `vehicle.dt()`.
+    pub fn new(node: &Node, vehicle: &SimVehicle) -> Result<Self> {
+        Ok(Self {
+            state: node.bus.publisher(&topics::STATE)?,
+            truth: node.bus.publisher(&topics::TRUTH)?,
+            scan: node.bus.publisher(&topics::SCAN)?,
+            stamps: Default::default(),
+            scan_every: (0.1 / vehicle.dt()).round().max(1.0) as u64,
+            step: 0,
+        })
+    }
+
+    /// Publishes what the sensors see after one step of `vehicle` in `world`.
+    pub fn publish(&mut self, node: &mut Node, vehicle: &mut SimVehicle, world: &LoadedMap, cfg: &SimConfig) {
+        self.step += 1;
+        let [state_stamp, truth_stamp, scan_stamp] = &mut self.stamps;
+        let v = vehicle.wheel_speed();
+        let state = state_msg(state_stamp, Frame::Map, vehicle.localised(), v);
+        node.check(self.state.publish(&state));
+        node.check(self.truth.publish(&state_msg(truth_stamp, Frame::Map, vehicle.truth(), v * (1.0 - cfg.slip))));
+        if self.step.is_multiple_of(self.scan_every) {
+            let ranges = vehicle.scan(&world.world);
+            // stamped as the state of this step: the pose the scan was taken from
+            let header = Header { stamp_ns: state.header.stamp_ns, ..scan_stamp.next(Frame::BaseLink) };
+            node.check(self.scan.publish(&Scan { info: scan_header(cfg, header), ranges }));
+        }
+    }
 }
 
 /// The fixed part of the range sensor's scans under `header`.
