@@ -9,7 +9,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::messages::{
-    ClearRequest, DriveCommand, EStop, Goal, Grid, Heartbeat, PlanTree, ReplanRequest, Scan, Status, TrackingState, Trajectory,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, Heartbeat, PlanTree, PoseEstimate, ReplanRequest, Scan, Status, TrackingState, Trajectory,
     VehicleState,
 };
 
@@ -59,6 +59,9 @@ pub fn cbor_message(data: &[u8]) {
         let _ = m.validate();
     });
     one::<ClearRequest>(data, |m| {
+        let _ = m.validate();
+    });
+    one::<PoseEstimate>(data, |m| {
         let _ = m.validate();
     });
     one::<EStop>(data, |m| {

@@ -23,7 +23,7 @@ pub mod validate;
 
 pub use messages::*;
 pub use status::{
-    BridgeStatus, BusStatus, GatewayStatus, MappingStatus, PlanningStatus, RecorderStatus, Report, RoverStatus, StatusCode,
+    BridgeStatus, BusStatus, GatewayStatus, LocalisationStatus, MappingStatus, PlanningStatus, RecorderStatus, Report, RoverStatus, StatusCode,
     SupervisorStatus, TrackingStatus, VizStatus,
 };
 pub use topics::{Priority, Qos, Reliability, Topic, check_robot_id, robot_id_arg};

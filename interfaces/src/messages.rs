@@ -63,6 +63,24 @@ pub struct VehicleState {
     pub phi: f64,
 }
 
+/// A pose estimate with its uncertainty, as ROS's `PoseWithCovarianceStamped`: the localisation's
+/// output on `pose`, and an operator's initial pose on `initial_pose`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend, Default)]
+pub struct PoseEstimate {
+    /// Stamp (of the scan it comes from), sequence, frame (`map`).
+    pub header: Header,
+    /// Pose of `base_link`.
+    pub pose: Pose2,
+    /// Covariance of (x, y, θ), row-major [m², m·rad, rad²] (all zero on an initial pose: the
+    /// localisation's defaults).
+    pub covariance: [f64; 9],
+    /// The map → odom correction at the stamp: `pose` = `map_to_odom` ∘ the odometry pose.
+    pub map_to_odom: Pose2,
+    /// Particles behind the estimate (0 on an initial pose).
+    pub particles: u32,
+}
+
 /// A goal: a pose and the tolerances of the goal region.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend, Default)]

@@ -70,6 +70,12 @@ pub fn json_schema(payload: &str) -> Option<Value> {
             "header": header(), "engaged": { "type": "boolean", "description": "true: stop and stay stopped; false: release" },
             "source": string("who sent it"), "reason": string("why, for a person (required)"),
         })),
+        "PoseEstimate" => object(json!({
+            "header": header(), "pose": pose(),
+            "covariance": { "type": "array", "items": { "type": "number" }, "minItems": 9, "maxItems": 9,
+                            "description": "covariance of (x, y, theta), row-major [m^2, m rad, rad^2]" },
+            "map_to_odom": pose(), "particles": integer("particles behind the estimate"),
+        })),
         "Heartbeat" => object(json!({ "header": header(), "node": string("the node"), "pid": integer("its process id") })),
         "Grid" => object(json!({
             "info": object(json!({
@@ -181,6 +187,7 @@ mod tests {
         check("Status", &Status { header: h, node: text("planning"), level: Level::Warn, code: 3, reason: text("why") });
         check("TrackingState", &TrackingState { header: h, phase: TrackingPhase::Correcting, stage: 2, ..Default::default() });
         check("EStop", &EStop { header: h, engaged: true, source: text("estop"), reason: text("a person in the way") });
+        check("PoseEstimate", &PoseEstimate { header: h, covariance: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.001], ..Default::default() });
         check("Heartbeat", &Heartbeat { header: h, node: text("bridge"), pid: 42 });
         check("Grid", &Grid { info: GridHeader { width: 2, height: 1, resolution: 0.1, ..Default::default() }, cells: vec![-1, 100] });
         check(

@@ -161,6 +161,24 @@ pub const ODOM: Topic = Topic {
     initial_slice_len: 0,
     qos: qos(1, 256, Reliability::BestEffort, Priority::Data),
 };
+/// The localisation's estimate of the pose in `map`, with its covariance and the map → odom
+/// correction, once per filter update (`merlin-localisation`).
+pub const POSE: Topic = Topic {
+    name: "pose",
+    producer: "localisation",
+    payload: "PoseEstimate",
+    initial_slice_len: 0,
+    qos: qos(1, 64, Reliability::BestEffort, Priority::Data),
+};
+/// An operator's initial pose for the localisation (`merlin initial-pose`); the last one is kept,
+/// so a localisation that starts later still gets it.
+pub const INITIAL_POSE: Topic = Topic {
+    name: "initial_pose",
+    producer: "operator",
+    payload: "PoseEstimate",
+    initial_slice_len: 0,
+    qos: qos(1, 8, Reliability::Reliable, Priority::Data),
+};
 /// Goals.
 pub const GOAL: Topic = Topic {
     name: "goal",
@@ -253,7 +271,7 @@ pub const HEARTBEAT: Topic = Topic {
 
 /// Every topic.
 pub const ALL: &[Topic] = &[
-    MAP, MAP_UPDATE, STATE, ODOM, TRUTH, SCAN, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, TELEOP, ESTOP, REPLAN, MAP_CLEAR, TRACKING, STATUS,
+    MAP, MAP_UPDATE, STATE, ODOM, TRUTH, SCAN, POSE, INITIAL_POSE, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, TELEOP, ESTOP, REPLAN, MAP_CLEAR, TRACKING, STATUS,
     HEARTBEAT,
 ];
 

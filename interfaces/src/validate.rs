@@ -2,7 +2,7 @@
 //! says why (which field, what is wrong).
 
 use crate::messages::{
-    ClearRequest, DriveCommand, EStop, Goal, GridHeader, Pose2, ReplanRequest, ScanHeader, Trajectory, TrajectoryPoint, VehicleState,
+    ClearRequest, DriveCommand, EStop, Frame, Goal, GridHeader, Pose2, PoseEstimate, ReplanRequest, ScanHeader, Trajectory, TrajectoryPoint, VehicleState,
 };
 
 /// Why a message was rejected.
@@ -68,6 +68,30 @@ impl VehicleState {
         pose("VehicleState", "pose", &self.pose)?;
         finite("VehicleState", "v", self.v)?;
         finite("VehicleState", "phi", self.phi)
+    }
+}
+
+impl PoseEstimate {
+    /// Finite numbers, in `map`, a covariance with non-negative variances and symmetric.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        pose("PoseEstimate", "pose", &self.pose)?;
+        pose("PoseEstimate", "map_to_odom", &self.map_to_odom)?;
+        if self.header.frame != Frame::Map {
+            return Err(Invalid::new("PoseEstimate", "header.frame", format!("must be map, got {:?}", self.header.frame)));
+        }
+        let c = &self.covariance;
+        if let Some(i) = c.iter().position(|v| !v.is_finite()) {
+            return Err(Invalid::new("PoseEstimate", format!("covariance[{i}]"), "must be finite"));
+        }
+        if let Some(i) = [0, 4, 8].into_iter().find(|&i| c[i] < 0.0) {
+            return Err(Invalid::new("PoseEstimate", format!("covariance[{i}]"), format!("a variance must be >= 0, got {}", c[i])));
+        }
+        for (i, j) in [(1, 3), (2, 6), (5, 7)] {
+            if (c[i] - c[j]).abs() > 1e-9 * (1.0 + c[i].abs()) {
+                return Err(Invalid::new("PoseEstimate", format!("covariance[{i}]"), format!("must equal covariance[{j}] (symmetric)")));
+            }
+        }
+        Ok(())
     }
 }
 

@@ -3,7 +3,7 @@
 //! and the viewer bridge handle every topic this way without a match per message type.
 
 use merlin_interfaces::{
-    ClearRequest, DriveCommand, EStop, Goal, Grid, Header, Heartbeat, PlanTree, ReplanRequest, Scan, Status, Topic, TrackingState,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, Header, Heartbeat, PlanTree, PoseEstimate, ReplanRequest, Scan, Status, Topic, TrackingState,
     Trajectory, VehicleState,
 };
 
@@ -113,6 +113,7 @@ macro_rules! any_messages {
 
 any_messages!(
     VehicleState,
+    PoseEstimate,
     Goal,
     DriveCommand,
     EStop,

@@ -8,7 +8,7 @@
 use std::fmt::Debug;
 
 use merlin_interfaces::{
-    ClearRequest, DriveCommand, EStop, Goal, Grid, GridHeader, Header, Heartbeat, PlanTree, PlanTreeHeader, ReplanRequest, Scan,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, GridHeader, Header, Heartbeat, PlanTree, PlanTreeHeader, PoseEstimate, ReplanRequest, Scan,
     ScanHeader, Status, Topic, TrackingState, Trajectory, TrajectoryHeader, TrajectoryPoint, TreeEdge, VehicleState,
 };
 use serde::Serialize;
@@ -116,7 +116,7 @@ macro_rules! fixed_message {
     )*};
 }
 
-fixed_message!(VehicleState, Goal, DriveCommand, EStop, ReplanRequest, ClearRequest, TrackingState, Status, Heartbeat);
+fixed_message!(VehicleState, PoseEstimate, Goal, DriveCommand, EStop, ReplanRequest, ClearRequest, TrackingState, Status, Heartbeat);
 
 macro_rules! slice_message {
     ($t:ty, $r:ident, $h:ty, $e:ty, $info:ident, $items:ident) => {

@@ -1,0 +1,135 @@
+//! The likelihood field of a map (Thrun et al., *Probabilistic Robotics* §6.4, AMCL's
+//! `likelihood_field` model): for every cell the log-likelihood of a beam ending there, from its
+//! distance to the nearest occupied cell (merlin's exact distance transform), interpolated
+//! bilinearly between cell centres so the weight changes smoothly with the pose. Also the cells
+//! with room for the robot, where random particles are drawn.
+
+use merlin_world::{Cell, DistanceField, OccupancyGrid};
+use rand::RngExt;
+
+use crate::LocalisationConfig;
+use crate::pose::Se2;
+
+/// A map's beam-end log-likelihoods and its free space.
+#[derive(Debug, Clone)]
+pub struct LikelihoodField {
+    width: usize,
+    height: usize,
+    resolution: f64,
+    origin: [f64; 2],
+    /// ln p(beam end in this cell), row-major from the bottom row.
+    log_p: Vec<f32>,
+    /// ln p of a beam end off the map (the uniform part alone).
+    log_off: f32,
+    /// Cells whose centre has `free_clearance` of room, for random particles.
+    free: Vec<u32>,
+}
+
+impl LikelihoodField {
+    /// The field of `grid` for the beam model of `cfg` with a hit spread of `sigma_hit` [m],
+    /// beams reaching `range_max` [m].
+    pub fn new(grid: &OccupancyGrid, cfg: &LocalisationConfig, sigma_hit: f64, range_max: f64) -> Self {
+        let blocked: Vec<bool> = grid.cells.iter().map(|&c| c == Cell::Occupied).collect();
+        let df = DistanceField::compute(grid.width, grid.height, grid.resolution, grid.origin, &blocked);
+        let uniform = cfg.z_rand / range_max.max(1e-3);
+        let denom = 2.0 * sigma_hit * sigma_hit;
+        let log_p = df.dist.iter().map(|&d| ((cfg.z_hit * (-(d as f64).powi(2) / denom).exp()) + uniform).ln() as f32).collect();
+        let free = (0..grid.cells.len())
+            .filter(|&i| grid.cells[i] == Cell::Free && df.dist[i] as f64 >= cfg.free_clearance)
+            .map(|i| i as u32)
+            .collect();
+        Self {
+            width: grid.width,
+            height: grid.height,
+            resolution: grid.resolution,
+            origin: grid.origin,
+            log_p,
+            log_off: uniform.ln() as f32,
+            free,
+        }
+    }
+
+    /// ln p of a beam ending at (x, y), bilinear between the four nearest cell centres.
+    #[inline]
+    pub fn log_likelihood(&self, x: f64, y: f64) -> f32 {
+        let u = (x - self.origin[0]) / self.resolution - 0.5;
+        let v = (y - self.origin[1]) / self.resolution - 0.5;
+        if !(u >= 0.0 && v >= 0.0) {
+            return self.log_off;
+        }
+        let (c, r) = (u as usize, v as usize);
+        if c + 1 >= self.width || r + 1 >= self.height {
+            return self.log_off;
+        }
+        let (fu, fv) = ((u - c as f64) as f32, (v - r as f64) as f32);
+        let i = r * self.width + c;
+        let (a, b) = (self.log_p[i], self.log_p[i + 1]);
+        let (d, e) = (self.log_p[i + self.width], self.log_p[i + self.width + 1]);
+        let low = a + (b - a) * fu;
+        let high = d + (e - d) * fu;
+        low + (high - low) * fv
+    }
+
+    /// Whether (x, y) is a cell with room for the robot.
+    pub fn is_free(&self, x: f64, y: f64) -> bool {
+        let c = ((x - self.origin[0]) / self.resolution).floor();
+        let r = ((y - self.origin[1]) / self.resolution).floor();
+        if c < 0.0 || r < 0.0 || c as usize >= self.width || r as usize >= self.height {
+            return false;
+        }
+        let i = (r as usize * self.width + c as usize) as u32;
+        self.free.binary_search(&i).is_ok()
+    }
+
+    /// Cells with room for the robot.
+    pub fn free_cells(&self) -> usize {
+        self.free.len()
+    }
+
+    /// A pose drawn uniformly over the free space (any heading), or `None` if there is none.
+    pub fn random_pose(&self, rng: &mut impl rand::Rng) -> Option<Se2> {
+        if self.free.is_empty() {
+            return None;
+        }
+        let i = self.free[rng.random_range(0..self.free.len())] as usize;
+        let (c, r) = (i % self.width, i / self.width);
+        let x = self.origin[0] + (c as f64 + rng.random::<f64>()) * self.resolution;
+        let y = self.origin[1] + (r as f64 + rng.random::<f64>()) * self.resolution;
+        Some(Se2::new(x, y, rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 4 × 4 m room at 5 cm with walls one cell thick.
+    pub(crate) fn room() -> OccupancyGrid {
+        let n = 80;
+        let cells = (0..n * n)
+            .map(|i| {
+                let (c, r) = (i % n, i / n);
+                if c == 0 || r == 0 || c == n - 1 || r == n - 1 { Cell::Occupied } else { Cell::Free }
+            })
+            .collect();
+        OccupancyGrid::new(n, n, 0.05, [0.0, 0.0], cells).unwrap()
+    }
+
+    #[test]
+    fn beam_ends_on_a_wall_are_likelier_than_in_the_open() {
+        let cfg = LocalisationConfig::default();
+        let f = LikelihoodField::new(&room(), &cfg, cfg.sigma_hit, 6.0);
+        let on_wall = f.log_likelihood(0.025, 2.0);
+        let near = f.log_likelihood(0.1, 2.0);
+        let open = f.log_likelihood(2.0, 2.0);
+        assert!(on_wall > near && near > open, "{on_wall} {near} {open}");
+        assert!((open - f.log_off).abs() < 1e-3, "far from walls only the uniform part is left");
+        assert_eq!(f.log_likelihood(-1.0, 2.0), f.log_off);
+        assert!(f.is_free(2.0, 2.0) && !f.is_free(0.05, 2.0), "the wall's neighbourhood has no room");
+        let mut rng = <rand::rngs::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+        for _ in 0..100 {
+            let p = f.random_pose(&mut rng).unwrap();
+            assert!(f.is_free(p.x, p.y), "{p:?}");
+        }
+    }
+}

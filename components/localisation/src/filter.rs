@@ -1,0 +1,283 @@
+//! The particle filter (Monte Carlo localisation, *Probabilistic Robotics* ch. 8, as AMCL does
+//! it): particles moved by the odometry motion model, weighed by the likelihood field, resampled
+//! with a low-variance comb to as many particles as KLD sampling asks for (Fox 2003), with random
+//! particles over the free space in proportion to how much worse the short-term likelihood is than
+//! the long-term one (augmented MCL: what recovers a kidnapped robot).
+
+use std::collections::HashSet;
+
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, Normal};
+
+use crate::pose::{Se2, wrap};
+use crate::{LikelihoodField, LocalisationConfig, OdomDelta};
+
+/// The filter's estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// The weighted mean pose of the heaviest cluster.
+    pub pose: Se2,
+    /// Covariance of (x, y, θ) over that cluster, row-major [m², m·rad, rad²].
+    pub covariance: [f64; 9],
+    /// Share of the weight in that cluster (1: one hypothesis).
+    pub share: f64,
+}
+
+impl Estimate {
+    /// Standard deviation of the position (the root of the covariance's trace in x and y) [m].
+    pub fn sigma_xy(&self) -> f64 {
+        (self.covariance[0] + self.covariance[4]).max(0.0).sqrt()
+    }
+
+    /// Standard deviation of the heading [rad].
+    pub fn sigma_theta(&self) -> f64 {
+        self.covariance[8].max(0.0).sqrt()
+    }
+}
+
+/// A beam of a scan in `base_link`: its direction [rad] and range [m].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Beam {
+    /// Direction from the x axis of `base_link` [rad].
+    pub angle: f64,
+    /// Measured range [m].
+    pub range: f64,
+}
+
+/// The particles and what the filter keeps between updates.
+#[derive(Debug)]
+pub struct ParticleFilter {
+    cfg: LocalisationConfig,
+    particles: Vec<Se2>,
+    /// Normalised weights, one per particle.
+    weights: Vec<f64>,
+    rng: ChaCha8Rng,
+    /// Long- and short-term averages of the per-beam likelihood (0: not yet seen).
+    w_slow: f64,
+    w_fast: f64,
+    updates: usize,
+    /// Random particles put in at the last resampling.
+    pub injected: usize,
+}
+
+impl ParticleFilter {
+    /// A filter of `cfg` with no particles yet (see [`ParticleFilter::init_pose`] and
+    /// [`ParticleFilter::init_global`]).
+    pub fn new(cfg: LocalisationConfig) -> Self {
+        Self {
+            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
+            cfg,
+            particles: Vec::new(),
+            weights: Vec::new(),
+            w_slow: 0.0,
+            w_fast: 0.0,
+            updates: 0,
+            injected: 0,
+        }
+    }
+
+    /// The parameters.
+    pub fn config(&self) -> &LocalisationConfig {
+        &self.cfg
+    }
+
+    /// The particles and their weights.
+    pub fn particles(&self) -> impl Iterator<Item = (&Se2, f64)> {
+        self.particles.iter().zip(self.weights.iter().copied())
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.particles.len()
+    }
+
+    /// Whether there are none (not initialised).
+    pub fn is_empty(&self) -> bool {
+        self.particles.is_empty()
+    }
+
+    fn reset_weights(&mut self) {
+        let n = self.particles.len().max(1);
+        self.weights = vec![1.0 / n as f64; self.particles.len()];
+        (self.w_slow, self.w_fast) = (0.0, 0.0);
+    }
+
+    /// Particles around `pose`, Gaussian with the standard deviations given.
+    pub fn init_pose(&mut self, pose: Se2, sigma_xy: f64, sigma_theta: f64) {
+        let nxy = Normal::new(0.0, sigma_xy.max(1e-6)).expect("finite sigma");
+        let nth = Normal::new(0.0, sigma_theta.max(1e-6)).expect("finite sigma");
+        let n = self.cfg.max_particles.min(self.cfg.min_particles.max(1000));
+        self.particles = (0..n)
+            .map(|_| {
+                Se2::new(pose.x + nxy.sample(&mut self.rng), pose.y + nxy.sample(&mut self.rng), pose.theta + nth.sample(&mut self.rng))
+            })
+            .collect();
+        self.reset_weights();
+    }
+
+    /// `max_particles` particles spread over the free space of `field` (global localisation);
+    /// false if the map has no free space.
+    pub fn init_global(&mut self, field: &LikelihoodField) -> bool {
+        let rng = &mut self.rng;
+        self.particles = (0..self.cfg.max_particles).map_while(|_| field.random_pose(rng)).collect();
+        self.reset_weights();
+        !self.particles.is_empty()
+    }
+
+    /// Moves every particle by the odometry motion `delta`, each with its own noise.
+    pub fn predict(&mut self, delta: &OdomDelta) {
+        let (cfg, rng) = (&self.cfg, &mut self.rng);
+        for p in &mut self.particles {
+            *p = delta.sample(*p, cfg, rng);
+        }
+    }
+
+    /// Weighs the particles by how well `beams` (taken at each particle's pose) fit `weigh`;
+    /// `judge` (the fine field, whichever weighs) gives the mean per-beam likelihood that the
+    /// recovery averages follow, so that the fit is measured on one scale throughout. Returns that
+    /// mean, or `None` if no beam was usable (nothing changed then).
+    pub fn correct(&mut self, weigh: &LikelihoodField, judge: &LikelihoodField, beams: &[Beam]) -> Option<f64> {
+        if beams.is_empty() || self.particles.is_empty() {
+            return None;
+        }
+        let ends: Vec<(f64, f64)> = beams.iter().map(|b| (b.range * b.angle.cos(), b.range * b.angle.sin())).collect();
+        let n = ends.len() as f64;
+        let score = |field: &LikelihoodField, p: &Se2| {
+            let (s, c) = p.theta.sin_cos();
+            ends.iter().map(|&(ex, ey)| field.log_likelihood(p.x + c * ex - s * ey, p.y + s * ex + c * ey) as f64).sum::<f64>()
+        };
+        let scores: Vec<f64> = self.particles.iter().map(|p| score(weigh, p)).collect();
+        let judged: Vec<f64> =
+            if std::ptr::eq(weigh, judge) { scores.clone() } else { self.particles.iter().map(|p| score(judge, p)).collect() };
+        let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut total = 0.0;
+        for (w, s) in self.weights.iter_mut().zip(&scores) {
+            *w *= ((s - best) * self.cfg.beam_weight).exp();
+            total += *w;
+        }
+        if !(total.is_finite() && total > 0.0) {
+            self.reset_weights();
+        } else {
+            self.weights.iter_mut().for_each(|w| *w /= total);
+        }
+        // the fit of the particles as weighed: where the weight is, not an average over strays
+        let mean_beam = judged.iter().zip(&self.weights).map(|(s, w)| w * (s / n).exp()).sum::<f64>();
+        if self.w_slow == 0.0 {
+            (self.w_slow, self.w_fast) = (mean_beam, mean_beam);
+        } else {
+            self.w_slow += self.cfg.recovery_alpha_slow * (mean_beam - self.w_slow);
+            self.w_fast += self.cfg.recovery_alpha_fast * (mean_beam - self.w_fast);
+        }
+        self.updates += 1;
+        Some(mean_beam)
+    }
+
+    /// Whether resampling is due (every `resample_interval` corrections).
+    pub fn resample_due(&self) -> bool {
+        self.updates > 0 && self.updates.is_multiple_of(self.cfg.resample_interval)
+    }
+
+    /// How well the scans fit the map lately against how well they fit in the long run:
+    /// the short-term over the long-term per-beam likelihood (1: as usual; well below: the robot is
+    /// not where the particles are, or the world changed).
+    pub fn fit(&self) -> f64 {
+        if self.w_slow > 0.0 { self.w_fast / self.w_slow } else { 1.0 }
+    }
+
+    /// The share of random particles the recovery asks for now (augmented MCL; AMCL resets its
+    /// averages after injecting, which stops the injection before the random particles found the
+    /// robot: here it goes on while the fit stays poor).
+    pub fn recovery_share(&self) -> f64 {
+        if self.cfg.recovery_alpha_slow == 0.0 || self.w_slow <= 0.0 { 0.0 } else { (1.0 - self.w_fast / self.w_slow).max(0.0) }
+    }
+
+    /// KLD sampling's particle count for `k` occupied histogram cells (Fox 2003, eq. 12).
+    fn kld_count(&self, k: usize) -> usize {
+        if k <= 1 {
+            return self.cfg.min_particles;
+        }
+        let k1 = (k - 1) as f64;
+        let a = 2.0 / (9.0 * k1);
+        let n = k1 / (2.0 * self.cfg.kld_err) * (1.0 - a + a.sqrt() * self.cfg.kld_z).powi(3);
+        (n.ceil() as usize).clamp(self.cfg.min_particles, self.cfg.max_particles)
+    }
+
+    /// The positions of a low-variance comb of `n` teeth over the weights.
+    fn comb(&mut self, n: usize) -> Vec<usize> {
+        let step = 1.0 / n as f64;
+        let mut u = self.rng.random::<f64>() * step;
+        let (mut i, mut c) = (0, self.weights[0]);
+        let last = self.weights.len() - 1;
+        (0..n)
+            .map(|_| {
+                while u > c && i < last {
+                    i += 1;
+                    c += self.weights[i];
+                }
+                u += step;
+                i
+            })
+            .collect()
+    }
+
+    /// Resamples: a comb of `max_particles` teeth counts the histogram cells the weight covers,
+    /// KLD sampling turns that into the number to keep (at least the recovery's share of
+    /// `max_particles`), a comb of that many teeth draws them, and the recovery's share of them is
+    /// replaced by random poses over `field`'s free space.
+    pub fn resample(&mut self, field: &LikelihoodField) {
+        if self.particles.is_empty() {
+            return;
+        }
+        let (bxy, bth) = (self.cfg.bin_xy, self.cfg.bin_theta);
+        let bin = |p: &Se2| ((p.x / bxy).floor() as i64, (p.y / bxy).floor() as i64, (p.theta / bth).floor() as i64);
+        let probe = self.comb(self.cfg.max_particles);
+        let cells: HashSet<_> = probe.iter().map(|&i| bin(&self.particles[i])).collect();
+        let share = self.recovery_share();
+        // a poor fit widens the search: as many particles as the share of max_particles asks
+        let n = self.kld_count(cells.len()).max((share * self.cfg.max_particles as f64) as usize).min(self.cfg.max_particles);
+        let picked = self.comb(n);
+        let mut next: Vec<Se2> = picked.iter().map(|&i| self.particles[i]).collect();
+        self.injected = 0;
+        if share > 0.0 {
+            for p in &mut next {
+                if self.rng.random::<f64>() < share
+                    && let Some(r) = field.random_pose(&mut self.rng)
+                {
+                    *p = r;
+                    self.injected += 1;
+                }
+            }
+        }
+        self.particles = next;
+        self.weights = vec![1.0 / n as f64; n];
+    }
+
+    /// The estimate: the weighted mean and covariance of the particles within 0.5 m and 0.5 rad
+    /// of the heaviest particle, so a second hypothesis elsewhere does not drag the mean between
+    /// the two; `None` before initialisation.
+    pub fn estimate(&self) -> Option<Estimate> {
+        let (best, _) = self.weights.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+        let b = self.particles[best];
+        let near = |p: &Se2| (p.x - b.x).hypot(p.y - b.y) < 0.5 && wrap(p.theta - b.theta).abs() < 0.5;
+        let (mut w_sum, mut x, mut y, mut s, mut c) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (p, &w) in self.particles.iter().zip(&self.weights).filter(|(p, _)| near(p)) {
+            w_sum += w;
+            x += w * p.x;
+            y += w * p.y;
+            s += w * p.theta.sin();
+            c += w * p.theta.cos();
+        }
+        let mean = Se2::new(x / w_sum, y / w_sum, s.atan2(c));
+        let mut cov = [0.0; 9];
+        for (p, &w) in self.particles.iter().zip(&self.weights).filter(|(p, _)| near(p)) {
+            let d = [p.x - mean.x, p.y - mean.y, wrap(p.theta - mean.theta)];
+            for r in 0..3 {
+                for k in 0..3 {
+                    cov[r * 3 + k] += w * d[r] * d[k] / w_sum;
+                }
+            }
+        }
+        Some(Estimate { pose: mean, covariance: cov, share: w_sum })
+    }
+}

@@ -1,0 +1,289 @@
+//! The localisation node's decisions, as an event handler without I/O. The process hands it the
+//! map (`on_map`), each odometry reading (`on_odom`, answered with the state in `map`), each scan
+//! (`on_scan`, answered with the estimate) and initial poses (`on_initial_pose`). What it owns:
+//! every message's frame checked (odometry in `odom`, scans in `base_link`, initial poses in
+//! `map`; refused otherwise, naming both); each scan used at the odometry stamped nearest to it
+//! (within 20 ms); the filter updated only after `update_min_d` or `update_min_a` of motion (a
+//! standing robot's filter does not collapse on repeated scans); global localisation over the
+//! free space when no initial pose was given; the state published only while localised.
+
+use std::collections::VecDeque;
+
+use merlin_interfaces::{Frame, Header, Level, LocalisationStatus, Pose2, PoseEstimate, Report, ScanHeader, VehicleState};
+use merlin_world::OccupancyGrid;
+
+use crate::filter::Beam;
+use crate::pose::Se2;
+use crate::{Estimate, LikelihoodField, LocalisationConfig, OdomDelta, ParticleFilter};
+
+/// Odometry readings kept to match scans against (1 s at 100 Hz).
+const HISTORY: usize = 100;
+/// A scan is used only at an odometry reading stamped within this of it [ns].
+const MAX_SKEW_NS: u64 = 20_000_000;
+/// Localised below this spread of position [m] and heading [rad]...
+const LOCALISED: (f64, f64) = (0.2, 0.2);
+/// ... and lost above this one.
+const LOST: (f64, f64) = (0.5, 0.5);
+/// Updates in a row that must be tight before a global localisation counts as localised.
+const TIGHT_UPDATES: usize = 10;
+
+/// What the process must do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    /// Publish the estimate on `pose`.
+    Pose(PoseEstimate),
+    /// Report a status.
+    Status(Report<LocalisationStatus>),
+}
+
+/// The localisation node's state.
+pub struct LocalisationNode {
+    filter: ParticleFilter,
+    grid: Option<OccupancyGrid>,
+    /// The likelihood fields: fine (tracking) and wide (localising globally, lost).
+    fields: Option<[LikelihoodField; 2]>,
+    /// Updates in a row whose estimate was tight enough to be localised.
+    tight: usize,
+    /// The range the fields were built for [m].
+    field_range: f64,
+    odom: VecDeque<(u64, Se2)>,
+    /// The odometry pose of the last filter update.
+    updated_at: Option<Se2>,
+    map_to_odom: Option<Se2>,
+    localised: bool,
+    /// An initial pose waiting for the map: pose, σ_xy, σ_θ.
+    pending: Option<(Se2, f64, f64)>,
+    global: bool,
+    /// The last estimate.
+    pub estimate: Option<Estimate>,
+}
+
+impl LocalisationNode {
+    /// A node filtering with `cfg`; `global`: localise over the whole free space when no initial
+    /// pose comes before the map.
+    pub fn new(cfg: LocalisationConfig, global: bool) -> Self {
+        Self {
+            filter: ParticleFilter::new(cfg),
+            grid: None,
+            fields: None,
+            tight: 0,
+            field_range: 0.0,
+            odom: VecDeque::with_capacity(HISTORY),
+            updated_at: None,
+            map_to_odom: None,
+            localised: false,
+            pending: None,
+            global,
+            estimate: None,
+        }
+    }
+
+    /// The filter (particles, for drawing).
+    pub fn filter(&self) -> &ParticleFilter {
+        &self.filter
+    }
+
+    /// The map → odom correction, once there is one.
+    pub fn map_to_odom(&self) -> Option<Se2> {
+        self.map_to_odom
+    }
+
+    /// Whether the estimate is good enough to drive on.
+    pub fn is_localised(&self) -> bool {
+        self.localised
+    }
+
+    fn status(level: Level, code: LocalisationStatus, why: String) -> Action {
+        Action::Status(Report::new(level, code, why))
+    }
+
+    fn wrong_frame(what: &str, got: Frame, want: Frame) -> Action {
+        Action::Status(Report::always(Level::Warn, LocalisationStatus::WrongFrame, format!("{what} refused: frame {got:?}, must be {want:?}")))
+    }
+
+    /// A new map (validated by the process). The first one starts the filter: around a pending
+    /// initial pose, or over the free space.
+    pub fn on_map(&mut self, grid: OccupancyGrid) -> Vec<Action> {
+        let range = if self.field_range > 0.0 { self.field_range } else { 8.0 };
+        let fields = fields_of(&grid, self.filter.config(), range);
+        let mut out = Vec::new();
+        if fields[0].free_cells() == 0 {
+            out.push(Action::Status(Report::always(
+                Level::Error,
+                LocalisationStatus::MapRejected,
+                "map refused: it has no free cell with room for the robot".to_string(),
+            )));
+            return out;
+        }
+        (self.grid, self.fields, self.field_range) = (Some(grid), Some(fields), range);
+        if let Some((pose, sxy, sth)) = self.pending.take() {
+            out.extend(self.start_at(pose, sxy, sth));
+        } else if self.filter.is_empty() && self.global {
+            out.extend(self.start_global());
+        }
+        out
+    }
+
+    fn start_global(&mut self) -> Vec<Action> {
+        let Some([field, _]) = &self.fields else { return Vec::new() };
+        self.filter.init_global(field);
+        (self.updated_at, self.localised, self.map_to_odom, self.tight) = (None, false, None, 0);
+        vec![Self::status(
+            Level::Warn,
+            LocalisationStatus::Localising,
+            format!("global localisation: {} particles over {} free cells", self.filter.len(), field.free_cells()),
+        )]
+    }
+
+    fn start_at(&mut self, pose: Se2, sxy: f64, sth: f64) -> Vec<Action> {
+        self.filter.init_pose(pose, sxy, sth);
+        self.updated_at = None;
+        // drive on it at once, as the operator said (the next scan corrects it)
+        if let Some(&(_, odom)) = self.odom.back() {
+            self.map_to_odom = Some(pose.compose(&odom.inverse()));
+        }
+        self.localised = true;
+        vec![Action::Status(Report::always(
+            Level::Ok,
+            LocalisationStatus::InitialPose,
+            format!("initial pose {:.2}, {:.2}, {:.2} (σ {sxy:.2} m, {sth:.2} rad)", pose.x, pose.y, pose.theta),
+        ))]
+    }
+
+    /// An initial pose (validated by the process): the particles start again around it, with its
+    /// covariance or, where it gives none, the configured spread.
+    pub fn on_initial_pose(&mut self, p: &PoseEstimate) -> Vec<Action> {
+        if p.header.frame != Frame::Map {
+            return vec![Self::wrong_frame("initial pose", p.header.frame, Frame::Map)];
+        }
+        let cfg = self.filter.config();
+        let sxy = if p.covariance[0] + p.covariance[4] > 0.0 { ((p.covariance[0] + p.covariance[4]) / 2.0).sqrt() } else { cfg.initial_sigma_xy };
+        let sth = if p.covariance[8] > 0.0 { p.covariance[8].sqrt() } else { cfg.initial_sigma_theta };
+        let pose = Se2::from(p.pose);
+        if self.fields.is_none() {
+            self.pending = Some((pose, sxy, sth));
+            return vec![Self::status(Level::Warn, LocalisationStatus::WaitingForMap, "initial pose kept until the map arrives".into())];
+        }
+        self.start_at(pose, sxy, sth)
+    }
+
+    /// An odometry reading (validated by the process): the state in `map` while localised.
+    pub fn on_odom(&mut self, s: &VehicleState) -> Result<Option<VehicleState>, Action> {
+        if s.header.frame != Frame::Odom {
+            return Err(Self::wrong_frame("odometry", s.header.frame, Frame::Odom));
+        }
+        if self.odom.len() == HISTORY {
+            self.odom.pop_front();
+        }
+        let pose = Se2::from(s.pose);
+        self.odom.push_back((s.header.stamp_ns, pose));
+        let Some(m2o) = self.map_to_odom.filter(|_| self.localised) else { return Ok(None) };
+        let header = Header { frame: Frame::Map, ..s.header };
+        Ok(Some(VehicleState { header, pose: Pose2::from(m2o.compose(&pose)), ..*s }))
+    }
+
+    fn odom_at(&self, stamp: u64) -> Option<Se2> {
+        self.odom.iter().min_by_key(|(t, _)| t.abs_diff(stamp)).filter(|(t, _)| t.abs_diff(stamp) <= MAX_SKEW_NS).map(|&(_, p)| p)
+    }
+
+    /// A scan (validated by the process): the filter moved by the odometry since its last update,
+    /// weighed, resampled; the estimate published.
+    pub fn on_scan(&mut self, info: &ScanHeader, ranges: &[f32]) -> Vec<Action> {
+        if info.header.frame != Frame::BaseLink {
+            return vec![Self::wrong_frame("scan", info.header.frame, Frame::BaseLink)];
+        }
+        let mut out = Vec::new();
+        if self.fields.is_none() {
+            out.push(Self::status(Level::Warn, LocalisationStatus::WaitingForMap, "scans arrive, no map yet".into()));
+            return out;
+        }
+        if (info.range_max as f64 - self.field_range).abs() > 1e-3 && info.range_max > 0.0 {
+            // the beam model's uniform part depends on the sensor's reach: rebuild once
+            self.field_range = info.range_max as f64;
+            if let Some(g) = &self.grid {
+                self.fields = Some(fields_of(g, self.filter.config(), self.field_range));
+            }
+        }
+        if self.filter.is_empty() && !self.global {
+            out.push(Self::status(Level::Warn, LocalisationStatus::Localising, "waiting for an initial pose (merlin initial-pose)".into()));
+            return out;
+        }
+        let Some(odom) = self.odom_at(info.header.stamp_ns) else {
+            out.push(Self::status(Level::Warn, LocalisationStatus::NoOdometry, "a scan without odometry within 20 ms: not used".into()));
+            return out;
+        };
+        let [fine, wide] = self.fields.as_ref().expect("checked above");
+        let field = if self.localised { fine } else { wide };
+        if let Some(last) = self.updated_at {
+            let delta = OdomDelta::between(last, odom);
+            let (d, a) = delta.size();
+            let cfg = self.filter.config();
+            if d < cfg.update_min_d && a < cfg.update_min_a {
+                return out;
+            }
+            self.filter.predict(&delta);
+        }
+        let beams = beams_of(info, ranges, self.filter.config().beams);
+        let corrected = self.filter.correct(field, fine, &beams).is_some();
+        // the estimate from the weighed particles, before resampling evens the weights out
+        let estimate = self.filter.estimate();
+        if corrected && self.filter.resample_due() {
+            self.filter.resample(field);
+        }
+        self.updated_at = Some(odom);
+        let Some(est) = estimate else { return out };
+        self.estimate = Some(est);
+        let m2o = est.pose.compose(&odom.inverse());
+        self.map_to_odom = Some(m2o);
+        let (sxy, sth) = (est.sigma_xy(), est.sigma_theta());
+        let fit = self.filter.fit();
+        let tight = sxy < LOCALISED.0 && sth < LOCALISED.1 && est.share > 0.7 && fit > 0.7;
+        self.tight = if tight { self.tight + 1 } else { 0 };
+        if !self.localised && self.tight >= TIGHT_UPDATES {
+            self.localised = true;
+            out.push(Self::status(
+                Level::Ok,
+                LocalisationStatus::Localised,
+                format!("localised at {:.2}, {:.2}, {:.2} (σ {sxy:.3} m, {sth:.3} rad)", est.pose.x, est.pose.y, est.pose.theta),
+            ));
+        } else if self.localised && (sxy > LOST.0 || sth > LOST.1 || est.share < 0.3 || fit < 0.3) {
+            (self.localised, self.tight) = (false, 0);
+            out.push(Self::status(
+                Level::Error,
+                LocalisationStatus::Lost,
+                format!(
+                    "lost: σ {sxy:.2} m, {sth:.2} rad, {:.0} % of the weight in the best cluster, scans fit {:.0} % as well as usual",
+                    est.share * 100.0,
+                    fit * 100.0
+                ),
+            ));
+        }
+        out.push(Action::Pose(PoseEstimate {
+            header: Header { frame: Frame::Map, ..info.header },
+            pose: est.pose.into(),
+            covariance: est.covariance,
+            map_to_odom: m2o.into(),
+            particles: self.filter.len() as u32,
+        }));
+        out
+    }
+}
+
+/// The fine and the wide likelihood fields of `grid`.
+fn fields_of(grid: &OccupancyGrid, cfg: &LocalisationConfig, range: f64) -> [LikelihoodField; 2] {
+    [LikelihoodField::new(grid, cfg, cfg.sigma_hit, range), LikelihoodField::new(grid, cfg, cfg.sigma_hit_global, range)]
+}
+
+/// At most `n` beams of a scan, evenly spread over it, those without a return (infinite, beyond
+/// the reach or closer than the minimum) left out: the likelihood field has nothing to say of them.
+pub fn beams_of(info: &ScanHeader, ranges: &[f32], n: usize) -> Vec<Beam> {
+    let stride = (ranges.len() as f64 / n.max(1) as f64).max(1.0);
+    let (lo, hi) = (info.range_min.max(0.0), info.range_max);
+    (0..n.min(ranges.len()))
+        .map(|k| (k as f64 * stride) as usize)
+        .filter_map(|i| {
+            let r = ranges[i];
+            (r.is_finite() && r >= lo && r < hi).then(|| Beam { angle: (info.angle_min + info.angle_increment * i as f32) as f64, range: r as f64 })
+        })
+        .collect()
+}

@@ -1,0 +1,138 @@
+//! The filter on a drive through a synthetic room, against an independent ray caster: it tracks
+//! a drifting odometry, finds itself from nowhere, and recovers from a kidnap.
+
+use merlin_interfaces::{Frame, Header, Pose2, ScanHeader, VehicleState};
+use merlin_world::{Cell, OccupancyGrid};
+
+use crate::pose::{Se2, wrap};
+use crate::{Action, LocalisationConfig, LocalisationNode};
+
+/// An 8 × 6 m room at 5 cm with a few boxes, none symmetric to another.
+fn room() -> OccupancyGrid {
+    let (w, h, res) = (160, 120, 0.05);
+    let boxes = [(1.0, 1.0, 1.6, 1.4), (5.0, 3.5, 5.3, 5.2), (3.0, 4.5, 3.8, 4.7), (6.5, 0.8, 7.2, 1.1)];
+    let cells = (0..w * h)
+        .map(|i| {
+            let (c, r) = (i % w, i / w);
+            let (x, y) = ((c as f64 + 0.5) * res, (r as f64 + 0.5) * res);
+            let wall = c == 0 || r == 0 || c == w - 1 || r == h - 1;
+            if wall || boxes.iter().any(|&(x0, y0, x1, y1)| x >= x0 && x <= x1 && y >= y0 && y <= y1) {
+                Cell::Occupied
+            } else {
+                Cell::Free
+            }
+        })
+        .collect();
+    OccupancyGrid::new(w, h, res, [0.0, 0.0], cells).unwrap()
+}
+
+/// 181 beams over 180°, marched in quarter cells to the first occupied cell, up to 6 m.
+fn scan(g: &OccupancyGrid, p: Se2) -> (ScanHeader, Vec<f32>) {
+    let n = 181;
+    let info = ScanHeader {
+        header: Header { frame: Frame::BaseLink, ..Default::default() },
+        angle_min: -std::f32::consts::FRAC_PI_2,
+        angle_increment: std::f32::consts::PI / (n - 1) as f32,
+        range_min: 0.02,
+        range_max: 6.0,
+    };
+    let ranges = (0..n)
+        .map(|i| {
+            let a = p.theta + (info.angle_min + info.angle_increment * i as f32) as f64;
+            let mut r = 0.0;
+            while r < 6.0 {
+                let hit = g.cell_of(p.x + r * a.cos(), p.y + r * a.sin()).is_none_or(|(c, row)| g.get(c, row) == Cell::Occupied);
+                if hit {
+                    return r as f32;
+                }
+                r += g.resolution / 4.0;
+            }
+            f32::INFINITY
+        })
+        .collect();
+    (info, ranges)
+}
+
+/// Drives the truth round a circle of 1.3 m about (3.4, 2.9) for `seconds` at 0.5 m/s, with
+/// odometry that overestimates distance by 5 % and turns 0.1 rad/m too little; a kidnap turns the
+/// truth a quarter round the circle's centre (1.8 m and 90°); calls `each` with the node after
+/// every scan.
+fn drive(node: &mut LocalisationNode, seconds: f64, kidnap_at: Option<f64>, mut each: impl FnMut(f64, Se2, &LocalisationNode)) {
+    let g = room();
+    let (mut truth, mut odom) = (Se2::new(3.4, 1.6, 0.0), Se2::new(0.0, 0.0, 0.0));
+    let centre = Se2::new(3.4, 2.9, 0.0);
+    let dt = 0.01;
+    let mut kidnap = kidnap_at;
+    for step in 0..(seconds / dt) as u64 {
+        let t = step as f64 * dt;
+        let (v, w) = (0.5, 0.5 / 1.3);
+        truth = truth.compose(&Se2::new(v * dt, 0.0, w * dt));
+        odom = odom.compose(&Se2::new(1.05 * v * dt, 0.0, (w - 0.1 * v) * dt));
+        if kidnap.is_some_and(|k| t >= k) {
+            kidnap = None;
+            let quarter = Se2::new(centre.x, centre.y, std::f64::consts::FRAC_PI_2);
+            truth = quarter.compose(&centre.inverse()).compose(&truth);
+        }
+        let stamp = step * 10_000_000;
+        let header = Header { stamp_ns: stamp, seq: step, frame: Frame::Odom };
+        let _ = node.on_odom(&VehicleState { header, pose: Pose2::from(odom), v, phi: 0.0 });
+        if step % 10 == 0 {
+            let (mut info, ranges) = scan(&g, truth);
+            info.header.stamp_ns = stamp;
+            node.on_scan(&info, &ranges);
+            each(t, truth, node);
+        }
+    }
+}
+
+fn error(node: &LocalisationNode, truth: Se2) -> (f64, f64) {
+    let e = node.estimate.expect("an estimate").pose;
+    ((e.x - truth.x).hypot(e.y - truth.y), wrap(e.theta - truth.theta).abs())
+}
+
+#[test]
+fn it_tracks_a_drifting_odometry_from_an_initial_pose() {
+    let mut node = LocalisationNode::new(LocalisationConfig::default(), false);
+    node.on_map(room());
+    let init = merlin_interfaces::PoseEstimate { pose: Pose2 { x: 3.5, y: 1.7, theta: 0.1 }, ..Default::default() };
+    assert!(matches!(node.on_initial_pose(&init)[..], [Action::Status(_)]));
+    let (mut worst, mut sq, mut n) = (0.0f64, 0.0, 0);
+    drive(&mut node, 30.0, None, |t, truth, node| {
+        if t > 2.0 {
+            let (e, h) = error(node, truth);
+            worst = worst.max(e);
+            sq += e * e;
+            n += 1;
+            assert!(h < 0.035, "heading {h} rad off at {t} s");
+        }
+    });
+    let rms = (sq / n as f64).sqrt();
+    assert!(rms < 0.05 && worst < 0.12, "rms {rms} m, worst {worst} m");
+    assert!(node.is_localised());
+}
+
+#[test]
+fn it_finds_itself_from_nowhere_and_after_a_kidnap() {
+    let mut node = LocalisationNode::new(LocalisationConfig::default(), true);
+    let started = node.on_map(room());
+    assert!(format!("{started:?}").contains("global localisation"), "{started:?}");
+    let mut found_at = None;
+    let mut refound_at = None;
+    drive(&mut node, 40.0, Some(20.0), |t, truth, node| {
+        let (e, h) = error(node, truth);
+        let good = e < 0.2 && h < 0.2 && node.is_localised();
+        if t < 20.0 && good && found_at.is_none() {
+            found_at = Some(t);
+        }
+        if t >= 20.0 && good && refound_at.is_none() {
+            refound_at = Some(t - 20.0);
+        }
+        if !good && t >= 20.0 {
+            refound_at = None; // must stay found
+        }
+    });
+    let found = found_at.expect("never localised from nowhere");
+    assert!(found < 10.0, "found after {found} s");
+    let again = refound_at.expect("never recovered from the kidnap");
+    assert!(again < 10.0, "recovered {again} s after the kidnap");
+}
