@@ -9,8 +9,8 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::messages::{
-    ClearRequest, DriveCommand, EStop, Goal, Grid, Heartbeat, PlanTree, PoseEstimate, ReplanRequest, Scan, Status, TrackingState, Trajectory,
-    VehicleState,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, Heartbeat, PlanTree, PoseEstimate, ReplanRequest, Scan, Status, TrackingState,
+    Trajectory, VehicleState,
 };
 
 fn cbor<T: Serialize>(m: &T) -> Vec<u8> {

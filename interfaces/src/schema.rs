@@ -187,7 +187,10 @@ mod tests {
         check("Status", &Status { header: h, node: text("planning"), level: Level::Warn, code: 3, reason: text("why") });
         check("TrackingState", &TrackingState { header: h, phase: TrackingPhase::Correcting, stage: 2, ..Default::default() });
         check("EStop", &EStop { header: h, engaged: true, source: text("estop"), reason: text("a person in the way") });
-        check("PoseEstimate", &PoseEstimate { header: h, covariance: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.001], ..Default::default() });
+        check(
+            "PoseEstimate",
+            &PoseEstimate { header: h, covariance: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.001], ..Default::default() },
+        );
         check("Heartbeat", &Heartbeat { header: h, node: text("bridge"), pid: 42 });
         check("Grid", &Grid { info: GridHeader { width: 2, height: 1, resolution: 0.1, ..Default::default() }, cells: vec![-1, 100] });
         check(

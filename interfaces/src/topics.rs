@@ -271,7 +271,24 @@ pub const HEARTBEAT: Topic = Topic {
 
 /// Every topic.
 pub const ALL: &[Topic] = &[
-    MAP, MAP_UPDATE, STATE, ODOM, TRUTH, SCAN, POSE, INITIAL_POSE, GOAL, TRAJECTORY, PLAN_TREE, DRIVE, TELEOP, ESTOP, REPLAN, MAP_CLEAR, TRACKING, STATUS,
+    MAP,
+    MAP_UPDATE,
+    STATE,
+    ODOM,
+    TRUTH,
+    SCAN,
+    POSE,
+    INITIAL_POSE,
+    GOAL,
+    TRAJECTORY,
+    PLAN_TREE,
+    DRIVE,
+    TELEOP,
+    ESTOP,
+    REPLAN,
+    MAP_CLEAR,
+    TRACKING,
+    STATUS,
     HEARTBEAT,
 ];
 

@@ -8,8 +8,8 @@
 use std::fmt::Debug;
 
 use merlin_interfaces::{
-    ClearRequest, DriveCommand, EStop, Goal, Grid, GridHeader, Header, Heartbeat, PlanTree, PlanTreeHeader, PoseEstimate, ReplanRequest, Scan,
-    ScanHeader, Status, Topic, TrackingState, Trajectory, TrajectoryHeader, TrajectoryPoint, TreeEdge, VehicleState,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, GridHeader, Header, Heartbeat, PlanTree, PlanTreeHeader, PoseEstimate, ReplanRequest,
+    Scan, ScanHeader, Status, Topic, TrackingState, Trajectory, TrajectoryHeader, TrajectoryPoint, TreeEdge, VehicleState,
 };
 use serde::Serialize;
 use serde::de::DeserializeOwned;

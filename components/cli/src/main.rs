@@ -27,7 +27,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use commands::{estop, goal, launch, plan, recording, run};
-use merlin_evaluation::{bench, bench_bus, bench_link, bench_load, bench_track, bench_worlds, tune};
+use merlin_evaluation::{bench, bench_bus, bench_link, bench_load, bench_loc, bench_track, bench_worlds, tune};
 use merlin_launch::certs;
 
 /// merlin: kinodynamic RRT planning for car-like robots (Hess, Kempf, Schilling 2013) and the
@@ -49,6 +49,8 @@ enum Command {
     Tune(tune::TuneArgs),
     /// The three-stage tracker against open loop, pure pursuit and Stanley with the sim's model mismatch.
     BenchTrack(bench_track::BenchTrackArgs),
+    /// The localisation's particle filter in closed loop: errors against the truth beside odometry alone, update time.
+    BenchLoc(bench_loc::BenchLocArgs),
     /// The whole graph in seeded worlds that differ from its map: reached, collisions, recoveries.
     BenchWorlds(bench_worlds::BenchWorldsArgs),
     /// Latency of merlin's transports against raw iceoryx2 and Zenoh; the tracking loop's timing.
@@ -90,6 +92,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => bench::run_bench(&a),
         Command::Tune(a) => tune::run_tune(&a),
         Command::BenchTrack(a) => bench_track::run_bench_track(&a),
+        Command::BenchLoc(a) => bench_loc::run_bench_loc(&a),
         Command::BenchWorlds(a) => bench_worlds::run_bench_worlds(&a),
         Command::BenchBus(a) => bench_bus::run_bench_bus(&a),
         Command::BenchLoad(a) => bench_load::run_bench_load(&a),

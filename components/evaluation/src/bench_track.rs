@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use crate::closed_loop::{Episode, Outcome, Push, run};
+use crate::closed_loop::{Episode, Localise, Outcome, Push, run};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -28,7 +28,7 @@ use crate::stats::median;
 pub const CONTROLLERS: &[&str] = &["open_loop", "pure_pursuit", "regulated_pure_pursuit", "stanley", "three_stage"];
 
 /// Options of `merlin bench-track`.
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct BenchTrackArgs {
     /// Scene or map files (maps need --start and --goal; scenes use their own).
     #[arg(long, num_args = 1.., required = true)]
@@ -78,6 +78,17 @@ pub struct BenchTrackArgs {
     /// Write one row per scene and controller to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
+}
+
+/// Localisation in the loop (`merlin bench-loc`).
+#[derive(Debug, Clone, Copy)]
+pub struct LocaliseOn {
+    /// The filter's parameters.
+    pub cfg: merlin_localisation::LocalisationConfig,
+    /// Cell size of the map the filter gets [m].
+    pub resolution: f64,
+    /// Localise globally (no initial pose).
+    pub global: bool,
 }
 
 /// One scene and controller in the JSON output.
@@ -140,6 +151,17 @@ fn points_of(planner: &Planner, problem: &Problem, seed: u64) -> Result<Vec<Traj
 
 /// Runs `merlin bench-track`.
 pub fn run_bench_track(a: &BenchTrackArgs) -> Result<ExitCode> {
+    let rows = track(a, None)?;
+    print_table(&rows);
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&rows)?).with_context(|| format!("{}: cannot write", p.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The runs of `a`, one row per scene and controller; with `localise`, every controller drives
+/// on the localisation's estimate (its map: the world rasterised at `localise.resolution`).
+pub fn track(a: &BenchTrackArgs, localise: Option<&LocaliseOn>) -> Result<Vec<Row>> {
     let tracking_name = a.tracking_config.as_ref().map_or("config/nodes/tracking.toml".into(), |p| p.display().to_string());
     let cfg: TrackerConfig = merlin_presets::node_table(a.tracking_config.as_deref(), "tracking", merlin_presets::TRACKING)?;
     cfg.validate().map_err(|e| anyhow!("{tracking_name}: {e}"))?;
@@ -187,6 +209,14 @@ pub fn run_bench_track(a: &BenchTrackArgs) -> Result<ExitCode> {
         bar.set_prefix(name.clone());
         let vehicle = Vehicle::of(&robot);
         let truth = CollisionChecker::new(world.clone(), robot.footprint);
+        let localisation = match localise {
+            Some(l) => Some(Localise {
+                cfg: l.cfg,
+                map: world.to_grid(l.resolution).with_context(|| format!("{}: cannot rasterise the map", path.display()))?,
+                global: l.global,
+            }),
+            None => None,
+        };
         // manoeuvres keep the trajectories' margin
         let manoeuvres = CollisionChecker::new(world.clone(), planned.collision_footprint());
         // per run: one outcome per controller, or why the plan failed
@@ -218,6 +248,7 @@ pub fn run_bench_track(a: &BenchTrackArgs) -> Result<ExitCode> {
                                         rate_hz: cfg.rate_hz,
                                         time_limit: 3.0 * duration + 30.0,
                                         pushes: pushes.clone(),
+                                        localise: localisation.as_ref(),
                                     };
                                     let mut k = 0u64;
                                     let mut replan = |from: State| {
@@ -277,11 +308,7 @@ pub fn run_bench_track(a: &BenchTrackArgs) -> Result<ExitCode> {
         }
     }
     bar.finish_and_clear();
-    print_table(&rows);
-    if let Some(p) = &a.json {
-        std::fs::write(p, serde_json::to_string_pretty(&rows)?).with_context(|| format!("{}: cannot write", p.display()))?;
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(rows)
 }
 
 fn print_table(rows: &[Row]) {

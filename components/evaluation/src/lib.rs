@@ -19,6 +19,7 @@ pub mod bench;
 pub mod bench_bus;
 pub mod bench_link;
 pub mod bench_load;
+pub mod bench_loc;
 pub mod bench_track;
 pub mod bench_worlds;
 pub mod clock;

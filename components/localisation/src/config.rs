@@ -42,6 +42,10 @@ pub struct LocalisationConfig {
     /// Beams are not independent: each one's log-likelihood counts this much (1: a product of
     /// independent beams, overconfident; AMCL's cube sum serves the same end).
     pub beam_weight: f64,
+    /// Corrections over which a beam's weight grows to `beam_weight` after the particles were
+    /// spread (an initial pose, a global start): annealing, so a wide cloud does not collapse on
+    /// the first scan.
+    pub anneal_updates: usize,
     /// Update after this much translation since the last update [m] (AMCL `update_min_d`).
     pub update_min_d: f64,
     /// Or this much rotation [rad] (AMCL `update_min_a`).
@@ -52,6 +56,9 @@ pub struct LocalisationConfig {
     pub recovery_alpha_slow: f64,
     /// Averaging rate of the short-term likelihood (AMCL `recovery_alpha_fast`).
     pub recovery_alpha_fast: f64,
+    /// Random particles come in only while the fit (short- over long-term likelihood) is below
+    /// this, in proportion to how far below (1 − fit / recovery_fit).
+    pub recovery_fit: f64,
     /// Standard deviation of an initial pose's position [m], where the initial pose gives none.
     pub initial_sigma_xy: f64,
     /// Standard deviation of an initial pose's heading [rad].
@@ -76,17 +83,19 @@ impl Default for LocalisationConfig {
             alpha_rot_trans: 0.15,
             alpha_trans_trans: 0.08,
             alpha_trans_rot: 0.02,
-            beams: 60,
+            beams: 180,
             sigma_hit: 0.05,
             sigma_hit_global: 0.2,
             z_hit: 0.9,
             z_rand: 0.1,
-            beam_weight: 0.3,
+            beam_weight: 1.0,
+            anneal_updates: 10,
             update_min_d: 0.02,
             update_min_a: 0.02,
             resample_interval: 1,
             recovery_alpha_slow: 0.001,
             recovery_alpha_fast: 0.1,
+            recovery_fit: 0.6,
             initial_sigma_xy: 0.25,
             initial_sigma_theta: 0.25,
             free_clearance: 0.15,
@@ -144,7 +153,11 @@ impl LocalisationConfig {
         if self.z_hit + self.z_rand <= 0.0 {
             return err("z_hit", "z_hit + z_rand must be > 0".into());
         }
-        for (f, v) in [("recovery_alpha_slow", self.recovery_alpha_slow), ("recovery_alpha_fast", self.recovery_alpha_fast)] {
+        for (f, v) in [
+            ("recovery_alpha_slow", self.recovery_alpha_slow),
+            ("recovery_alpha_fast", self.recovery_alpha_fast),
+            ("recovery_fit", self.recovery_fit),
+        ] {
             if !(0.0..=1.0).contains(&v) {
                 return err(f, format!("must be in [0, 1], got {v}"));
             }
@@ -169,5 +182,11 @@ mod tests {
         assert!(bad.validate().unwrap_err().starts_with("localisation.sigma_hit"));
         let bad = LocalisationConfig { recovery_alpha_fast: 0.0005, ..Default::default() };
         assert!(bad.validate().unwrap_err().starts_with("localisation.recovery_alpha_fast"));
+    }
+
+    #[test]
+    fn the_shipped_file_is_the_default() {
+        let shipped: LocalisationConfig = merlin_presets::node_table(None, "localisation", merlin_presets::LOCALISATION).unwrap();
+        assert_eq!(shipped, LocalisationConfig::default());
     }
 }

@@ -1,8 +1,10 @@
 //! The likelihood field of a map (Thrun et al., *Probabilistic Robotics* §6.4, AMCL's
 //! `likelihood_field` model): for every cell the log-likelihood of a beam ending there, from its
-//! distance to the nearest occupied cell (merlin's exact distance transform), interpolated
-//! bilinearly between cell centres so the weight changes smoothly with the pose. Also the cells
-//! with room for the robot, where random particles are drawn.
+//! distance to the nearest obstacle surface (merlin's exact distance transform, outside an
+//! obstacle to its nearest occupied cell and inside it to its nearest free one), interpolated
+//! bilinearly between cell centres so the weight changes smoothly with the pose. The map's edge
+//! counts as a wall (merlin's worlds block everything outside their bounds, and so does the
+//! simulated range sensor). Also the cells with room for the robot, where random particles are drawn.
 
 use merlin_world::{Cell, DistanceField, OccupancyGrid};
 use rand::RngExt;
@@ -29,24 +31,37 @@ impl LikelihoodField {
     /// The field of `grid` for the beam model of `cfg` with a hit spread of `sigma_hit` [m],
     /// beams reaching `range_max` [m].
     pub fn new(grid: &OccupancyGrid, cfg: &LocalisationConfig, sigma_hit: f64, range_max: f64) -> Self {
-        let blocked: Vec<bool> = grid.cells.iter().map(|&c| c == Cell::Occupied).collect();
-        let df = DistanceField::compute(grid.width, grid.height, grid.resolution, grid.origin, &blocked);
+        // the map's edge is a wall, as merlin's worlds have it (outside the bounds is blocked): the
+        // field covers the grid framed by a ring of occupied cells
+        let (width, height) = (grid.width + 2, grid.height + 2);
+        let inner = |i: usize| {
+            let (c, r) = (i % width, i / width);
+            (c > 0 && r > 0 && c < width - 1 && r < height - 1).then(|| grid.get(c - 1, r - 1))
+        };
+        let blocked: Vec<bool> = (0..width * height).map(|i| inner(i).is_none_or(|c| c == Cell::Occupied)).collect();
+        let origin = [grid.origin[0] - grid.resolution, grid.origin[1] - grid.resolution];
+        let df = DistanceField::compute(width, height, grid.resolution, origin, &blocked);
+        // inside an obstacle, the depth to its surface: a beam ending deep in a thick wall is as
+        // unlikely as one ending in the open (else a pose shifted towards the wall fits as well)
+        let open: Vec<bool> = blocked.iter().map(|b| !b).collect();
+        let depth = DistanceField::compute(width, height, grid.resolution, origin, &open);
+        let half = (grid.resolution / 2.0) as f32;
         let uniform = cfg.z_rand / range_max.max(1e-3);
         let denom = 2.0 * sigma_hit * sigma_hit;
-        let log_p = df.dist.iter().map(|&d| ((cfg.z_hit * (-(d as f64).powi(2) / denom).exp()) + uniform).ln() as f32).collect();
-        let free = (0..grid.cells.len())
-            .filter(|&i| grid.cells[i] == Cell::Free && df.dist[i] as f64 >= cfg.free_clearance)
+        let log_p = (0..width * height)
+            .map(|i| {
+                // the surface lies between an occupied and a free cell, half a cell from either
+                // centre; a rasterised scene marks the cells within a half diagonal of an obstacle
+                // (merlin_world::World::to_grid), so the first 0.7 cells of depth count as surface
+                let d = if blocked[i] { depth.dist[i] - half - 1.4 * half } else { df.dist[i] - half }.max(0.0) as f64;
+                ((cfg.z_hit * (-d * d / denom).exp()) + uniform).ln() as f32
+            })
+            .collect();
+        let free = (0..width * height)
+            .filter(|&i| inner(i) == Some(Cell::Free) && df.dist[i] as f64 >= cfg.free_clearance)
             .map(|i| i as u32)
             .collect();
-        Self {
-            width: grid.width,
-            height: grid.height,
-            resolution: grid.resolution,
-            origin: grid.origin,
-            log_p,
-            log_off: uniform.ln() as f32,
-            free,
-        }
+        Self { width, height, resolution: grid.resolution, origin, log_p, log_off: uniform.ln() as f32, free }
     }
 
     /// ln p of a beam ending at (x, y), bilinear between the four nearest cell centres.

@@ -57,6 +57,8 @@ pub struct ParticleFilter {
     w_slow: f64,
     w_fast: f64,
     updates: usize,
+    /// Corrections since the particles were last spread (an initial pose, a global start).
+    since_init: usize,
     /// Random particles put in at the last resampling.
     pub injected: usize,
 }
@@ -73,6 +75,7 @@ impl ParticleFilter {
             w_slow: 0.0,
             w_fast: 0.0,
             updates: 0,
+            since_init: 0,
             injected: 0,
         }
     }
@@ -100,7 +103,16 @@ impl ParticleFilter {
     fn reset_weights(&mut self) {
         let n = self.particles.len().max(1);
         self.weights = vec![1.0 / n as f64; self.particles.len()];
-        (self.w_slow, self.w_fast) = (0.0, 0.0);
+        (self.w_slow, self.w_fast, self.since_init) = (0.0, 0.0, 0);
+    }
+
+    /// The weight of a beam's log-likelihood now: `beam_weight`, reached over the first
+    /// `anneal_updates` corrections after the particles were spread, so that the first scans do
+    /// not collapse a wide cloud onto a look-alike pose (a thick wall's far face) before the
+    /// robot's motion has told the two apart.
+    fn beam_weight(&self) -> f64 {
+        let ramp = ((self.since_init + 1) as f64 / self.cfg.anneal_updates.max(1) as f64).min(1.0);
+        self.cfg.beam_weight * ramp
     }
 
     /// Particles around `pose`, Gaussian with the standard deviations given.
@@ -151,9 +163,10 @@ impl ParticleFilter {
         let judged: Vec<f64> =
             if std::ptr::eq(weigh, judge) { scores.clone() } else { self.particles.iter().map(|p| score(judge, p)).collect() };
         let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let beam_weight = self.beam_weight();
         let mut total = 0.0;
         for (w, s) in self.weights.iter_mut().zip(&scores) {
-            *w *= ((s - best) * self.cfg.beam_weight).exp();
+            *w *= ((s - best) * beam_weight).exp();
             total += *w;
         }
         if !(total.is_finite() && total > 0.0) {
@@ -166,10 +179,15 @@ impl ParticleFilter {
         if self.w_slow == 0.0 {
             (self.w_slow, self.w_fast) = (mean_beam, mean_beam);
         } else {
-            self.w_slow += self.cfg.recovery_alpha_slow * (mean_beam - self.w_slow);
+            // the long-term average rises as fast as the short-term one and falls slowly: it
+            // holds how well the scans fit where the filter was right, not the poor fits of a
+            // global localisation's start
+            let rate = if mean_beam > self.w_slow { self.cfg.recovery_alpha_fast } else { self.cfg.recovery_alpha_slow };
+            self.w_slow += rate * (mean_beam - self.w_slow);
             self.w_fast += self.cfg.recovery_alpha_fast * (mean_beam - self.w_fast);
         }
         self.updates += 1;
+        self.since_init += 1;
         Some(mean_beam)
     }
 
@@ -187,9 +205,14 @@ impl ParticleFilter {
 
     /// The share of random particles the recovery asks for now (augmented MCL; AMCL resets its
     /// averages after injecting, which stops the injection before the random particles found the
-    /// robot: here it goes on while the fit stays poor).
+    /// robot: here it goes on while the fit stays poor). Only a fit below `recovery_fit` asks for
+    /// any: the fit varies from place to place by itself (long beams, few features).
     pub fn recovery_share(&self) -> f64 {
-        if self.cfg.recovery_alpha_slow == 0.0 || self.w_slow <= 0.0 { 0.0 } else { (1.0 - self.w_fast / self.w_slow).max(0.0) }
+        if self.cfg.recovery_alpha_slow == 0.0 || self.cfg.recovery_fit == 0.0 || self.w_slow <= 0.0 {
+            0.0
+        } else {
+            (1.0 - self.fit() / self.cfg.recovery_fit).clamp(0.0, 1.0)
+        }
     }
 
     /// KLD sampling's particle count for `k` occupied histogram cells (Fox 2003, eq. 12).
@@ -253,12 +276,48 @@ impl ParticleFilter {
         self.weights = vec![1.0 / n as f64; n];
     }
 
-    /// The estimate: the weighted mean and covariance of the particles within 0.5 m and 0.5 rad
-    /// of the heaviest particle, so a second hypothesis elsewhere does not drag the mean between
-    /// the two; `None` before initialisation.
+    /// The estimate: the weighted mean and covariance of the heaviest cluster, so a second
+    /// hypothesis elsewhere does not drag the mean between the two (AMCL picks its heaviest
+    /// cluster likewise): the particles are binned in 0.5 m × 0.5 m × 30° cells, the heaviest cell
+    /// with its neighbours seeds the cluster, which is every particle within 0.5 m and 0.5 rad of
+    /// that seed's mean. `None` before initialisation.
     pub fn estimate(&self) -> Option<Estimate> {
-        let (best, _) = self.weights.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
-        let b = self.particles[best];
+        if self.particles.is_empty() {
+            return None;
+        }
+        let key = |p: &Se2| ((p.x / 0.5).floor() as i64, (p.y / 0.5).floor() as i64, (p.theta / 0.5236).floor() as i64);
+        let mut cells: std::collections::HashMap<(i64, i64, i64), f64> = std::collections::HashMap::new();
+        for (p, &w) in self.particles.iter().zip(&self.weights) {
+            *cells.entry(key(p)).or_default() += w;
+        }
+        // a cell's weight with its neighbours', so a cluster on a cell border is not split
+        let around = |k: &(i64, i64, i64)| {
+            let mut sum = 0.0;
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dt in -1..=1 {
+                        let t = (k.2 + dt).rem_euclid(12);
+                        let t = if t >= 6 { t - 12 } else { t };
+                        sum += cells.get(&(k.0 + dx, k.1 + dy, t)).copied().unwrap_or(0.0);
+                    }
+                }
+            }
+            sum
+        };
+        let seed_cell = *cells.keys().max_by(|a, b| around(a).total_cmp(&around(b)).then(a.cmp(b)))?;
+        let in_seed = |p: &Se2| {
+            let k = key(p);
+            (k.0 - seed_cell.0).abs() <= 1 && (k.1 - seed_cell.1).abs() <= 1
+        };
+        let (mut ws, mut sx, mut sy, mut ss, mut sc) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (p, &w) in self.particles.iter().zip(&self.weights).filter(|(p, _)| in_seed(p)) {
+            ws += w;
+            sx += w * p.x;
+            sy += w * p.y;
+            ss += w * p.theta.sin();
+            sc += w * p.theta.cos();
+        }
+        let b = Se2::new(sx / ws, sy / ws, ss.atan2(sc));
         let near = |p: &Se2| (p.x - b.x).hypot(p.y - b.y) < 0.5 && wrap(p.theta - b.theta).abs() < 0.5;
         let (mut w_sum, mut x, mut y, mut s, mut c) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for (p, &w) in self.particles.iter().zip(&self.weights).filter(|(p, _)| near(p)) {
@@ -267,6 +326,9 @@ impl ParticleFilter {
             y += w * p.y;
             s += w * p.theta.sin();
             c += w * p.theta.cos();
+        }
+        if w_sum <= 0.0 {
+            return None;
         }
         let mean = Se2::new(x / w_sum, y / w_sum, s.atan2(c));
         let mut cov = [0.0; 9];

@@ -74,7 +74,7 @@ mod tests {
         for (a, b) in [
             (Se2::new(0.0, 0.0, 0.0), Se2::new(0.1, 0.01, 0.05)),
             (Se2::new(1.0, 2.0, 1.0), Se2::new(1.0 - 0.05 * 1f64.cos(), 2.0 - 0.05 * 1f64.sin(), 1.02)), // backwards
-            (Se2::new(0.0, 0.0, 3.1), Se2::new(0.0, 0.0, -3.1)),                                        // turn on the spot
+            (Se2::new(0.0, 0.0, 3.1), Se2::new(0.0, 0.0, -3.1)),                                         // turn on the spot
         ] {
             let d = OdomDelta::between(a, b);
             let p = d.sample(a, &quiet, &mut rng);

@@ -24,6 +24,8 @@ const MAX_SKEW_NS: u64 = 20_000_000;
 const LOCALISED: (f64, f64) = (0.2, 0.2);
 /// ... and lost above this one.
 const LOST: (f64, f64) = (0.5, 0.5);
+/// ... or when the scans fit less than this share as well as they did where the filter was right.
+const LOST_FIT: f64 = 0.45;
 /// Updates in a row that must be tight before a global localisation counts as localised.
 const TIGHT_UPDATES: usize = 10;
 
@@ -98,7 +100,11 @@ impl LocalisationNode {
     }
 
     fn wrong_frame(what: &str, got: Frame, want: Frame) -> Action {
-        Action::Status(Report::always(Level::Warn, LocalisationStatus::WrongFrame, format!("{what} refused: frame {got:?}, must be {want:?}")))
+        Action::Status(Report::always(
+            Level::Warn,
+            LocalisationStatus::WrongFrame,
+            format!("{what} refused: frame {got:?}, must be {want:?}"),
+        ))
     }
 
     /// A new map (validated by the process). The first one starts the filter: around a pending
@@ -157,7 +163,8 @@ impl LocalisationNode {
             return vec![Self::wrong_frame("initial pose", p.header.frame, Frame::Map)];
         }
         let cfg = self.filter.config();
-        let sxy = if p.covariance[0] + p.covariance[4] > 0.0 { ((p.covariance[0] + p.covariance[4]) / 2.0).sqrt() } else { cfg.initial_sigma_xy };
+        let sxy =
+            if p.covariance[0] + p.covariance[4] > 0.0 { ((p.covariance[0] + p.covariance[4]) / 2.0).sqrt() } else { cfg.initial_sigma_xy };
         let sth = if p.covariance[8] > 0.0 { p.covariance[8].sqrt() } else { cfg.initial_sigma_theta };
         let pose = Se2::from(p.pose);
         if self.fields.is_none() {
@@ -218,7 +225,9 @@ impl LocalisationNode {
             let delta = OdomDelta::between(last, odom);
             let (d, a) = delta.size();
             let cfg = self.filter.config();
-            if d < cfg.update_min_d && a < cfg.update_min_a {
+            // while localised, a standing robot's repeated scans would only collapse the
+            // particles; while not, every scan helps find the robot
+            if self.localised && d < cfg.update_min_d && a < cfg.update_min_a {
                 return out;
             }
             self.filter.predict(&delta);
@@ -246,7 +255,7 @@ impl LocalisationNode {
                 LocalisationStatus::Localised,
                 format!("localised at {:.2}, {:.2}, {:.2} (σ {sxy:.3} m, {sth:.3} rad)", est.pose.x, est.pose.y, est.pose.theta),
             ));
-        } else if self.localised && (sxy > LOST.0 || sth > LOST.1 || est.share < 0.3 || fit < 0.3) {
+        } else if self.localised && (sxy > LOST.0 || sth > LOST.1 || est.share < 0.3 || fit < LOST_FIT) {
             (self.localised, self.tight) = (false, 0);
             out.push(Self::status(
                 Level::Error,
@@ -283,7 +292,8 @@ pub fn beams_of(info: &ScanHeader, ranges: &[f32], n: usize) -> Vec<Beam> {
         .map(|k| (k as f64 * stride) as usize)
         .filter_map(|i| {
             let r = ranges[i];
-            (r.is_finite() && r >= lo && r < hi).then(|| Beam { angle: (info.angle_min + info.angle_increment * i as f32) as f64, range: r as f64 })
+            (r.is_finite() && r >= lo && r < hi)
+                .then(|| Beam { angle: (info.angle_min + info.angle_increment * i as f32) as f64, range: r as f64 })
         })
         .collect()
 }

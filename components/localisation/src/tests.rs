@@ -16,11 +16,7 @@ fn room() -> OccupancyGrid {
             let (c, r) = (i % w, i / w);
             let (x, y) = ((c as f64 + 0.5) * res, (r as f64 + 0.5) * res);
             let wall = c == 0 || r == 0 || c == w - 1 || r == h - 1;
-            if wall || boxes.iter().any(|&(x0, y0, x1, y1)| x >= x0 && x <= x1 && y >= y0 && y <= y1) {
-                Cell::Occupied
-            } else {
-                Cell::Free
-            }
+            if wall || boxes.iter().any(|&(x0, y0, x1, y1)| x >= x0 && x <= x1 && y >= y0 && y <= y1) { Cell::Occupied } else { Cell::Free }
         })
         .collect();
     OccupancyGrid::new(w, h, res, [0.0, 0.0], cells).unwrap()

@@ -48,6 +48,9 @@ pub const RECOVERY: Shipped = ("config/nodes/recovery.toml", include_str!("../..
 /// The simulated rover's settings (`config/nodes/sim.toml`, table `[sim]`).
 pub const SIM: Shipped = ("config/nodes/sim.toml", include_str!("../../../config/nodes/sim.toml"));
 
+/// The localisation's particle filter (`config/nodes/localisation.toml`).
+pub const LOCALISATION: Shipped = ("config/nodes/localisation.toml", include_str!("../../../config/nodes/localisation.toml"));
+
 /// The process graph (`config/graph.toml`): the rover with the simulated bridge on the office
 /// scene; `merlin run` and the benchmarks start from it.
 pub const GRAPH: Shipped = ("config/graph.toml", include_str!("../../../config/graph.toml"));

@@ -186,6 +186,10 @@ impl Painter {
             },
             AnyMessage::Status(s) => self.status(s),
             AnyMessage::Heartbeat(_) => Ok(()),
+            AnyMessage::PoseEstimate(e) => match e.validate() {
+                Ok(()) => self.pose_estimate(topic, e),
+                Err(why) => return self.reject(topic, &why.to_string()),
+            },
         };
         self.stats.drawn += 1;
         r
@@ -245,6 +249,41 @@ impl Painter {
             self.rec.log("world/map/driven", &LineStrips3D::new([self.path.clone()]).with_colors([rgb(ROBOT)]).with_radii([0.01]))?;
         }
         Ok(())
+    }
+
+    /// The localisation's estimate: its 2σ position ellipse (or an initial pose's marker), the
+    /// spreads and the map → odom correction as plots.
+    fn pose_estimate(&mut self, topic: &Topic, e: &merlin_interfaces::PoseEstimate) -> re_sdk::RecordingStreamResult<()> {
+        let (p, c) = (e.pose, e.covariance);
+        if topic.name == topics::INITIAL_POSE.name {
+            return self.rec.log(
+                "world/map/initial_pose",
+                &Arrows3D::from_vectors([[0.4 * p.theta.cos() as f32, 0.4 * p.theta.sin() as f32, 0.0]])
+                    .with_origins([[p.x as f32, p.y as f32, 0.03]])
+                    .with_colors([rgb(GOAL)]),
+            );
+        }
+        // the ellipse of the position's covariance: its axes from the 2 x 2 block's eigenvalues
+        let (a, b, d) = (c[0], c[1], c[4]);
+        let mid = (a + d) / 2.0;
+        let rad = (((a - d) / 2.0).powi(2) + b * b).sqrt();
+        let (l1, l2) = ((mid + rad).max(0.0).sqrt() * 2.0, (mid - rad).max(0.0).sqrt() * 2.0);
+        let angle = 0.5 * (2.0 * b).atan2(a - d);
+        let ring: Vec<[f32; 3]> = (0..=36)
+            .map(|k| {
+                let t = k as f64 * std::f64::consts::TAU / 36.0;
+                let (u, v) = (l1 * t.cos(), l2 * t.sin());
+                [(p.x + u * angle.cos() - v * angle.sin()) as f32, (p.y + u * angle.sin() + v * angle.cos()) as f32, 0.03]
+            })
+            .collect();
+        self.rec.log("world/map/estimate", &LineStrips3D::new([ring]).with_colors([rgb(ORANGE)]).with_radii([0.005]))?;
+        self.rec.log("plots/localisation/sigma_xy", &Scalars::single((c[0] + c[4]).max(0.0).sqrt()))?;
+        self.rec.log("plots/localisation/sigma_theta", &Scalars::single(c[8].max(0.0).sqrt()))?;
+        self.rec.log("plots/localisation/particles", &Scalars::single(e.particles as f64))?;
+        let m = e.map_to_odom;
+        self.rec.log("plots/localisation/map_to_odom/x", &Scalars::single(m.x))?;
+        self.rec.log("plots/localisation/map_to_odom/y", &Scalars::single(m.y))?;
+        self.rec.log("plots/localisation/map_to_odom/theta", &Scalars::single(m.theta))
     }
 
     fn truth(&mut self, s: &VehicleState) -> re_sdk::RecordingStreamResult<()> {

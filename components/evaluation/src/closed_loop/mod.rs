@@ -7,6 +7,11 @@
 //! is the true footprint (without safety margin) touching an obstacle, which ends the run. A
 //! replan request is answered by `replanner` at once (the robot stands meanwhile, so simulated
 //! time lost planning would only add standing time).
+//!
+//! With [`Episode::localise`], the controller drives on `merlin-localisation`'s estimate instead:
+//! the filter gets the rover's wheel odometry at the rover's rate and its range scans every 0.1 s
+//! (as the sim publishes them), starts from the start pose as an initial pose (or globally), and
+//! the estimate is measured against the truth at every scan, beside odometry alone.
 
 pub use merlin_bridge::Push;
 use merlin_bridge::{Actuation, Limits, SimConfig, SimVehicle};
@@ -15,8 +20,11 @@ use merlin_planner::{Goal, Robot, State};
 use merlin_world::CollisionChecker;
 use serde::Serialize;
 
+use merlin_interfaces::{Frame, Header, Pose2, PoseEstimate, ScanHeader, VehicleState};
+use merlin_localisation::{LocalisationConfig, LocalisationNode, Se2};
 use merlin_tracking::path::errors_at;
 use merlin_tracking::{Controller, Input, Phase};
+use merlin_world::OccupancyGrid;
 
 /// The truth's place on the trajectory being followed, across its segments: the nearest point
 /// (distance plus half the heading difference, so the passes before and after a cusp are told
@@ -65,6 +73,114 @@ pub struct Episode<'a> {
     pub time_limit: f64,
     /// Forced deviations.
     pub pushes: Vec<Push>,
+    /// Drive on the localisation's estimate instead of the sim's localised state.
+    pub localise: Option<&'a Localise>,
+}
+
+/// The localisation of an episode: its parameters and the map it localises on.
+#[derive(Debug, Clone)]
+pub struct Localise {
+    /// The filter's parameters (its seed is the run's).
+    pub cfg: LocalisationConfig,
+    /// The map.
+    pub map: OccupancyGrid,
+    /// Start without an initial pose (particles over the free space).
+    pub global: bool,
+}
+
+/// The localisation's errors over a run, each against the truth at every scan.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct LocStats {
+    /// RMS position error of the estimate [m].
+    pub rms: f64,
+    /// Largest position error [m].
+    pub max: f64,
+    /// RMS heading error [rad].
+    pub heading_rms: f64,
+    /// RMS position error of wheel odometry alone from the start [m].
+    pub odom_rms: f64,
+    /// Largest position error of odometry alone [m].
+    pub odom_max: f64,
+    /// Simulated time until the estimate was first within 0.2 m and 0.2 rad and localised [s].
+    pub converged_after: Option<f64>,
+    /// Wall-clock time of each scan's update [s] (a benchmark's, not a test's).
+    #[serde(skip)]
+    pub update_seconds: Vec<f64>,
+}
+
+/// The filter in the loop and its bookkeeping.
+struct InLoop {
+    node: LocalisationNode,
+    state: Option<VehicleState>,
+    odom_start: Se2,
+    start: Se2,
+    sums: [f64; 3],
+    n: usize,
+    stats: LocStats,
+}
+
+impl InLoop {
+    fn new(l: &Localise, seed: u64, start: State) -> Self {
+        let mut node = LocalisationNode::new(LocalisationConfig { seed, ..l.cfg }, l.global);
+        node.on_map(l.map.clone());
+        let s = Se2::new(start.x, start.y, start.theta);
+        if !l.global {
+            node.on_initial_pose(&PoseEstimate { pose: Pose2::from(s), ..Default::default() });
+        }
+        Self { node, state: None, odom_start: s, start: s, sums: [0.0; 3], n: 0, stats: LocStats::default() }
+    }
+
+    /// One odometry reading at `t`.
+    fn odom(&mut self, t: f64, sim: &SimVehicle) {
+        let (o, v) = sim.odometry();
+        let header = Header { stamp_ns: (t * 1e9) as u64, seq: 0, frame: Frame::Odom };
+        let msg = VehicleState { header, pose: Pose2 { x: o.x, y: o.y, theta: o.theta }, v, phi: o.phi };
+        if let Ok(Some(s)) = self.node.on_odom(&msg) {
+            self.state = Some(s);
+        }
+    }
+
+    /// One scan at `t`, measured against the truth.
+    fn scan(&mut self, t: f64, sim: &mut SimVehicle, cfg: &SimConfig, world: &merlin_world::World) {
+        let ranges = sim.scan(world);
+        let n = cfg.beams.max(1);
+        let info = ScanHeader {
+            header: Header { stamp_ns: (t * 1e9) as u64, seq: 0, frame: Frame::BaseLink },
+            angle_min: (-cfg.fov / 2.0) as f32,
+            angle_increment: if n > 1 { (cfg.fov / (n - 1) as f64) as f32 } else { 0.0 },
+            range_min: 0.02,
+            range_max: cfg.range_max as f32,
+        };
+        let t0 = std::time::Instant::now();
+        self.node.on_scan(&info, &ranges);
+        self.stats.update_seconds.push(t0.elapsed().as_secs_f64());
+        let truth = sim.truth();
+        let Some(e) = self.node.estimate else { return };
+        let (pe, he) = ((e.pose.x - truth.x).hypot(e.pose.y - truth.y), merlin_tracking::path::wrap(e.pose.theta - truth.theta).abs());
+        if self.stats.converged_after.is_none() {
+            if pe < 0.2 && he < 0.2 && self.node.is_localised() {
+                self.stats.converged_after = Some(t);
+            } else {
+                return; // errors count from convergence on
+            }
+        }
+        let o = sim.odometry().0;
+        let dead = self.start.compose(&self.odom_start.between(&Se2::new(o.x, o.y, o.theta)));
+        let oe = (dead.x - truth.x).hypot(dead.y - truth.y);
+        self.sums[0] += pe * pe;
+        self.sums[1] += he * he;
+        self.sums[2] += oe * oe;
+        self.n += 1;
+        self.stats.max = self.stats.max.max(pe);
+        self.stats.odom_max = self.stats.odom_max.max(oe);
+    }
+
+    fn finish(mut self) -> LocStats {
+        let n = self.n.max(1) as f64;
+        (self.stats.rms, self.stats.heading_rms, self.stats.odom_rms) =
+            ((self.sums[0] / n).sqrt(), (self.sums[1] / n).sqrt(), (self.sums[2] / n).sqrt());
+        self.stats
+    }
 }
 
 /// What a run did.
@@ -96,6 +212,8 @@ pub struct Outcome {
     pub reversed: f64,
     /// The phases seen, in order (each once per stretch).
     pub phases: Vec<Phase>,
+    /// The localisation's errors, when it was in the loop.
+    pub localisation: Option<LocStats>,
 }
 
 /// Runs `ctrl` on `ep`; `replanner` answers replan requests from a state.
@@ -109,12 +227,38 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
     let (mut t, mut sum_sq, mut n) = (0.0, 0.0, 0usize);
     let mut out = Outcome::default();
     let mut pushes = ep.pushes.clone();
+    let mut filter = ep.localise.map(|l| InLoop::new(l, ep.sim.seed, ep.start));
+    let scan_steps = ((0.1 / sim.dt()).round() as usize).max(1);
+    if let Some(f) = &mut filter {
+        f.odom(0.0, &sim);
+        f.scan(0.0, &mut sim, &ep.sim, ep.truth.world());
+    }
+    let mut step_count = 0usize;
     while t < ep.time_limit {
         if let Some(i) = pushes.iter().position(|p| p.at <= t) {
             let p = pushes.remove(i);
             sim.push(p.dx, p.dy, p.dtheta);
         }
-        let s = sim.localised();
+        let s = match &filter {
+            Some(f) => match f.state {
+                Some(st) => State::new(st.pose.x, st.pose.y, st.pose.theta, st.phi),
+                // not localised yet: stand and wait
+                None => {
+                    for _ in 0..steps {
+                        sim.step(Actuation { speed: 0.0, steer: 0.0 });
+                        step_count += 1;
+                        let f = filter.as_mut().expect("in the loop");
+                        f.odom(step_count as f64 * sim.dt(), &sim);
+                        if step_count.is_multiple_of(scan_steps) {
+                            f.scan(step_count as f64 * sim.dt(), &mut sim, &ep.sim, ep.truth.world());
+                        }
+                    }
+                    t += period;
+                    continue;
+                }
+            },
+            None => sim.localised(),
+        };
         let o = ctrl.update(&Input { x: s.x, y: s.y, theta: s.theta, phi: s.phi, dt: period });
         if out.phases.last() != Some(&o.phase) {
             out.phases.push(o.phase);
@@ -148,6 +292,13 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
         let cmd: Actuation = limits.clamp(o.speed, o.steer);
         for _ in 0..steps {
             sim.step(cmd);
+            step_count += 1;
+            if let Some(f) = &mut filter {
+                f.odom(step_count as f64 * sim.dt(), &sim);
+                if step_count.is_multiple_of(scan_steps) {
+                    f.scan(step_count as f64 * sim.dt(), &mut sim, &ep.sim, ep.truth.world());
+                }
+            }
             let truth = sim.truth();
             if cmd.speed < 0.0 {
                 out.reversed += -cmd.speed * sim.dt();
@@ -162,6 +313,7 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
             break;
         }
     }
+    out.localisation = filter.map(InLoop::finish);
     let f = sim.truth();
     out.time = t;
     out.a_s = (f.x - ep.goal.x).hypot(f.y - ep.goal.y);

@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use super::{Episode, Outcome, Push, run};
+use super::{Episode, Localise, Outcome, Push, run};
 use merlin_bridge::SimConfig;
 use merlin_interfaces::TrajectoryPoint;
 use merlin_planner::model::advance;
@@ -49,6 +49,17 @@ fn world(obstacles: Vec<Obstacle>) -> Arc<World> {
 
 /// Drives `points` with `ctrl` to their end (within 0.1 m); replans come from the planner.
 fn drive(ctrl: &mut dyn Controller, points: Vec<TrajectoryPoint>, world: &Arc<World>, pushes: Vec<Push>) -> Outcome {
+    drive_on(ctrl, points, world, pushes, None)
+}
+
+/// [`drive`], on the localisation's estimate with `localise`.
+fn drive_on(
+    ctrl: &mut dyn Controller,
+    points: Vec<TrajectoryPoint>,
+    world: &Arc<World>,
+    pushes: Vec<Push>,
+    localise: Option<&Localise>,
+) -> Outcome {
     let robot = Robot::merlin();
     let truth = CollisionChecker::new(world.clone(), robot.footprint);
     let last = *points.last().unwrap();
@@ -62,6 +73,7 @@ fn drive(ctrl: &mut dyn Controller, points: Vec<TrajectoryPoint>, world: &Arc<Wo
         rate_hz: config().rate_hz,
         time_limit: 120.0,
         pushes,
+        localise,
     };
     // replans by the real planner on the same world
     let planner = Planner::new(
@@ -98,6 +110,22 @@ fn stage_1_follows_a_curve_despite_bias_and_slip_and_stops_at_the_end() {
     assert!(r.a_s < 0.06, "stops at the last point: {}", r.a_s);
     assert_eq!((r.corrections, r.replans), (0, 0), "stage 1 alone");
     assert_eq!(r.reversed, 0.0);
+}
+
+#[test]
+fn on_the_particle_filter_the_rover_follows_a_curve_where_odometry_alone_drifts_away() {
+    let boxes = [(-2.0, 4.0), (4.0, 5.0), (6.0, -4.0), (-3.0, -4.0), (9.0, 2.0), (1.0, -3.5)];
+    let w = world(boxes.iter().map(|&(cx, cy)| Obstacle::Rect { cx, cy, w: 1.0, h: 1.0, angle: 0.3 }).collect());
+    let l = Localise { cfg: merlin_localisation::LocalisationConfig::default(), map: w.to_grid(0.05).unwrap(), global: false };
+    let points = trajectory(&[(0.8, 0.0, 2.0), (0.8, 0.3, 3.0), (0.8, -0.2, 2.0)]);
+    let r = drive_on(&mut three_stage(&w), points, &w, Vec::new(), Some(&l));
+    let loc = r.localisation.clone().expect("the filter was in the loop");
+    let said = format!("rms {:.3} m, heading {:.3} rad, odometry max {:.2} m", loc.rms, loc.heading_rms, loc.odom_max);
+    assert!(r.reached && !r.collided, "reached the end on the estimate: A_S {:.2} m, collided {}, {said}", r.a_s, r.collided);
+    assert!(r.max_cte < 0.1, "cross-track stays small: {}", r.max_cte);
+    assert!(loc.rms < 0.05 && loc.heading_rms < 0.035, "{said}");
+    assert!(loc.odom_max > 0.3, "odometry alone drifts (bias and slip): {said}");
+    assert!(loc.converged_after == Some(0.0), "localised from the initial pose on: {:?}", loc.converged_after);
 }
 
 #[test]
