@@ -551,15 +551,18 @@ fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
     };
     let mut launch = Guard(Some(launch_cmd().stderr(Stdio::piped()).spawn().unwrap()));
     // every node of the file says it lives
-    let seen = heartbeat_pids(&p, 6);
-    // the five nodes of the file, and the supervisor's own node (it hears the heartbeats)
-    assert_eq!(seen.keys().cloned().collect::<Vec<_>>(), ["bridge", "gateway", "launch", "mapping", "planning", "tracking"]);
+    let seen = heartbeat_pids(&p, 7);
+    // the six nodes of the file, and the supervisor's own node (it hears the heartbeats)
+    assert_eq!(
+        seen.keys().cloned().collect::<Vec<_>>(),
+        ["bridge", "gateway", "launch", "localisation", "mapping", "planning", "tracking"]
+    );
     // a second graph on the prefix is refused, naming the holder, and starts nothing
     let second = launch_cmd().output().unwrap();
     let said = String::from_utf8_lossy(&second.stderr);
     let holder = launch.0.as_ref().unwrap().id();
     assert!(!second.status.success() && said.contains(&format!("pid {holder}")), "the second launch: {said}");
-    assert_eq!(heartbeat_pids(&p, 6), seen, "the same processes, none more");
+    assert_eq!(heartbeat_pids(&p, 7), seen, "the same processes, none more");
     // Ctrl-C: every node stops, the supervisor exits 0
     let child = launch.take();
     // SAFETY: kill(2) with SIGINT on the launch process this test started.
@@ -572,7 +575,7 @@ fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
     }
     // again (the prefix free once more), and SIGKILL: no node alive a second later
     let mut launch = Guard(Some(launch_cmd().stderr(Stdio::null()).spawn().unwrap()));
-    let seen = heartbeat_pids(&p, 6);
+    let seen = heartbeat_pids(&p, 7);
     let mut child = launch.take();
     child.kill().unwrap();
     child.wait().unwrap();

@@ -106,12 +106,14 @@ status_codes! {
     LocalisationStatus for ["localisation"] {
         Localised = 0: "localised: the estimate's spread is small (under 0.2 m and 0.2 rad): pose and state published",
         Localising = 1: "global localisation: particles over the free space; no state until they agree on one place",
+        OdometryReset = 2: "the odometry jumped between two readings (a restarted controller or bridge): the correction was re-anchored on the estimate",
         InitialPose = 10: "an initial pose was set: particles around it",
         WaitingForMap = 11: "waiting for the map (no pose without it)",
         Lost = 20: "lost: the estimate spread (over 0.5 m or 0.5 rad, or no cluster holds most of the weight) or the scans fit the map far worse than lately: no state published until localised again; random particles search the free space",
         WrongFrame = 21: "a message in the wrong frame was refused (the frame it had and the one it needs named)",
         NoOdometry = 22: "a scan without odometry within 20 ms of its stamp was not used",
         MapRejected = 23: "a map was refused (its field named); the last good one stays",
+        StateNotSaved = 24: "the estimate cannot be saved to the state file (a restart would start without it)",
     }
 }
 

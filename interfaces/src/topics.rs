@@ -128,10 +128,11 @@ pub const MAP_UPDATE: Topic = Topic {
     initial_slice_len: 1 << 20,
     qos: qos(1, 4, Reliability::Reliable, Priority::Bulk),
 };
-/// The vehicle state (odometry).
+/// The vehicle state in `map`: the localisation's pose (its map → odom correction applied to each
+/// odometry reading), speed and steering angle; what planning and tracking drive on.
 pub const STATE: Topic = Topic {
     name: "state",
-    producer: "bridge",
+    producer: "localisation",
     payload: "VehicleState",
     initial_slice_len: 0,
     qos: qos(1, 256, Reliability::BestEffort, Priority::Data),

@@ -30,7 +30,11 @@ pub struct SimConfig {
     pub slip: f64,
     /// Standard deviation of odometry noise per metre driven [m/√m].
     pub odom_noise: f64,
-    /// Standard deviation of the localised position the bridge reports as the state [m].
+    /// Resolution of the wheel encoders [m of travel per tick]: the odometry counts whole ticks
+    /// (0: continuous).
+    pub odom_tick: f64,
+    /// Standard deviation of the localised position the bridge reports as the state, where the
+    /// sim stands in for localisation (`--pose sim`) [m].
     pub pose_noise: f64,
     /// Standard deviation of the localised heading [rad].
     pub heading_noise: f64,
@@ -42,6 +46,8 @@ pub struct SimConfig {
     pub range_max: f64,
     /// Standard deviation of range noise [m].
     pub range_noise: f64,
+    /// Probability that a beam returns nothing (a dropout: reported as no return, infinite).
+    pub scan_dropout: f64,
     /// Seed of the noise.
     pub seed: u64,
 }
@@ -58,12 +64,14 @@ impl Default for SimConfig {
             steer_bias: 2f64.to_radians(),
             slip: 0.05,
             odom_noise: 0.01,
+            odom_tick: 0.001,
             pose_noise: 0.005,
             heading_noise: 0.002,
             beams: 181,
             fov: std::f64::consts::PI,
             range_max: 8.0,
             range_noise: 0.01,
+            scan_dropout: 0.02,
             seed: 1,
         }
     }
@@ -80,6 +88,7 @@ impl SimConfig {
             ("speed_quantum", self.speed_quantum),
             ("steer_quantum", self.steer_quantum),
             ("odom_noise", self.odom_noise),
+            ("odom_tick", self.odom_tick),
             ("pose_noise", self.pose_noise),
             ("heading_noise", self.heading_noise),
             ("range_noise", self.range_noise),
@@ -92,6 +101,9 @@ impl SimConfig {
         }
         if !self.steer_bias.is_finite() {
             return Err(format!("sim.steer_bias: must be finite, got {}", self.steer_bias));
+        }
+        if !(0.0..=1.0).contains(&self.scan_dropout) {
+            return Err(format!("sim.scan_dropout: must be in [0, 1], got {}", self.scan_dropout));
         }
         if !(0.0..1.0).contains(&self.slip) {
             return Err(format!("sim.slip: must be in [0, 1), got {}", self.slip));
@@ -165,6 +177,8 @@ pub struct SimVehicle {
     truth: State,
     odom: State,
     speed: f64,
+    /// Wheel travel not yet counted as a whole encoder tick [m].
+    tick_residual: f64,
     rng: ChaCha8Rng,
 }
 
@@ -175,7 +189,7 @@ fn quantise(v: f64, q: f64) -> f64 {
 impl SimVehicle {
     /// A rover at `start` (truth and odometry agree at the start).
     pub fn new(robot: Robot, cfg: SimConfig, start: State) -> Self {
-        Self { rng: ChaCha8Rng::seed_from_u64(cfg.seed), cfg, robot, truth: start, odom: start, speed: 0.0 }
+        Self { rng: ChaCha8Rng::seed_from_u64(cfg.seed), cfg, robot, truth: start, odom: start, speed: 0.0, tick_residual: 0.0 }
     }
 
     /// The rover of `snapshot`, standing (its motors stopped while no bridge drove them).
@@ -249,8 +263,17 @@ impl SimVehicle {
         let mut t = advance(t, wheel * (1.0 - self.cfg.slip), vs, dt, l, pm);
         t.phi = next_phi;
         self.truth = t;
-        // odometry: wheel speed and commanded steering, no bias, no slip, plus noise
-        let mut o = advance(self.odom, wheel, vs, dt, l, pm);
+        // odometry: wheel speed and commanded steering, no bias, no slip, whole encoder ticks,
+        // plus noise
+        let counted = if self.cfg.odom_tick > 0.0 {
+            let travel = wheel * dt + self.tick_residual;
+            let ticks = (travel / self.cfg.odom_tick).trunc() * self.cfg.odom_tick;
+            self.tick_residual = travel - ticks;
+            ticks / dt
+        } else {
+            wheel
+        };
+        let mut o = advance(self.odom, counted, vs, dt, l, pm);
         let sigma = self.cfg.odom_noise * (wheel.abs() * dt).sqrt();
         if sigma > 0.0 {
             let n = Normal::new(0.0, sigma).expect("finite sigma");
@@ -263,12 +286,16 @@ impl SimVehicle {
     }
 
     /// A range scan from the true pose against the ground-truth `world`: `beams` ranges over the
-    /// field of view, counter-clockwise from −fov/2, infinite where nothing is within range.
+    /// field of view, counter-clockwise from −fov/2, infinite where nothing is within range or
+    /// the beam dropped out.
     pub fn scan(&mut self, world: &World) -> Vec<f32> {
         let n = self.cfg.beams.max(1);
         let noise = Normal::new(0.0, self.cfg.range_noise.max(1e-12)).expect("finite sigma");
         (0..n)
             .map(|i| {
+                if self.cfg.scan_dropout > 0.0 && rand::RngExt::random::<f64>(&mut self.rng) < self.cfg.scan_dropout {
+                    return f32::INFINITY;
+                }
                 let a = self.truth.theta - self.cfg.fov / 2.0 + self.cfg.fov * i as f64 / (n.max(2) - 1) as f64;
                 match cast(world, self.truth.x, self.truth.y, a, self.cfg.range_max) {
                     Some(r) => (r + noise.sample(&mut self.rng)).max(0.0) as f32,
@@ -313,8 +340,10 @@ mod tests {
             steer_bias: 0.0,
             slip: 0.0,
             odom_noise: 0.0,
+            odom_tick: 0.0,
             pose_noise: 0.0,
             heading_noise: 0.0,
+            scan_dropout: 0.0,
             ..SimConfig::default()
         }
     }
@@ -331,7 +360,7 @@ mod tests {
 
     #[test]
     fn slip_bias_and_servo_lag_make_odometry_drift() {
-        let cfg = SimConfig { odom_noise: 0.0, ..SimConfig::default() };
+        let cfg = SimConfig { odom_noise: 0.0, odom_tick: 0.0, ..SimConfig::default() };
         let mut v = SimVehicle::new(Robot::merlin(), cfg, State::default());
         v.step(Actuation { speed: 0.0, steer: 0.3 });
         // one step of 10 ms against a 100 ms servo: about 10 % of the way

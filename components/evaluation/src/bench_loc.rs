@@ -50,6 +50,14 @@ pub struct LocRow {
     pub converged: usize,
     /// Median simulated time to convergence [s].
     pub converged_after_median: f64,
+    /// Pushes (kidnaps) recovered from, of all pushed.
+    pub recovered: usize,
+    /// Pushes, all runs.
+    pub pushes: usize,
+    /// Median time to recover from a push [s].
+    pub recovered_after_median: f64,
+    /// Longest time to recover from a push [s].
+    pub recovered_after_max: f64,
     /// Position RMS over every scan of every run [m].
     pub rms: f64,
     /// Largest position error of any run [m].
@@ -109,6 +117,10 @@ pub fn run_bench_loc(a: &BenchLocArgs) -> Result<ExitCode> {
                 collisions: r.collisions,
                 converged: loc.iter().filter(|l| l.converged_after.is_some()).count(),
                 converged_after_median: median(&loc.iter().filter_map(|l| l.converged_after).collect::<Vec<_>>()),
+                pushes: loc.iter().map(|l| l.recovered_after.len()).sum(),
+                recovered: loc.iter().flat_map(|l| l.recovered_after.iter()).filter(|r| r.is_some()).count(),
+                recovered_after_median: median(&loc.iter().flat_map(|l| l.recovered_after.iter().flatten().copied()).collect::<Vec<_>>()),
+                recovered_after_max: loc.iter().flat_map(|l| l.recovered_after.iter().flatten().copied()).fold(f64::NAN, f64::max),
                 rms: pooled(&|l| l.rms),
                 max: loc.iter().map(|l| l.max).fold(0.0, f64::max),
                 heading_rms: pooled(&|l| l.heading_rms),
@@ -124,6 +136,12 @@ pub fn run_bench_loc(a: &BenchLocArgs) -> Result<ExitCode> {
             }
         })
         .collect();
+    if out.iter().any(|r| r.pushes > 0) {
+        println!("| scene | pushes recovered | recovery median [s] | recovery max [s] |\n|---|---|---|---|");
+        for r in &out {
+            println!("| {} | {}/{} | {:.1} | {:.1} |", r.scene, r.recovered, r.pushes, r.recovered_after_median, r.recovered_after_max);
+        }
+    }
     println!(
         "| scene | plans failed | reached | collisions | converged | RMS [m] | max [m] | heading RMS [deg] | odometry RMS [m] | odometry max [m] | update p50 / p99 [ms] |"
     );

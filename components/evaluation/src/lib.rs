@@ -28,6 +28,7 @@ pub mod estop_drill;
 pub mod judge;
 pub mod live;
 pub mod ompl_log;
+pub mod pose_judge;
 pub mod report;
 pub mod run;
 pub mod scene;

@@ -16,7 +16,8 @@ pub fn office_file(dir: &Path) -> PathBuf {
 }
 
 /// The shipped graph (`config/graph.toml`) on prefix `prefix` with the office scene written into
-/// `dir` as world and map, without the gateway, no node restarted (a benchmark reports a crash).
+/// `dir` as world and map, without the gateway, the localisation started at the scene's start,
+/// no node restarted (a benchmark reports a crash).
 pub fn office_graph(dir: &Path, prefix: &str) -> Result<Graph> {
     let office = office_file(dir);
     std::fs::write(&office, merlin_presets::OFFICE_SCENE).map_err(|e| anyhow!("{}: {e}", office.display()))?;
@@ -26,6 +27,10 @@ pub fn office_graph(dir: &Path, prefix: &str) -> Result<Graph> {
     g.remove("gateway");
     g.node_mut("bridge")?.set("--world", &o);
     g.node_mut("mapping")?.set("--map", &o);
+    // the localisation starts where the rover does (the scene's start), not globally
+    let scene =
+        merlin_maps::load(&office, merlin_maps::LoadOptions::default())?.scene.ok_or_else(|| anyhow!("the office scene has no start"))?;
+    g.node_mut("localisation")?.set("--initial-pose", format!("{},{},{}", scene.start.x, scene.start.y, scene.start.theta));
     for n in &mut g.nodes {
         n.restart = Restart::Never;
     }

@@ -14,7 +14,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{DriveCommand, EStop, Frame, Goal, Heartbeat, Pose2, Status, Trajectory, VehicleState, text, topics};
+use merlin_interfaces::{DriveCommand, EStop, Frame, Goal, Heartbeat, Pose2, PoseEstimate, Status, Trajectory, VehicleState, text, topics};
 use merlin_maps::LoadOptions;
 use merlin_world::CollisionChecker;
 
@@ -25,6 +25,7 @@ use merlin_launch::watch::{announce, print_events, stop_flag, stopped};
 
 use crate::estop_drill::{EStopDrill, EStopReport, Step};
 use crate::judge::{Counts, Judge, Verdict};
+use crate::pose_judge::{PoseErrors, PoseJudge};
 use crate::scene::SceneArgs;
 
 /// Options of `merlin run`.
@@ -64,6 +65,11 @@ pub struct RunArgs {
     /// range sensor behind it; the bridge runs its serial backend, the rover's code path).
     #[arg(long, value_enum, default_value_t = Rover::Sim)]
     pub rover: Rover,
+    /// Where the pose comes from: `filter` (`merlin-localisation`, from the rover's wheel
+    /// odometry and scans, starting at the start pose) or `sim` (the simulator stands in for a
+    /// localisation: the true pose plus noise; no localisation node).
+    #[arg(long, value_enum, default_value_t = PoseFrom::Filter)]
+    pub localisation: PoseFrom,
     /// Where the nodes' logs go.
     #[arg(long, default_value = "logs/latest")]
     pub log_dir: PathBuf,
@@ -137,6 +143,8 @@ struct Outcome {
     stale_shm_at_end: Vec<String>,
     /// The e-stop drill (`--estop`), measured.
     estop: Option<EStopReport>,
+    /// The localisation's estimate against the truth over the run (`--localisation filter`).
+    localisation: Option<PoseErrors>,
 }
 
 /// Where `merlin run`'s simulated rover lives.
@@ -146,6 +154,15 @@ pub enum Rover {
     Sim,
     /// A process of its own behind the serial line (`merlin-motor-emulator --world`).
     Emulated,
+}
+
+/// Where `merlin run`'s pose comes from.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PoseFrom {
+    /// `merlin-localisation`'s particle filter.
+    Filter,
+    /// The simulator, standing in for a localisation.
+    Sim,
 }
 
 /// `--rover emulated`: the simulated rover as a node of its own (`merlin-motor-emulator --world`,
@@ -163,7 +180,11 @@ fn emulated_rover(g: &mut Graph, a: &RunArgs, world: &Path, start: (f64, f64, f6
     rover.set("--world", path_arg(world)).set("--start", format!("{},{},{}", start.0, start.1, start.2));
     rover.set("--link", &link).set("--duration", 0);
     rover.inputs.clear();
-    rover.outputs = [("state", "VehicleState"), ("truth", "VehicleState"), ("scan", "Scan")].map(|(t, p)| (t.into(), p.into())).into();
+    rover.outputs = [("truth", "VehicleState"), ("scan", "Scan")].map(|(t, p)| (t.into(), p.into())).into();
+    if a.localisation == PoseFrom::Sim {
+        rover.set("--pose", "sim");
+        rover.outputs.insert("state".into(), "VehicleState".into());
+    }
     // a rover that died took its world with it: nothing to restart
     rover.restart = merlin_launch::graph::Restart::Never;
     let bridge = g.node_mut("bridge")?;
@@ -189,6 +210,19 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
     bridge.set("--state-file", path_arg(state_file));
     for p in &a.push {
         bridge.push("--push", p);
+    }
+    match a.localisation {
+        PoseFrom::Filter => {
+            let loc = g.node_mut("localisation")?;
+            loc.set("--initial-pose", format!("{},{},{}", start.0, start.1, start.2));
+            loc.set("--state-file", path_arg(&state_file.with_file_name("localisation-state.json")));
+        }
+        PoseFrom::Sim => {
+            g.remove("localisation");
+            let bridge = g.node_mut("bridge")?;
+            bridge.set("--pose", "sim");
+            bridge.outputs.insert("state".into(), "VehicleState".into());
+        }
     }
     if a.rover == Rover::Emulated {
         emulated_rover(&mut g, a, world, start)?;
@@ -280,8 +314,11 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     let prefix = a.prefix.clone().unwrap_or_else(|| format!("merlin-run-{}", std::process::id()));
     // the simulated rover outlives a killed bridge: a restarted one resumes it from this file
     let state_file = a.log_dir.join("bridge-state.json");
-    if state_file.exists() {
-        std::fs::remove_file(&state_file).with_context(|| format!("{}: cannot remove the last run's rover state", state_file.display()))?;
+    // and a restarted localisation from its last estimate in the file beside it
+    for f in [state_file.clone(), state_file.with_file_name("localisation-state.json")] {
+        if f.exists() {
+            std::fs::remove_file(&f).with_context(|| format!("{}: cannot remove the last run's state", f.display()))?;
+        }
     }
     let mut graph = sim_graph(a, &prefix, &map_path, &world_path, start, &state_file)?;
     let config_path = a.log_dir.join("effective-config.json");
@@ -292,6 +329,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         "preset": a.preset, "planner": merlin_presets::planner(&a.preset, None)?, "seed": a.seed,
         "robot": robot, "robot_id": a.robot_id, "prefix": prefix,
         "planning": args_of("planning"), "bridge": args_of("bridge"), "mapping": args_of("mapping"), "tracking": args_of("tracking"),
+        "localisation": args_of("localisation"),
     });
     std::fs::write(&config_path, serde_json::to_string_pretty(&effective)?)
         .with_context(|| format!("{}: cannot write", config_path.display()))?;
@@ -318,6 +356,8 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     let mut status = watcher.bus.subscriber::<Status>(&topics::STATUS)?;
     let mut heartbeats = watcher.bus.subscriber::<Heartbeat>(&topics::HEARTBEAT)?;
     let mut truth = watcher.bus.subscriber::<VehicleState>(&topics::TRUTH)?;
+    let mut poses = watcher.bus.subscriber::<PoseEstimate>(&topics::POSE)?;
+    let mut pose_judge = PoseJudge::default();
     let mut trajectories = watcher.bus.subscriber::<Trajectory>(&topics::TRAJECTORY)?;
     let mut drives = watcher.bus.subscriber::<DriveCommand>(&topics::DRIVE)?;
     let goal_pub = watcher.bus.publisher::<Goal>(&topics::GOAL)?;
@@ -348,6 +388,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         shm_files_checked: 0,
         stale_shm_at_end: Vec::new(),
         estop: None,
+        localisation: None,
     };
     let mut next_progress = Instant::now() + Duration::from_secs(2);
     let mut moving_since: Option<Instant> = None;
@@ -448,6 +489,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
             judge.on_trajectory(&t);
         }
         for s in truth.drain().0 {
+            pose_judge.on_truth(s);
             faults.on_truth(s.header.stamp_ns, s.v);
             if let Some(d) = drill.as_mut() {
                 d.on_truth(s.header.stamp_ns, s.pose.x, s.pose.y, s.v);
@@ -458,6 +500,9 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
             if judge.on_truth(s) {
                 eprintln!("[{:7.2} s] run: COLLISION at ({:.2}, {:.2})", t0.elapsed().as_secs_f64(), s.pose.x, s.pose.y);
             }
+        }
+        for p in poses.drain().0 {
+            pose_judge.on_pose(&p);
         }
         if let Some(f) = failed {
             break f;
@@ -496,6 +541,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     }
     out.speed_at_end = judge.last_truth().map(|s| s.v.abs());
     out.counts = judge.counts;
+    out.localisation = pose_judge.errors();
     // the last fault's measuring ends (its node resumed, its shared memory checked)
     let settle = Instant::now() + Duration::from_secs(5);
     while !faults.settled() && Instant::now() < settle {
@@ -508,7 +554,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         std::thread::sleep(Duration::from_millis(10));
     }
     sup.stop();
-    drop((heartbeats, status, truth, trajectories, drives, goal_pub, goals, estop_pub));
+    drop((heartbeats, status, truth, poses, trajectories, drives, goal_pub, goals, estop_pub));
     drop(watcher);
     out.faults = faults.reports();
     out.estop = drill.map(|d| d.report());
@@ -559,8 +605,13 @@ mod tests {
     #[test]
     fn the_run_graph_is_the_shipped_one_with_the_runs_overrides() {
         let g = graph_of(&["--preset", "paper", "--seed", "7", "--push", "1,0,0.3,0", "--push", "2,0,0,1"]).unwrap();
-        assert_eq!(g.names(), ["bridge", "mapping", "planning", "tracking"], "no gateway without a Zenoh option");
+        assert_eq!(g.names(), ["bridge", "localisation", "mapping", "planning", "tracking"], "no gateway without a Zenoh option");
         assert_eq!(arg(&g, "bridge", "--world"), Some("w.json"));
+        assert_eq!(arg(&g, "bridge", "--pose"), None, "the sim gives no pose: the localisation does");
+        assert_eq!(arg(&g, "localisation", "--initial-pose"), Some("1,2,0.5"), "the localisation starts at the start");
+        let sim = graph_of(&["--localisation", "sim"]).unwrap();
+        assert_eq!(sim.names(), ["bridge", "mapping", "planning", "tracking"], "the sim stands in for the localisation");
+        assert_eq!(arg(&sim, "bridge", "--pose"), Some("sim"));
         assert_eq!(arg(&g, "bridge", "--start"), Some("1,2,0.5"));
         assert_eq!(arg(&g, "mapping", "--map"), Some("m.json"));
         assert_eq!((arg(&g, "planning", "--preset"), arg(&g, "planning", "--seed")), (Some("paper"), Some("7")));

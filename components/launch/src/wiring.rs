@@ -24,14 +24,19 @@ fn topic(field: &str, name: &str, payload: &str) -> Result<&'static Topic> {
     Ok(t)
 }
 
+/// Whether `node` may publish `producer`'s topics: the simulated rover (`merlin-motor-emulator
+/// --world`) stands in for the bridge's sensors, and a simulator (`--pose sim`) or a serial
+/// bridge on `state` for the localisation (the pose with nothing to estimate it).
+fn stands_in(node: &str, producer: &str) -> bool {
+    matches!((node, producer), ("rover", "bridge") | ("rover", "localisation") | ("bridge", "localisation"))
+}
+
 /// Checks the inputs and outputs of `nodes` (errors name `node[i].inputs.TOPIC` or `.outputs`).
 pub fn check(nodes: &[NodeSpec]) -> Result<()> {
     for (i, n) in nodes.iter().enumerate() {
         for (name, payload) in &n.outputs {
             let t = topic(&format!("node[{i}].outputs"), name, payload)?;
-            // the simulated rover (`merlin-motor-emulator --world`) stands in for the bridge's sensors
-            let stands_in = t.producer == "bridge" && n.name == "rover";
-            if t.producer != n.name && t.producer != OPERATOR && t.producer != EVERY_NODE && !stands_in {
+            if t.producer != n.name && t.producer != OPERATOR && t.producer != EVERY_NODE && !stands_in(&n.name, t.producer) {
                 bail!("node[{i}].outputs.{name}: the topic is published by {}, not by {}", t.producer, n.name);
             }
         }
@@ -89,6 +94,9 @@ mod tests {
         // the emulated rover stands in for the bridge's sensors, nobody else does
         check(&[node("rover", &[], &[("state", "VehicleState"), ("scan", "Scan")])]).unwrap();
         let e = check(&[node("mapping", &[], &[("state", "VehicleState")])]).unwrap_err().to_string();
+        assert!(e.contains("published by localisation"), "{e}");
+        check(&[node("bridge", &[], &[("state", "VehicleState")])]).unwrap();
+        let e = check(&[node("localisation", &[], &[("odom", "VehicleState")])]).unwrap_err().to_string();
         assert!(e.contains("published by bridge"), "{e}");
         // goals come from operators outside the graph
         check(&[node("planning", &[("goal", "Goal")], &[])]).unwrap();

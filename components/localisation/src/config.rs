@@ -42,6 +42,9 @@ pub struct LocalisationConfig {
     /// Beams are not independent: each one's log-likelihood counts this much (1: a product of
     /// independent beams, overconfident; AMCL's cube sum serves the same end).
     pub beam_weight: f64,
+    /// Adaptive tempering: the beam weight is lowered for a scan where it would leave fewer
+    /// than this share of the particles effective (0: never).
+    pub min_ess: f64,
     /// Corrections over which a beam's weight grows to `beam_weight` after the particles were
     /// spread (an initial pose, a global start): annealing, so a wide cloud does not collapse on
     /// the first scan.
@@ -89,13 +92,14 @@ impl Default for LocalisationConfig {
             z_hit: 0.9,
             z_rand: 0.1,
             beam_weight: 1.0,
+            min_ess: 0.05,
             anneal_updates: 10,
             update_min_d: 0.02,
             update_min_a: 0.02,
             resample_interval: 1,
             recovery_alpha_slow: 0.001,
             recovery_alpha_fast: 0.1,
-            recovery_fit: 0.6,
+            recovery_fit: 0.8,
             initial_sigma_xy: 0.25,
             initial_sigma_theta: 0.25,
             free_clearance: 0.15,
@@ -157,6 +161,7 @@ impl LocalisationConfig {
             ("recovery_alpha_slow", self.recovery_alpha_slow),
             ("recovery_alpha_fast", self.recovery_alpha_fast),
             ("recovery_fit", self.recovery_fit),
+            ("min_ess", self.min_ess),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return err(f, format!("must be in [0, 1], got {v}"));

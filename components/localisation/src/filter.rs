@@ -13,6 +13,11 @@ use rand_distr::{Distribution, Normal};
 use crate::pose::{Se2, wrap};
 use crate::{LikelihoodField, LocalisationConfig, OdomDelta};
 
+/// Recovery particles drawn around the estimate: this share of them...
+const LOCAL_SHARE: f64 = 0.7;
+/// ... with this spread [m, rad]; the others over the whole free space.
+const LOCAL_SIGMA: (f64, f64) = (0.6, 0.7);
+
 /// The filter's estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
@@ -163,7 +168,7 @@ impl ParticleFilter {
         let judged: Vec<f64> =
             if std::ptr::eq(weigh, judge) { scores.clone() } else { self.particles.iter().map(|p| score(judge, p)).collect() };
         let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let beam_weight = self.beam_weight();
+        let beam_weight = self.tempered(&scores, best);
         let mut total = 0.0;
         for (w, s) in self.weights.iter_mut().zip(&scores) {
             *w *= ((s - best) * beam_weight).exp();
@@ -189,6 +194,32 @@ impl ParticleFilter {
         self.updates += 1;
         self.since_init += 1;
         Some(mean_beam)
+    }
+
+    /// The beam weight for `scores` (their best `best`): [`Self::beam_weight`], lowered where it
+    /// would leave fewer than `min_ess` of the particles' weight effective (adaptive tempering):
+    /// with 180 beams one lucky particle among a few thousand random ones could otherwise take
+    /// all the weight on one scan.
+    fn tempered(&self, scores: &[f64], best: f64) -> f64 {
+        let full = self.beam_weight();
+        let ess = |b: f64| {
+            let (mut sum, mut sq) = (0.0, 0.0);
+            for (w, s) in self.weights.iter().zip(scores) {
+                let v = w * ((s - best) * b).exp();
+                sum += v;
+                sq += v * v;
+            }
+            if sq > 0.0 { sum * sum / sq / scores.len() as f64 } else { 0.0 }
+        };
+        if self.cfg.min_ess <= 0.0 || ess(full) >= self.cfg.min_ess {
+            return full;
+        }
+        let (mut lo, mut hi) = (0.0, full);
+        for _ in 0..12 {
+            let mid = 0.5 * (lo + hi);
+            if ess(mid) >= self.cfg.min_ess { lo = mid } else { hi = mid }
+        }
+        lo
     }
 
     /// Whether resampling is due (every `resample_interval` corrections).
@@ -259,14 +290,22 @@ impl ParticleFilter {
         let share = self.recovery_share();
         // a poor fit widens the search: as many particles as the share of max_particles asks
         let n = self.kld_count(cells.len()).max((share * self.cfg.max_particles as f64) as usize).min(self.cfg.max_particles);
+        // most lost robots are near where they were (a slide, a bump, a shove): the random
+        // particles go around the estimate first, a share of them over the whole free space
+        let near = self.estimate().map(|e| e.pose);
         let picked = self.comb(n);
         let mut next: Vec<Se2> = picked.iter().map(|&i| self.particles[i]).collect();
         self.injected = 0;
         if share > 0.0 {
+            let (nxy, nth) = (Normal::new(0.0, LOCAL_SIGMA.0).expect("finite"), Normal::new(0.0, LOCAL_SIGMA.1).expect("finite"));
             for p in &mut next {
-                if self.rng.random::<f64>() < share
-                    && let Some(r) = field.random_pose(&mut self.rng)
-                {
+                if self.rng.random::<f64>() >= share {
+                    continue;
+                }
+                let local = near.filter(|_| self.rng.random::<f64>() < LOCAL_SHARE).map(|c| {
+                    Se2::new(c.x + nxy.sample(&mut self.rng), c.y + nxy.sample(&mut self.rng), c.theta + nth.sample(&mut self.rng))
+                });
+                if let Some(r) = local.filter(|r| field.is_free(r.x, r.y)).or_else(|| field.random_pose(&mut self.rng)) {
                     *p = r;
                     self.injected += 1;
                 }
@@ -285,7 +324,8 @@ impl ParticleFilter {
         if self.particles.is_empty() {
             return None;
         }
-        let key = |p: &Se2| ((p.x / 0.5).floor() as i64, (p.y / 0.5).floor() as i64, (p.theta / 0.5236).floor() as i64);
+        let key =
+            |p: &Se2| ((p.x / 0.5).floor() as i64, (p.y / 0.5).floor() as i64, (p.theta / std::f64::consts::FRAC_PI_6).floor() as i64);
         let mut cells: std::collections::HashMap<(i64, i64, i64), f64> = std::collections::HashMap::new();
         for (p, &w) in self.particles.iter().zip(&self.weights) {
             *cells.entry(key(p)).or_default() += w;

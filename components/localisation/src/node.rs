@@ -26,12 +26,16 @@ const LOCALISED: (f64, f64) = (0.2, 0.2);
 const LOST: (f64, f64) = (0.5, 0.5);
 /// ... or when the scans fit less than this share as well as they did where the filter was right.
 const LOST_FIT: f64 = 0.45;
+/// Odometry that moves more than this between two readings [m, rad] jumped (a reset).
+const ODOM_JUMP: (f64, f64) = (0.5, 0.5);
 /// Updates in a row that must be tight before a global localisation counts as localised.
 const TIGHT_UPDATES: usize = 10;
 
 /// What the process must do.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Action {
+    /// Publish the state in `map` on `state`.
+    State(VehicleState),
     /// Publish the estimate on `pose`.
     Pose(PoseEstimate),
     /// Report a status.
@@ -53,7 +57,7 @@ pub struct LocalisationNode {
     updated_at: Option<Se2>,
     map_to_odom: Option<Se2>,
     localised: bool,
-    /// An initial pose waiting for the map: pose, σ_xy, σ_θ.
+    /// An initial pose waiting for the map: pose, sigma_xy, sigma_theta.
     pending: Option<(Se2, f64, f64)>,
     global: bool,
     /// The last estimate.
@@ -152,7 +156,7 @@ impl LocalisationNode {
         vec![Action::Status(Report::always(
             Level::Ok,
             LocalisationStatus::InitialPose,
-            format!("initial pose {:.2}, {:.2}, {:.2} (σ {sxy:.2} m, {sth:.2} rad)", pose.x, pose.y, pose.theta),
+            format!("initial pose {:.2}, {:.2}, {:.2} (sigma {sxy:.2} m, {sth:.2} rad)", pose.x, pose.y, pose.theta),
         ))]
     }
 
@@ -174,19 +178,51 @@ impl LocalisationNode {
         self.start_at(pose, sxy, sth)
     }
 
-    /// An odometry reading (validated by the process): the state in `map` while localised.
-    pub fn on_odom(&mut self, s: &VehicleState) -> Result<Option<VehicleState>, Action> {
+    /// An odometry reading (validated by the process): the state in `map` while localised. A
+    /// jump of the odometry (a restarted motor controller or bridge counts from its start again)
+    /// re-anchors the correction on the estimate instead of moving the particles by it.
+    pub fn on_odom(&mut self, s: &VehicleState) -> Vec<Action> {
         if s.header.frame != Frame::Odom {
-            return Err(Self::wrong_frame("odometry", s.header.frame, Frame::Odom));
+            return vec![Action::Status(refusal("odometry", s.header.frame, Frame::Odom))];
+        }
+        let pose = Se2::from(s.pose);
+        let mut out = Vec::new();
+        if let Some(&(_, last)) = self.odom.back() {
+            let (d, a) = OdomDelta::between(last, pose).size();
+            if d > ODOM_JUMP.0 || a > ODOM_JUMP.1 {
+                out.push(self.reanchor(last, pose, d, a));
+            }
         }
         if self.odom.len() == HISTORY {
             self.odom.pop_front();
         }
-        let pose = Se2::from(s.pose);
         self.odom.push_back((s.header.stamp_ns, pose));
-        let Some(m2o) = self.map_to_odom.filter(|_| self.localised) else { return Ok(None) };
-        let header = Header { frame: Frame::Map, ..s.header };
-        Ok(Some(VehicleState { header, pose: Pose2::from(m2o.compose(&pose)), ..*s }))
+        if let Some(m2o) = self.map_to_odom.filter(|_| self.localised) {
+            let header = Header { frame: Frame::Map, ..s.header };
+            out.push(Action::State(VehicleState { header, pose: Pose2::from(m2o.compose(&pose)), ..*s }));
+        }
+        out
+    }
+
+    /// The odometry jumped from `last` to `now`: the motion since the last update (up to `last`)
+    /// is applied to the particles, the correction re-anchored so that the robot stays where it
+    /// was, and the odometry history starts again.
+    fn reanchor(&mut self, last: Se2, now: Se2, d: f64, a: f64) -> Action {
+        if let Some(at) = self.updated_at {
+            self.filter.predict(&OdomDelta::between(at, last));
+            self.updated_at = Some(now);
+        }
+        if let Some(m2o) = self.map_to_odom {
+            self.map_to_odom = Some(m2o.compose(&last).compose(&now.inverse()));
+        }
+        self.odom.clear();
+        Action::Status(Report::always(
+            Level::Warn,
+            LocalisationStatus::OdometryReset,
+            format!(
+                "the odometry jumped by {d:.2} m and {a:.2} rad between two readings (a restarted controller?): re-anchored on the estimate"
+            ),
+        ))
     }
 
     fn odom_at(&self, stamp: u64) -> Option<Se2> {
@@ -253,7 +289,7 @@ impl LocalisationNode {
             out.push(Self::status(
                 Level::Ok,
                 LocalisationStatus::Localised,
-                format!("localised at {:.2}, {:.2}, {:.2} (σ {sxy:.3} m, {sth:.3} rad)", est.pose.x, est.pose.y, est.pose.theta),
+                format!("localised at {:.2}, {:.2}, {:.2} (sigma {sxy:.3} m, {sth:.3} rad)", est.pose.x, est.pose.y, est.pose.theta),
             ));
         } else if self.localised && (sxy > LOST.0 || sth > LOST.1 || est.share < 0.3 || fit < LOST_FIT) {
             (self.localised, self.tight) = (false, 0);
@@ -261,7 +297,7 @@ impl LocalisationNode {
                 Level::Error,
                 LocalisationStatus::Lost,
                 format!(
-                    "lost: σ {sxy:.2} m, {sth:.2} rad, {:.0} % of the weight in the best cluster, scans fit {:.0} % as well as usual",
+                    "lost: sigma {sxy:.2} m, {sth:.2} rad, {:.0} % of the weight in the best cluster, scans fit {:.0} % as well as usual",
                     est.share * 100.0,
                     fit * 100.0
                 ),
@@ -276,6 +312,11 @@ impl LocalisationNode {
         }));
         out
     }
+}
+
+/// The refusal of a message in the wrong frame, naming both.
+fn refusal(what: &str, got: Frame, want: Frame) -> Report<LocalisationStatus> {
+    Report::always(Level::Warn, LocalisationStatus::WrongFrame, format!("{what} refused: frame {got:?}, must be {want:?}"))
 }
 
 /// The fine and the wide likelihood fields of `grid`.
@@ -293,7 +334,7 @@ pub fn beams_of(info: &ScanHeader, ranges: &[f32], n: usize) -> Vec<Beam> {
         .filter_map(|i| {
             let r = ranges[i];
             (r.is_finite() && r >= lo && r < hi)
-                .then(|| Beam { angle: (info.angle_min + info.angle_increment * i as f32) as f64, range: r as f64 })
+                .then_some(Beam { angle: (info.angle_min + info.angle_increment * i as f32) as f64, range: r as f64 })
         })
         .collect()
 }

@@ -53,17 +53,29 @@ fn scan(g: &OccupancyGrid, p: Se2) -> (ScanHeader, Vec<f32>) {
 /// odometry that overestimates distance by 5 % and turns 0.1 rad/m too little; a kidnap turns the
 /// truth a quarter round the circle's centre (1.8 m and 90°); calls `each` with the node after
 /// every scan.
-fn drive(node: &mut LocalisationNode, seconds: f64, kidnap_at: Option<f64>, mut each: impl FnMut(f64, Se2, &LocalisationNode)) {
+fn drive(
+    node: &mut LocalisationNode,
+    seconds: f64,
+    kidnap_at: Option<f64>,
+    odom_reset_at: Option<f64>,
+    mut each: impl FnMut(f64, Se2, &LocalisationNode),
+) {
     let g = room();
     let (mut truth, mut odom) = (Se2::new(3.4, 1.6, 0.0), Se2::new(0.0, 0.0, 0.0));
     let centre = Se2::new(3.4, 2.9, 0.0);
     let dt = 0.01;
     let mut kidnap = kidnap_at;
+    let mut reset = odom_reset_at;
     for step in 0..(seconds / dt) as u64 {
         let t = step as f64 * dt;
         let (v, w) = (0.5, 0.5 / 1.3);
         truth = truth.compose(&Se2::new(v * dt, 0.0, w * dt));
         odom = odom.compose(&Se2::new(1.05 * v * dt, 0.0, (w - 0.1 * v) * dt));
+        if reset.is_some_and(|r| t >= r) {
+            // a restarted controller counts from zero again
+            reset = None;
+            odom = Se2::new(0.0, 0.0, 0.0);
+        }
         if kidnap.is_some_and(|k| t >= k) {
             kidnap = None;
             let quarter = Se2::new(centre.x, centre.y, std::f64::consts::FRAC_PI_2);
@@ -71,7 +83,7 @@ fn drive(node: &mut LocalisationNode, seconds: f64, kidnap_at: Option<f64>, mut 
         }
         let stamp = step * 10_000_000;
         let header = Header { stamp_ns: stamp, seq: step, frame: Frame::Odom };
-        let _ = node.on_odom(&VehicleState { header, pose: Pose2::from(odom), v, phi: 0.0 });
+        node.on_odom(&VehicleState { header, pose: Pose2::from(odom), v, phi: 0.0 });
         if step % 10 == 0 {
             let (mut info, ranges) = scan(&g, truth);
             info.header.stamp_ns = stamp;
@@ -93,7 +105,7 @@ fn it_tracks_a_drifting_odometry_from_an_initial_pose() {
     let init = merlin_interfaces::PoseEstimate { pose: Pose2 { x: 3.5, y: 1.7, theta: 0.1 }, ..Default::default() };
     assert!(matches!(node.on_initial_pose(&init)[..], [Action::Status(_)]));
     let (mut worst, mut sq, mut n) = (0.0f64, 0.0, 0);
-    drive(&mut node, 30.0, None, |t, truth, node| {
+    drive(&mut node, 30.0, None, None, |t, truth, node| {
         if t > 2.0 {
             let (e, h) = error(node, truth);
             worst = worst.max(e);
@@ -114,7 +126,7 @@ fn it_finds_itself_from_nowhere_and_after_a_kidnap() {
     assert!(format!("{started:?}").contains("global localisation"), "{started:?}");
     let mut found_at = None;
     let mut refound_at = None;
-    drive(&mut node, 40.0, Some(20.0), |t, truth, node| {
+    drive(&mut node, 40.0, Some(20.0), None, |t, truth, node| {
         let (e, h) = error(node, truth);
         let good = e < 0.2 && h < 0.2 && node.is_localised();
         if t < 20.0 && good && found_at.is_none() {
@@ -131,4 +143,35 @@ fn it_finds_itself_from_nowhere_and_after_a_kidnap() {
     assert!(found < 10.0, "found after {found} s");
     let again = refound_at.expect("never recovered from the kidnap");
     assert!(again < 10.0, "recovered {again} s after the kidnap");
+}
+
+#[test]
+fn messages_in_the_wrong_frame_are_refused_naming_both_frames() {
+    let mut node = LocalisationNode::new(LocalisationConfig::default(), false);
+    node.on_map(room());
+    let odom_in_map = VehicleState { header: Header { frame: Frame::Map, ..Default::default() }, ..Default::default() };
+    let r = format!("{:?}", node.on_odom(&odom_in_map));
+    assert!(r.contains("WrongFrame") && r.contains("odometry refused: frame Map, must be Odom"), "{r}");
+    let init = merlin_interfaces::PoseEstimate { header: Header { frame: Frame::Odom, ..Default::default() }, ..Default::default() };
+    assert!(format!("{:?}", node.on_initial_pose(&init)).contains("initial pose refused: frame Odom, must be Map"));
+    let (mut info, ranges) = scan(&room(), Se2::new(2.0, 2.0, 0.0));
+    info.header.frame = Frame::Map;
+    assert!(format!("{:?}", node.on_scan(&info, &ranges)).contains("scan refused: frame Map, must be BaseLink"));
+    // in the right frame, odometry gives no state before an initial pose
+    let ok = VehicleState { header: Header { frame: Frame::Odom, ..Default::default() }, ..Default::default() };
+    assert_eq!(node.on_odom(&ok), vec![]);
+}
+
+#[test]
+fn an_odometry_reset_re_anchors_the_correction_and_the_estimate_stays() {
+    let mut node = LocalisationNode::new(LocalisationConfig::default(), false);
+    node.on_map(room());
+    node.on_initial_pose(&merlin_interfaces::PoseEstimate { pose: Pose2 { x: 3.4, y: 1.6, theta: 0.0 }, ..Default::default() });
+    let mut worst_after = 0.0f64;
+    drive(&mut node, 20.0, None, Some(10.0), |t, truth, node| {
+        if t > 10.0 {
+            worst_after = worst_after.max(error(node, truth).0);
+        }
+    });
+    assert!(node.is_localised() && worst_after < 0.1, "after the odometry jumped back to zero: worst {worst_after} m");
 }

@@ -9,8 +9,8 @@
 //! With `--world` it is the simulated rover itself (`merlin run --rover emulated`): the
 //! controller drives the simulated vehicle (`merlin_bridge::controller::EmulatedRover`), its
 //! odometry reports are the vehicle's wheels, and on the bus it plays the sensors the bridge does
-//! not own: the range scans, the localised pose on `state` (standing in for a localisation
-//! system, as the sim bridge does) and the ground truth on `truth` (for the judges). The bridge
+//! not own: the range scans, the ground truth on `truth` (for the judges), and with `--pose sim`
+//! the localised pose on `state` (standing in for a localisation system). The bridge
 //! then runs its serial backend, the rover's code path, against it; killing the bridge no longer
 //! freezes the world, and the rover brakes by its own physics.
 
@@ -50,6 +50,10 @@ struct Args {
     /// With `--world`: be the simulated rover in that world, its sensors on the bus.
     #[command(flatten)]
     sim: simulated::WorldArgs,
+    /// With `--world`: where the pose comes from (`none`: `merlin-localisation` estimates it from
+    /// the bridge's odometry and the scans; `sim`: the true pose plus noise on `state`).
+    #[arg(long, value_enum, default_value_t = simulated::PoseSource::None)]
+    pose: simulated::PoseSource,
     /// Make this path a symbolic link to the pseudo-terminal (a fixed device for the bridge).
     #[arg(long)]
     link: Option<PathBuf>,
@@ -213,7 +217,8 @@ fn run_rover(a: &Args, mut pty: File) -> Result<()> {
     let controller = MotorController::new(ControllerConfig { link_timeout: a.link_timeout, ..ControllerConfig::default() });
     let mut rover = EmulatedRover { controller, vehicle };
     let mut node = Node::start("rover", &a.node)?;
-    let mut sensors = simulated::Sensors::new(&node, &rover.vehicle)?;
+    // the wheel odometry goes to the bridge over the serial line, not onto the bus from here
+    let mut sensors = simulated::Sensors::new(&node, &rover.vehicle, a.pose, false)?;
     let dt = rover.vehicle.dt();
     let period = Duration::from_secs_f64(dt);
     let odom_every = (0.02 / dt).round().max(1.0) as u64;

@@ -103,6 +103,10 @@ pub struct LocStats {
     pub odom_max: f64,
     /// Simulated time until the estimate was first within 0.2 m and 0.2 rad and localised [s].
     pub converged_after: Option<f64>,
+    /// After each push (a kidnap the odometry does not see): the time until the estimate was
+    /// within 0.2 m and 0.2 rad again and localised [s] (None: never). Errors between a push and
+    /// its recovery count in no RMS.
+    pub recovered_after: Vec<Option<f64>>,
     /// Wall-clock time of each scan's update [s] (a benchmark's, not a test's).
     #[serde(skip)]
     pub update_seconds: Vec<f64>,
@@ -117,6 +121,8 @@ struct InLoop {
     sums: [f64; 3],
     n: usize,
     stats: LocStats,
+    /// The push being recovered from, when.
+    kidnapped_at: Option<f64>,
 }
 
 impl InLoop {
@@ -127,7 +133,15 @@ impl InLoop {
         if !l.global {
             node.on_initial_pose(&PoseEstimate { pose: Pose2::from(s), ..Default::default() });
         }
-        Self { node, state: None, odom_start: s, start: s, sums: [0.0; 3], n: 0, stats: LocStats::default() }
+        Self { node, state: None, odom_start: s, start: s, sums: [0.0; 3], n: 0, stats: LocStats::default(), kidnapped_at: None }
+    }
+
+    /// The rover was pushed at `t`.
+    fn kidnapped(&mut self, t: f64) {
+        if self.kidnapped_at.is_some() {
+            self.stats.recovered_after.push(None);
+        }
+        self.kidnapped_at = Some(t);
     }
 
     /// One odometry reading at `t`.
@@ -135,8 +149,10 @@ impl InLoop {
         let (o, v) = sim.odometry();
         let header = Header { stamp_ns: (t * 1e9) as u64, seq: 0, frame: Frame::Odom };
         let msg = VehicleState { header, pose: Pose2 { x: o.x, y: o.y, theta: o.theta }, v, phi: o.phi };
-        if let Ok(Some(s)) = self.node.on_odom(&msg) {
-            self.state = Some(s);
+        for a in self.node.on_odom(&msg) {
+            if let merlin_localisation::Action::State(s) = a {
+                self.state = Some(s);
+            }
         }
     }
 
@@ -157,12 +173,29 @@ impl InLoop {
         let truth = sim.truth();
         let Some(e) = self.node.estimate else { return };
         let (pe, he) = ((e.pose.x - truth.x).hypot(e.pose.y - truth.y), merlin_tracking::path::wrap(e.pose.theta - truth.theta).abs());
+        let good = pe < 0.2 && he < 0.2 && self.node.is_localised();
+            eprintln!(
+                "t {t:.1} pe {pe:.3} he {he:.3} n {} loc {} fit {:.2} share {:.2} sxy {:.2}",
+                self.node.filter().len(),
+                self.node.is_localised(),
+                self.node.filter().fit(),
+                e.share,
+                e.sigma_xy()
+            );
+        }
         if self.stats.converged_after.is_none() {
-            if pe < 0.2 && he < 0.2 && self.node.is_localised() {
+            if good {
                 self.stats.converged_after = Some(t);
             } else {
                 return; // errors count from convergence on
             }
+        }
+        if let Some(k) = self.kidnapped_at {
+            if !good {
+                return;
+            }
+            self.stats.recovered_after.push(Some(t - k));
+            self.kidnapped_at = None;
         }
         let o = sim.odometry().0;
         let dead = self.start.compose(&self.odom_start.between(&Se2::new(o.x, o.y, o.theta)));
@@ -176,6 +209,9 @@ impl InLoop {
     }
 
     fn finish(mut self) -> LocStats {
+        if self.kidnapped_at.is_some() {
+            self.stats.recovered_after.push(None);
+        }
         let n = self.n.max(1) as f64;
         (self.stats.rms, self.stats.heading_rms, self.stats.odom_rms) =
             ((self.sums[0] / n).sqrt(), (self.sums[1] / n).sqrt(), (self.sums[2] / n).sqrt());
@@ -238,6 +274,9 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
         if let Some(i) = pushes.iter().position(|p| p.at <= t) {
             let p = pushes.remove(i);
             sim.push(p.dx, p.dy, p.dtheta);
+            if let Some(f) = &mut filter {
+                f.kidnapped(t);
+            }
         }
         let s = match &filter {
             Some(f) => match f.state {

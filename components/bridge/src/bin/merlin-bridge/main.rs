@@ -9,8 +9,8 @@
 //! operator's `teleop` commands while fresh (a 0.2 s dead-man) over the tracker's `drive`
 //! (`merlin_bridge::arbiter`).
 //!
-//! Publishes `state` (sim: the localised pose in `map`; serial: wheel odometry in `odom`, or on
-//! the `odom` topic with `--odometry-topic odom`),
+//! Publishes the wheel odometry in `odom` (sim: on `odom`, with `--pose sim` also the localised
+//! pose in `map` on `state`; serial: on `state`, or on `odom` with `--odometry-topic odom`),
 //! `scan` (sim), `truth` (sim: the true state, for evaluation only) and its status.
 //!
 //! Status codes: `merlin_interfaces::BridgeStatus`.
@@ -52,6 +52,11 @@ struct Args {
     /// file exists at the start (a restarted bridge drives on the same rover from where it stood).
     #[arg(long)]
     state_file: Option<PathBuf>,
+    /// Sim backend: where the pose comes from: `none` (the rover's sensors only: wheel odometry
+    /// on `odom`, scans; `merlin-localisation` estimates the pose) or `sim` (the sim also stands in
+    /// for a localisation: the true pose plus noise on `state`).
+    #[arg(long, value_enum, default_value_t = simulated::PoseSource::None)]
+    pose: simulated::PoseSource,
     /// Command watchdog timeout [s].
     #[arg(long, default_value_t = 0.2)]
     cmd_timeout: f64,
@@ -156,7 +161,7 @@ fn run_sim(a: &Args) -> Result<()> {
     };
     let mut node = Node::start("bridge", &a.node)?;
     let mut commands = Commands::new(&node, Limits::of(&robot), a.cmd_timeout)?;
-    let mut sensors = simulated::Sensors::new(&node, &sim)?;
+    let mut sensors = simulated::Sensors::new(&node, &sim, a.pose, true)?;
     let period = Duration::from_secs_f64(sim.dt());
     let at = sim.truth();
     let whence = if resumed.is_some() { "resumed from the state file" } else { "at its start" };

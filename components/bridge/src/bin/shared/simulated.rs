@@ -1,8 +1,9 @@
 //! What both simulators of this crate share, once: the sim backend of `merlin-bridge` and the
 //! rover of `merlin-motor-emulator --world`. Their options ([`WorldArgs`]) and what those load
 //! (the robot, the simulator's settings, the ground-truth world and the start, each error naming
-//! its file or option), and the sensors they publish each step ([`Sensors`]: the localised
-//! state, the truth, the range scans).
+//! its file or option), and the sensors they publish each step ([`Sensors`]: the wheel
+//! odometry, the truth, the range scans, and where the sim stands in for localisation the
+//! localised state).
 
 use std::path::PathBuf;
 
@@ -64,27 +65,40 @@ pub fn load(a: &WorldArgs) -> Result<Simulated> {
     Ok(Simulated { robot, cfg, world, start })
 }
 
+/// Where a simulated rover's pose comes from.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PoseSource {
+    /// Nothing here: `merlin-localisation` estimates it from the odometry and the scans (a real rover).
+    None,
+    /// The sim stands in for localisation: the true pose plus noise on `state`.
+    Sim,
+}
+
 /// A vehicle state message of `s` at speed `v` in `frame`.
 pub fn state_msg(stamp: &mut Stamper, frame: Frame, s: State, v: f64) -> VehicleState {
     VehicleState { header: stamp.next(frame), pose: Pose2 { x: s.x, y: s.y, theta: s.theta }, v, phi: s.phi }
 }
 
-/// The sensors of a simulated rover on the bus: every step the localised state (standing in for
-/// a localisation system) and the truth (for the judges), every tenth of a second a range scan.
+/// The sensors of a simulated rover on the bus: every step the wheel odometry in `odom` (unless
+/// a serial bridge reports it) and the truth (for the judges), every tenth of a second a range
+/// scan; with [`PoseSource::Sim`] also the localised state in `map`.
 pub struct Sensors {
-    state: Pub<VehicleState>,
+    state: Option<Pub<VehicleState>>,
+    odom: Option<Pub<VehicleState>>,
     truth: Pub<VehicleState>,
     scan: Pub<Scan>,
-    stamps: [Stamper; 3],
+    stamps: [Stamper; 4],
     scan_every: u64,
     step: u64,
 }
 
 impl Sensors {
-    /// The publishers, on `node`, of a rover stepped at `vehicle.dt()`.
-    pub fn new(node: &Node, vehicle: &SimVehicle) -> Result<Self> {
+    /// The publishers, on `node`, of a rover stepped at `vehicle.dt()`; `odometry`: publish the
+    /// wheel odometry (false where the motor controller reports it to a serial bridge).
+    pub fn new(node: &Node, vehicle: &SimVehicle, pose: PoseSource, odometry: bool) -> Result<Self> {
         Ok(Self {
-            state: node.bus.publisher(&topics::STATE)?,
+            state: (pose == PoseSource::Sim).then(|| node.bus.publisher(&topics::STATE)).transpose()?,
+            odom: odometry.then(|| node.bus.publisher(&topics::ODOM)).transpose()?,
             truth: node.bus.publisher(&topics::TRUTH)?,
             scan: node.bus.publisher(&topics::SCAN)?,
             stamps: Default::default(),
@@ -96,15 +110,26 @@ impl Sensors {
     /// Publishes what the sensors see after one step of `vehicle` in `world`.
     pub fn publish(&mut self, node: &mut Node, vehicle: &mut SimVehicle, world: &LoadedMap, cfg: &SimConfig) {
         self.step += 1;
-        let [state_stamp, truth_stamp, scan_stamp] = &mut self.stamps;
+        let [state_stamp, odom_stamp, truth_stamp, scan_stamp] = &mut self.stamps;
         let v = vehicle.wheel_speed();
-        let state = state_msg(state_stamp, Frame::Map, vehicle.localised(), v);
-        node.check(self.state.publish(&state));
-        node.check(self.truth.publish(&state_msg(truth_stamp, Frame::Map, vehicle.truth(), v * (1.0 - cfg.slip))));
+        let truth = state_msg(truth_stamp, Frame::Map, vehicle.truth(), v * (1.0 - cfg.slip));
+        node.check(self.truth.publish(&truth));
+        // every sensor of a step stamped alike: the instant the truth was
+        let at = |mut m: VehicleState| {
+            m.header.stamp_ns = truth.header.stamp_ns;
+            m
+        };
+        if let Some(p) = &self.odom {
+            let (o, speed) = vehicle.odometry();
+            node.check(p.publish(&at(state_msg(odom_stamp, Frame::Odom, o, speed))));
+        }
+        if let Some(p) = &self.state {
+            node.check(p.publish(&at(state_msg(state_stamp, Frame::Map, vehicle.localised(), v))));
+        }
         if self.step.is_multiple_of(self.scan_every) {
             let ranges = vehicle.scan(&world.world);
-            // stamped as the state of this step: the pose the scan was taken from
-            let header = Header { stamp_ns: state.header.stamp_ns, ..scan_stamp.next(Frame::BaseLink) };
+            // stamped as the odometry and the truth of this step: the pose the scan was taken from
+            let header = Header { stamp_ns: truth.header.stamp_ns, ..scan_stamp.next(Frame::BaseLink) };
             node.check(self.scan.publish(&Scan { info: scan_header(cfg, header), ranges }));
         }
     }
