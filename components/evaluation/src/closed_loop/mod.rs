@@ -174,15 +174,6 @@ impl InLoop {
         let Some(e) = self.node.estimate else { return };
         let (pe, he) = ((e.pose.x - truth.x).hypot(e.pose.y - truth.y), merlin_tracking::path::wrap(e.pose.theta - truth.theta).abs());
         let good = pe < 0.2 && he < 0.2 && self.node.is_localised();
-            eprintln!(
-                "t {t:.1} pe {pe:.3} he {he:.3} n {} loc {} fit {:.2} share {:.2} sxy {:.2}",
-                self.node.filter().len(),
-                self.node.is_localised(),
-                self.node.filter().fit(),
-                e.share,
-                e.sigma_xy()
-            );
-        }
         if self.stats.converged_after.is_none() {
             if good {
                 self.stats.converged_after = Some(t);
