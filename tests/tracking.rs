@@ -3,6 +3,11 @@
 //! push is corrected by a stage-2 manoeuvre; with manoeuvres limited so none can bring the robot
 //! back, the tracker stops, its replan request reaches the planner, a new trajectory comes back,
 //! and the robot resumes and reaches the goal. The recorded `tracking` topic shows the stages.
+//!
+//! A push is a forced deviation no sensor of the rover's own reports at once: to the
+//! localisation it is a kidnap, which it recovers from by its scans (`merlin bench-loc --push`
+//! measures that). These tests are the tracker's, so they run on the simulator's pose
+//! (`--localisation sim`), as a robot with an external positioning system would.
 
 mod common;
 
@@ -18,7 +23,7 @@ fn run(test: &str, args: &[&str]) -> (i32, Value, String, Vec<u8>) {
     let prefix = format!("test-track-{test}-{}", std::process::id());
     let mcap = logs.path().join("run.mcap");
     let mut all = vec!["run", "--json", "--prefix", &prefix, "--log-dir", logs.path().to_str().unwrap()];
-    all.extend(["--record", mcap.to_str().unwrap(), "--plan-time-limit", "8"]);
+    all.extend(["--record", mcap.to_str().unwrap(), "--plan-time-limit", "8", "--localisation", "sim"]);
     all.extend_from_slice(args);
     let out = common::merlin(&all);
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();

@@ -28,6 +28,10 @@ pub struct BenchLocArgs {
     /// Cell size of the map the filter localises on [m].
     #[arg(long, default_value_t = 0.05)]
     pub map_resolution: f64,
+    /// The map the filter localises on, where it differs from the world driven in (the
+    /// `--scene`): a scene `.json` or map_server `.yaml`.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
     /// Localise globally: no initial pose, particles over the whole free space.
     #[arg(long)]
     pub global: bool,
@@ -98,7 +102,7 @@ pub fn run_bench_loc(a: &BenchLocArgs) -> Result<ExitCode> {
     }
     let mut track_args = BenchTrackArgs { controllers: vec!["three_stage".into()], json: None, ..a.track.clone() };
     track_args.controllers = vec!["three_stage".into()];
-    let rows = track(&track_args, Some(&LocaliseOn { cfg, resolution: a.map_resolution, global: a.global }))?;
+    let rows = track(&track_args, Some(&LocaliseOn { map: a.map.clone(), cfg, resolution: a.map_resolution, global: a.global }))?;
     let out: Vec<LocRow> = rows
         .iter()
         .map(|r| {

@@ -5,8 +5,8 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use crate::closed_loop::{Episode, Localise, Outcome, Push, run};
 use anyhow::{Context, Result, anyhow, bail};
@@ -81,8 +81,10 @@ pub struct BenchTrackArgs {
 }
 
 /// Localisation in the loop (`merlin bench-loc`).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct LocaliseOn {
+    /// The map the filter localises on, where it differs from the world driven in.
+    pub map: Option<PathBuf>,
     /// The filter's parameters.
     pub cfg: merlin_localisation::LocalisationConfig,
     /// Cell size of the map the filter gets [m].
@@ -210,11 +212,14 @@ pub fn track(a: &BenchTrackArgs, localise: Option<&LocaliseOn>) -> Result<Vec<Ro
         let vehicle = Vehicle::of(&robot);
         let truth = CollisionChecker::new(world.clone(), robot.footprint);
         let localisation = match localise {
-            Some(l) => Some(Localise {
-                cfg: l.cfg,
-                map: world.to_grid(l.resolution).with_context(|| format!("{}: cannot rasterise the map", path.display()))?,
-                global: l.global,
-            }),
+            Some(l) => {
+                let (name, map) = match &l.map {
+                    Some(m) => (m.clone(), Arc::new(merlin_maps::load(m, merlin_maps::LoadOptions::default())?.world)),
+                    None => (path.clone(), world.clone()),
+                };
+                let map = map.to_grid(l.resolution).with_context(|| format!("{}: cannot rasterise the map", name.display()))?;
+                Some(Localise { cfg: l.cfg, map, global: l.global })
+            }
             None => None,
         };
         // manoeuvres keep the trajectories' margin

@@ -90,7 +90,7 @@ impl Default for LocalisationConfig {
             sigma_hit: 0.05,
             sigma_hit_global: 0.2,
             z_hit: 0.9,
-            z_rand: 0.1,
+            z_rand: 0.3,
             beam_weight: 1.0,
             min_ess: 0.05,
             anneal_updates: 10,
