@@ -707,6 +707,24 @@ fn bad_messages_are_refused_with_a_status_and_the_nodes_keep_running() {
     let s = wait_for("grid size mismatch", &|s| s["node"] == "planning" && s["reason"].as_str().unwrap().contains("map rejected"));
     assert!(s["reason"].as_str().unwrap().contains("needs 100 cells, got 7"), "{s}");
     wait_for("grid size mismatch at tracking", &|s| s["node"] == "tracking" && s["reason"].as_str().unwrap().contains("map rejected"));
+    // the localisation refuses poses in the wrong frame, naming both
+    let odom_header = header.replace("map", "odom");
+    let zero = r#"{"x":0.0,"y":0.0,"theta":0.0}"#;
+    let pose = format!(
+        r#"{{"header":{odom_header},"pose":{{"x":1.5,"y":2.2,"theta":0.0}},"covariance":[0,0,0,0,0,0,0,0,0],"map_to_odom":{zero},"particles":0}}"#
+    );
+    publish("initial_pose", pose);
+    let s = wait_for("an initial pose in odom", &|s| s["node"] == "localisation" && s["code"] == 21);
+    assert!(s["reason"].as_str().unwrap().contains("initial pose refused: frame Odom, must be Map"), "{s}");
+    publish("odom", format!(r#"{{"header":{header},"pose":{{"x":1.5,"y":2.2,"theta":0.0}},"v":0.0,"phi":0.0}}"#));
+    let s = wait_for("odometry in map", &|s| {
+        s["node"] == "localisation" && s["code"] == 21 && s["reason"].as_str().unwrap().contains("odometry")
+    });
+    assert!(s["reason"].as_str().unwrap().contains("frame Map, must be Odom"), "{s}");
+    // merlin initial-pose: the localisation starts again where the robot stands, and says so
+    let out = common::merlin(&["initial-pose", "1.5,2.2,0", "--sigma-xy", "0.1", "--prefix", &p]);
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && said.contains("localisation: initial pose 1.50, 2.20, 0.00 (sigma 0.10 m"), "{said}");
     // every node still runs: a valid goal is planned and driven to
     publish("goal", goal(11.2, 15.2));
     let out = robot.take().wait_with_output().unwrap();

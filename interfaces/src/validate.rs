@@ -2,7 +2,7 @@
 //! says why (which field, what is wrong).
 
 use crate::messages::{
-    ClearRequest, DriveCommand, EStop, Frame, Goal, GridHeader, Pose2, PoseEstimate, ReplanRequest, ScanHeader, Trajectory,
+    ClearRequest, DriveCommand, EStop, Goal, GridHeader, Pose2, PoseEstimate, ReplanRequest, ScanHeader, Trajectory,
     TrajectoryPoint, VehicleState,
 };
 
@@ -73,13 +73,11 @@ impl VehicleState {
 }
 
 impl PoseEstimate {
-    /// Finite numbers, in `map`, a covariance with non-negative variances and symmetric.
+    /// Finite numbers, a covariance with non-negative variances and symmetric (the frame is
+    /// the receiving node's to check: it says which it needs).
     pub fn validate(&self) -> Result<(), Invalid> {
         pose("PoseEstimate", "pose", &self.pose)?;
         pose("PoseEstimate", "map_to_odom", &self.map_to_odom)?;
-        if self.header.frame != Frame::Map {
-            return Err(Invalid::new("PoseEstimate", "header.frame", format!("must be map, got {:?}", self.header.frame)));
-        }
         let c = &self.covariance;
         if let Some(i) = c.iter().position(|v| !v.is_finite()) {
             return Err(Invalid::new("PoseEstimate", format!("covariance[{i}]"), "must be finite"));

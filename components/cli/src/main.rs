@@ -26,7 +26,7 @@ mod commands;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use commands::{estop, goal, launch, plan, recording, run};
+use commands::{estop, goal, initial_pose, launch, plan, recording, run};
 use merlin_evaluation::{bench, bench_bus, bench_link, bench_load, bench_loc, bench_track, bench_worlds, tune};
 use merlin_launch::certs;
 
@@ -67,6 +67,8 @@ enum Command {
     Launch(launch::LaunchArgs),
     /// Send a goal to a running graph.
     Goal(goal::GoalArgs),
+    /// Tell a running graph's localisation where the robot is.
+    InitialPose(initial_pose::InitialPoseArgs),
     /// Engage (or `--release`) the e-stop of a running graph.
     Estop(estop::EStopArgs),
     /// Record every message of a running graph to an MCAP file.
@@ -101,6 +103,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run::run(&a),
         Command::Launch(a) => launch::run(&a),
         Command::Goal(a) => goal::run(&a),
+        Command::InitialPose(a) => initial_pose::run(&a),
         Command::Estop(a) => estop::run(&a),
         Command::Record(a) => recording::record(&a),
         Command::Replay(a) => recording::replay(&a),

@@ -4,6 +4,7 @@
 
 pub mod estop;
 pub mod goal;
+pub mod initial_pose;
 pub mod launch;
 pub mod plan;
 pub mod recording;
