@@ -2,8 +2,8 @@
 //! says why (which field, what is wrong).
 
 use crate::messages::{
-    ClearRequest, DriveCommand, EStop, Goal, GridHeader, Pose2, PoseEstimate, ReplanRequest, ScanHeader, Trajectory,
-    TrajectoryPoint, VehicleState,
+    ClearRequest, DriveCommand, EStop, Goal, GridHeader, Pose2, PoseEstimate, ReplanRequest, ScanHeader, Trajectory, TrajectoryPoint,
+    VehicleState,
 };
 
 /// Why a message was rejected.
