@@ -25,7 +25,7 @@ const LOCALISED: (f64, f64) = (0.2, 0.2);
 /// ... and lost above this one.
 const LOST: (f64, f64) = (0.5, 0.5);
 /// ... or when the scans fit less than this share as well as they did where the filter was right.
-const LOST_FIT: f64 = 0.45;
+const LOST_FIT: f64 = 0.3;
 /// Odometry that moves more than this between two readings [m, rad] jumped (a reset).
 const ODOM_JUMP: (f64, f64) = (0.5, 0.5);
 /// Updates in a row that must be tight before a global localisation counts as localised.
