@@ -4,6 +4,8 @@
 
 #![warn(missing_docs)]
 
+pub mod state_file;
+
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow};

@@ -10,11 +10,11 @@
 //! The decisions are `merlin_localisation::LocalisationNode`'s (unit-tested there). Status codes:
 //! `merlin_interfaces::LocalisationStatus`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Result, anyhow};
 use clap::Parser;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
@@ -48,7 +48,7 @@ fn run(a: &Args) -> Result<()> {
     let cfg: LocalisationConfig = merlin_presets::node_table(a.config.as_deref(), "localisation", merlin_presets::LOCALISATION)?;
     cfg.validate().map_err(|e| anyhow!("{name}: {e}"))?;
     let saved = match &a.state_file {
-        Some(p) if p.exists() => Some(read_saved(p)?),
+        Some(p) if p.exists() => Some(merlin_presets::state_file::read(p, |e: &PoseEstimate| e.validate().map_err(|e| e.to_string()))?),
         _ => None,
     };
     let initial = match (&saved, &a.initial_pose) {
@@ -126,7 +126,7 @@ fn run(a: &Args) -> Result<()> {
                         pose_pub.publish(&PoseEstimate { header: Header { seq: pose_stamp.next(Frame::Map).seq, ..p.header }, ..p }),
                     );
                     if let Some(path) = &a.state_file
-                        && let Err(e) = save(path, &p)
+                        && let Err(e) = merlin_presets::state_file::write(path, &p)
                     {
                         node.status(
                             Level::Warn,
@@ -140,21 +140,4 @@ fn run(a: &Args) -> Result<()> {
         node.sleep_until(cycle);
     }
     Ok(())
-}
-
-/// The estimate saved by an earlier run of the node; a malformed file is an error naming it.
-fn read_saved(path: &Path) -> Result<PoseEstimate> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read the state file", path.display()))?;
-    let de = &mut serde_json::Deserializer::from_str(&text);
-    let p: PoseEstimate = serde_path_to_error::deserialize(de).map_err(|e| anyhow!("{}: {}: {}", path.display(), e.path(), e.inner()))?;
-    p.validate().map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    Ok(p)
-}
-
-/// Saves the estimate whole or not at all: written beside, then renamed over the file.
-fn save(path: &Path, p: &PoseEstimate) -> std::io::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    std::fs::write(&tmp, serde_json::to_vec(p)?)?;
-    std::fs::rename(&tmp, path)
 }

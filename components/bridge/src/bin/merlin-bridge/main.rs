@@ -152,7 +152,7 @@ fn run_sim(a: &Args) -> Result<()> {
     let mut pushes = a.push.iter().map(|p| merlin_bridge::Push::parse(p)).collect::<Result<Vec<_>, String>>().map_err(|e| anyhow!(e))?;
     let mut moving_since: Option<Instant> = None;
     let resumed = match &a.state_file {
-        Some(p) if p.exists() => Some(read_snapshot(p)?),
+        Some(p) if p.exists() => Some(merlin_presets::state_file::read(p, SimSnapshot::validate)?),
         _ => None,
     };
     let mut sim = match resumed {
@@ -188,7 +188,7 @@ fn run_sim(a: &Args) -> Result<()> {
         }
         sim.step(out);
         if let Some(p) = &a.state_file
-            && let Err(e) = write_snapshot(p, sim.snapshot())
+            && let Err(e) = merlin_presets::state_file::write(p, &sim.snapshot())
         {
             node.status(Level::Warn, BridgeStatus::StateNotSaved, &format!("{}: cannot save the rover's state: {e}", p.display()));
         }
@@ -199,23 +199,6 @@ fn run_sim(a: &Args) -> Result<()> {
         node.sleep_until(next);
     }
     Ok(())
-}
-
-/// Reads the rover's state saved by an earlier bridge; a malformed file is an error naming it.
-fn read_snapshot(path: &std::path::Path) -> Result<SimSnapshot> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read the state file", path.display()))?;
-    let de = &mut serde_json::Deserializer::from_str(&text);
-    let snap: SimSnapshot = serde_path_to_error::deserialize(de).map_err(|e| anyhow!("{}: {}: {}", path.display(), e.path(), e.inner()))?;
-    snap.validate().map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    Ok(snap)
-}
-
-/// Saves the rover's state whole or not at all: written beside, then renamed over the file.
-fn write_snapshot(path: &std::path::Path, snap: SimSnapshot) -> std::io::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    std::fs::write(&tmp, serde_json::to_vec(&snap)?)?;
-    std::fs::rename(&tmp, path)
 }
 
 fn run_serial(a: &Args) -> Result<()> {
