@@ -12,6 +12,52 @@ use rand::RngExt;
 use crate::LocalisationConfig;
 use crate::pose::Se2;
 
+/// What every likelihood field of a map shares, computed once per map: for each cell (of the grid
+/// framed by a ring of occupied cells) the distance from its centre to the nearest obstacle
+/// surface, and the cells with room for the robot.
+#[derive(Debug, Clone)]
+pub struct Surfaces {
+    width: usize,
+    height: usize,
+    resolution: f64,
+    origin: [f64; 2],
+    /// Distance [m] to the nearest obstacle surface, row-major from the bottom row.
+    dist: Vec<f32>,
+    /// Cells whose centre has the clearance asked for, for random particles.
+    free: Vec<u32>,
+}
+
+impl Surfaces {
+    /// The surfaces of `grid`; free cells are those with `free_clearance` [m] of room.
+    pub fn of(grid: &OccupancyGrid, free_clearance: f64) -> Self {
+        // the map's edge is a wall, as merlin's worlds have it (outside the bounds is blocked): the
+        // field covers the grid framed by a ring of occupied cells
+        let (width, height) = (grid.width + 2, grid.height + 2);
+        let inner = |i: usize| {
+            let (c, r) = (i % width, i / width);
+            (c > 0 && r > 0 && c < width - 1 && r < height - 1).then(|| grid.get(c - 1, r - 1))
+        };
+        let blocked: Vec<bool> = (0..width * height).map(|i| inner(i).is_none_or(|c| c == Cell::Occupied)).collect();
+        let origin = [grid.origin[0] - grid.resolution, grid.origin[1] - grid.resolution];
+        let df = DistanceField::compute(width, height, grid.resolution, origin, &blocked);
+        // inside an obstacle, the depth to its surface: a beam ending deep in a thick wall is as
+        // unlikely as one ending in the open (else a pose shifted towards the wall fits as well)
+        let open: Vec<bool> = blocked.iter().map(|b| !b).collect();
+        let depth = DistanceField::compute(width, height, grid.resolution, origin, &open);
+        let half = (grid.resolution / 2.0) as f32;
+        // the surface lies between an occupied and a free cell, half a cell from either centre; a
+        // rasterised scene marks the cells within a half diagonal of an obstacle
+        // (merlin_world::World::to_grid), so the first 0.7 cells of depth count as surface
+        let dist =
+            (0..width * height).map(|i| if blocked[i] { depth.dist[i] - half - 1.4 * half } else { df.dist[i] - half }.max(0.0)).collect();
+        let free = (0..width * height)
+            .filter(|&i| inner(i) == Some(Cell::Free) && df.dist[i] as f64 >= free_clearance)
+            .map(|i| i as u32)
+            .collect();
+        Self { width, height, resolution: grid.resolution, origin, dist, free }
+    }
+}
+
 /// A map's beam-end log-likelihoods and its free space.
 #[derive(Debug, Clone)]
 pub struct LikelihoodField {
@@ -31,37 +77,16 @@ impl LikelihoodField {
     /// The field of `grid` for the beam model of `cfg` with a hit spread of `sigma_hit` [m],
     /// beams reaching `range_max` [m].
     pub fn new(grid: &OccupancyGrid, cfg: &LocalisationConfig, sigma_hit: f64, range_max: f64) -> Self {
-        // the map's edge is a wall, as merlin's worlds have it (outside the bounds is blocked): the
-        // field covers the grid framed by a ring of occupied cells
-        let (width, height) = (grid.width + 2, grid.height + 2);
-        let inner = |i: usize| {
-            let (c, r) = (i % width, i / width);
-            (c > 0 && r > 0 && c < width - 1 && r < height - 1).then(|| grid.get(c - 1, r - 1))
-        };
-        let blocked: Vec<bool> = (0..width * height).map(|i| inner(i).is_none_or(|c| c == Cell::Occupied)).collect();
-        let origin = [grid.origin[0] - grid.resolution, grid.origin[1] - grid.resolution];
-        let df = DistanceField::compute(width, height, grid.resolution, origin, &blocked);
-        // inside an obstacle, the depth to its surface: a beam ending deep in a thick wall is as
-        // unlikely as one ending in the open (else a pose shifted towards the wall fits as well)
-        let open: Vec<bool> = blocked.iter().map(|b| !b).collect();
-        let depth = DistanceField::compute(width, height, grid.resolution, origin, &open);
-        let half = (grid.resolution / 2.0) as f32;
+        Self::of(&Surfaces::of(grid, cfg.free_clearance), cfg, sigma_hit, range_max)
+    }
+
+    /// The field of a map's `surfaces` (see [`LikelihoodField::new`]).
+    pub fn of(surfaces: &Surfaces, cfg: &LocalisationConfig, sigma_hit: f64, range_max: f64) -> Self {
         let uniform = cfg.z_rand / range_max.max(1e-3);
         let denom = 2.0 * sigma_hit * sigma_hit;
-        let log_p = (0..width * height)
-            .map(|i| {
-                // the surface lies between an occupied and a free cell, half a cell from either
-                // centre; a rasterised scene marks the cells within a half diagonal of an obstacle
-                // (merlin_world::World::to_grid), so the first 0.7 cells of depth count as surface
-                let d = if blocked[i] { depth.dist[i] - half - 1.4 * half } else { df.dist[i] - half }.max(0.0) as f64;
-                ((cfg.z_hit * (-d * d / denom).exp()) + uniform).ln() as f32
-            })
-            .collect();
-        let free = (0..width * height)
-            .filter(|&i| inner(i) == Some(Cell::Free) && df.dist[i] as f64 >= cfg.free_clearance)
-            .map(|i| i as u32)
-            .collect();
-        Self { width, height, resolution: grid.resolution, origin, log_p, log_off: uniform.ln() as f32, free }
+        let log_p = surfaces.dist.iter().map(|&d| ((cfg.z_hit * (-(d as f64).powi(2) / denom).exp()) + uniform).ln() as f32).collect();
+        let Surfaces { width, height, resolution, origin, .. } = *surfaces;
+        Self { width, height, resolution, origin, log_p, log_off: uniform.ln() as f32, free: surfaces.free.clone() }
     }
 
     /// ln p of a beam ending at (x, y), bilinear between the four nearest cell centres.

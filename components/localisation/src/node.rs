@@ -12,6 +12,7 @@ use std::collections::VecDeque;
 use merlin_interfaces::{Frame, Header, Level, LocalisationStatus, Pose2, PoseEstimate, Report, ScanHeader, VehicleState};
 use merlin_world::OccupancyGrid;
 
+use crate::field::Surfaces;
 use crate::filter::Beam;
 use crate::pose::Se2;
 use crate::{Estimate, LikelihoodField, LocalisationConfig, OdomDelta, ParticleFilter};
@@ -45,7 +46,8 @@ pub enum Action {
 /// The localisation node's state.
 pub struct LocalisationNode {
     filter: ParticleFilter,
-    grid: Option<OccupancyGrid>,
+    /// The map's obstacle surfaces, computed once per map (both fields and a rebuild use them).
+    surfaces: Option<Surfaces>,
     /// The likelihood fields: fine (tracking) and wide (localising globally, lost).
     fields: Option<[LikelihoodField; 2]>,
     /// Updates in a row whose estimate was tight enough to be localised.
@@ -70,7 +72,7 @@ impl LocalisationNode {
     pub fn new(cfg: LocalisationConfig, global: bool) -> Self {
         Self {
             filter: ParticleFilter::new(cfg),
-            grid: None,
+            surfaces: None,
             fields: None,
             tight: 0,
             field_range: 0.0,
@@ -115,7 +117,8 @@ impl LocalisationNode {
     /// initial pose, or over the free space.
     pub fn on_map(&mut self, grid: OccupancyGrid) -> Vec<Action> {
         let range = if self.field_range > 0.0 { self.field_range } else { 8.0 };
-        let fields = fields_of(&grid, self.filter.config(), range);
+        let surfaces = Surfaces::of(&grid, self.filter.config().free_clearance);
+        let fields = fields_of(&surfaces, self.filter.config(), range);
         let mut out = Vec::new();
         if fields[0].free_cells() == 0 {
             out.push(Action::Status(Report::always(
@@ -125,7 +128,7 @@ impl LocalisationNode {
             )));
             return out;
         }
-        (self.grid, self.fields, self.field_range) = (Some(grid), Some(fields), range);
+        (self.surfaces, self.fields, self.field_range) = (Some(surfaces), Some(fields), range);
         if let Some((pose, sxy, sth)) = self.pending.take() {
             out.extend(self.start_at(pose, sxy, sth));
         } else if self.filter.is_empty() && self.global {
@@ -243,7 +246,7 @@ impl LocalisationNode {
         if (info.range_max as f64 - self.field_range).abs() > 1e-3 && info.range_max > 0.0 {
             // the beam model's uniform part depends on the sensor's reach: rebuild once
             self.field_range = info.range_max as f64;
-            if let Some(g) = &self.grid {
+            if let Some(g) = &self.surfaces {
                 self.fields = Some(fields_of(g, self.filter.config(), self.field_range));
             }
         }
@@ -319,9 +322,9 @@ fn refusal(what: &str, got: Frame, want: Frame) -> Report<LocalisationStatus> {
     Report::always(Level::Warn, LocalisationStatus::WrongFrame, format!("{what} refused: frame {got:?}, must be {want:?}"))
 }
 
-/// The fine and the wide likelihood fields of `grid`.
-fn fields_of(grid: &OccupancyGrid, cfg: &LocalisationConfig, range: f64) -> [LikelihoodField; 2] {
-    [LikelihoodField::new(grid, cfg, cfg.sigma_hit, range), LikelihoodField::new(grid, cfg, cfg.sigma_hit_global, range)]
+/// The fine and the wide likelihood fields of a map's `surfaces`.
+fn fields_of(surfaces: &Surfaces, cfg: &LocalisationConfig, range: f64) -> [LikelihoodField; 2] {
+    [LikelihoodField::of(surfaces, cfg, cfg.sigma_hit, range), LikelihoodField::of(surfaces, cfg, cfg.sigma_hit_global, range)]
 }
 
 /// At most `n` beams of a scan, evenly spread over it, those without a return (infinite, beyond
