@@ -99,10 +99,23 @@ fn an_obstacle_the_map_lacks_is_found_and_driven_around() {
     // the ground truth has a box where the plan on the plain office map drives
     let (code, v, stderr) = run("replan", &["--world", "config/scenes/office-blocked.json"]);
     assert_reached("office-blocked", code, &v, &stderr);
-    assert!(stderr.contains("cells found by the range sensor"), "mapping published what the sensor found:\n{stderr}");
+    assert!(stderr.contains("cells changed by the range sensor"), "mapping published what the sensor found:\n{stderr}");
     assert!(stderr.contains("collides at"), "planning saw the first trajectory blocked:\n{stderr}");
     assert!(v["replans"].as_u64().unwrap() >= 1);
     assert!(v["plans"].as_u64().unwrap() >= 2, "a second trajectory around the box");
+}
+
+#[test]
+fn in_an_unknown_world_the_robot_maps_its_way_to_the_goal() {
+    // the office's bounds only: every wall is found by the range sensor on the way
+    let (code, v, stderr) = run("empty-map", &["--empty-map"]);
+    println!("empty map: {} replans, map {}", v["replans"], v["map"]);
+    assert_reached("empty-map", code, &v, &stderr);
+    assert!(v["replans"].as_u64().unwrap() >= 1, "walls the first plan drove through were found: {v}");
+    let m = &v["map"];
+    assert!(m["known"].as_f64().unwrap() > 0.2, "a fifth of the office seen at least: {m}");
+    assert!(m["occupied_true"].as_f64().unwrap() > 0.9, "the obstacles mapped are real: {m}");
+    assert!(m["iou"].as_f64().unwrap() > 0.1, "{m}");
 }
 
 #[test]
@@ -121,7 +134,7 @@ fn with_no_way_to_the_goal_every_recovery_runs_and_the_robot_ends_at_rest_with_t
     for step in ["unguided", "clear", "wait", "back_up", "turn", "squeeze"] {
         assert!(v["recoveries"][step].as_u64().unwrap() >= 1, "{step} ran: {v}\n{stderr}\n{}", said.join("\n"));
     }
-    assert!(stderr.contains("asked to forget the findings"), "mapping heard the clear request:\n{stderr}");
+    assert!(stderr.contains("asked to forget what was seen"), "mapping heard the clear request:\n{stderr}");
     assert!(stderr.contains("backing up"), "{stderr}");
     assert!(v["speed_at_end"].as_f64().unwrap() < 0.01, "at rest: {v}");
 }

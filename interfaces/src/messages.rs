@@ -289,6 +289,8 @@ pub enum ReplanReason {
     /// It was told to drive and did not move (a wheel blocked by something neither the map nor
     /// the range sensor holds).
     Stuck = 3,
+    /// The range sensor has shown something on the way for a while (the tracker's scan guard).
+    Blocked = 4,
 }
 
 /// The tracker's request for a new trajectory from where the robot stands (stopped).

@@ -94,10 +94,10 @@ status_codes! {
     /// `merlin-mapping`.
     MappingStatus for ["mapping"] {
         MapPublished = 0: "the map is published",
-        MapUpdated = 1: "range scans added obstacles: map_update published",
-        NoOdometry = 2: "scans arrive without odometry close in time: not fused",
-        FootprintCleared = 3: "obstacles found under the robot's own footprint were cleared",
-        FindingsCleared = 4: "asked by planning (a recovery), the findings around the robot were forgotten",
+        MapUpdated = 1: "the live map changed: map_update published (the rectangle that changed, or the whole map)",
+        NoOdometry = 2: "scans arrive without a pose close in time: not used",
+        FootprintCleared = 3: "occupied cells under the robot's own footprint were cleared",
+        FindingsCleared = 4: "asked by planning (a recovery), what the scans saw around the robot was forgotten",
     }
 }
 
@@ -157,6 +157,8 @@ status_codes! {
         OdometryStale = 5: "odometry stale: stopped",
         Correcting = 6: "driving a manoeuvre back onto the trajectory (stage 2)",
         EStopHeld = 7: "an e-stop holds: commands of zero until it is released",
+        ScanBlocked = 8: "the range scan shows something on the path ahead, whatever the map says: stopped until the way is clear (a replan asked while it stays)",
+        ScanBlind = 9: "no recent range scan: the path ahead is checked against the map alone",
         TrajectoryRejected = 20: "a trajectory was refused: holding",
         MapRejected = 21: "a map was refused: manoeuvres are checked against the previous one",
     }

@@ -120,7 +120,9 @@ pub const MAP: Topic = Topic {
     initial_slice_len: 1 << 20,
     qos: qos(1, 2, Reliability::Reliable, Priority::Bulk),
 };
-/// Map updates fused from range scans (the same type as the map).
+/// The live map's updates (the same type as the map): the rectangle of cells that changed, its
+/// origin a corner of the map's cells, or the whole live map (every keyframe period); a receiver
+/// writes each over its copy of the map (`merlin_mapping::MapCopy`).
 pub const MAP_UPDATE: Topic = Topic {
     name: "map_update",
     producer: "mapping",

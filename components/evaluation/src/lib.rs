@@ -27,6 +27,7 @@ pub mod closed_loop;
 pub mod estop_drill;
 pub mod judge;
 pub mod live;
+pub mod map_judge;
 pub mod ompl_log;
 pub mod pose_judge;
 pub mod report;

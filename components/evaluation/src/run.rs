@@ -14,9 +14,12 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{DriveCommand, EStop, Frame, Goal, Heartbeat, Pose2, PoseEstimate, Status, Trajectory, VehicleState, text, topics};
+use merlin_interfaces::{
+    DriveCommand, EStop, Frame, Goal, Grid, Heartbeat, Pose2, PoseEstimate, Status, Trajectory, VehicleState, text, topics,
+};
+use merlin_mapping::{MapCopy, follow_map, grid_from_message};
 use merlin_maps::LoadOptions;
-use merlin_world::CollisionChecker;
+use merlin_world::{CollisionChecker, World};
 
 use merlin_launch::faults::{FaultKind, FaultReport, FaultSpec, Faults};
 use merlin_launch::graph::{Graph, observers};
@@ -25,6 +28,7 @@ use merlin_launch::watch::{announce, print_events, stop_flag, stopped};
 
 use crate::estop_drill::{EStopDrill, EStopReport, Step};
 use crate::judge::{Counts, Judge, Verdict};
+use crate::map_judge::{MapScore, score};
 use crate::pose_judge::{PoseErrors, PoseJudge};
 use crate::scene::SceneArgs;
 
@@ -68,8 +72,15 @@ pub struct RunArgs {
     /// Where the pose comes from: `filter` (`merlin-localisation`, from the rover's wheel
     /// odometry and scans, starting at the start pose) or `sim` (the simulator stands in for a
     /// localisation: the true pose plus noise; no localisation node).
-    #[arg(long, value_enum, default_value_t = PoseFrom::Filter)]
-    pub localisation: PoseFrom,
+    /// (default `filter`; `sim` with `--empty-map`, whose map the filter cannot match scans
+    /// against).
+    #[arg(long, value_enum)]
+    pub localisation: Option<PoseFrom>,
+    /// A world to be discovered: the map starts all unknown (only its bounds are the file's),
+    /// unknown cells are planned as free and replanned as the range sensor finds them; the
+    /// outcome's `map` compares the map made with the ground truth.
+    #[arg(long)]
+    pub empty_map: bool,
     /// Where the nodes' logs go.
     #[arg(long, default_value = "logs/latest")]
     pub log_dir: PathBuf,
@@ -145,6 +156,38 @@ struct Outcome {
     estop: Option<EStopReport>,
     /// The localisation's estimate against the truth over the run (`--localisation filter`).
     localisation: Option<PoseErrors>,
+    /// The map made against the ground truth (`--empty-map`).
+    map: Option<MapScore>,
+}
+
+impl RunArgs {
+    /// Where the pose comes from: the asked source, `sim` by default with `--empty-map`.
+    pub fn pose_from(&self) -> Result<PoseFrom> {
+        match (self.localisation, self.empty_map) {
+            (Some(PoseFrom::Filter), true) => Err(anyhow!(
+                "--localisation filter: the particle filter needs a map to match scans against; --empty-map runs with --localisation sim"
+            )),
+            (Some(p), _) => Ok(p),
+            (None, true) => Ok(PoseFrom::Sim),
+            (None, false) => Ok(PoseFrom::Filter),
+        }
+    }
+}
+
+/// The made map against the ground truth rasterised on its cells; what stands in the way of a
+/// score is said on stderr.
+fn made_map_score(made: Option<&Grid>, truth: &World) -> Option<MapScore> {
+    let scored = made
+        .ok_or_else(|| "no map received".to_string())
+        .and_then(|m| grid_from_message(m).map_err(|e| e.to_string()))
+        .and_then(|m| truth.to_grid(m.resolution).map_err(|e| e.to_string()).and_then(|t| score(&m, &t)));
+    match scored {
+        Ok(s) => Some(s),
+        Err(e) => {
+            eprintln!("merlin run: the made map is not scored: {e}");
+            None
+        }
+    }
 }
 
 /// Where `merlin run`'s simulated rover lives.
@@ -181,7 +224,7 @@ fn emulated_rover(g: &mut Graph, a: &RunArgs, world: &Path, start: (f64, f64, f6
     rover.set("--link", &link).set("--duration", 0);
     rover.inputs.clear();
     rover.outputs = [("truth", "VehicleState"), ("scan", "Scan")].map(|(t, p)| (t.into(), p.into())).into();
-    if a.localisation == PoseFrom::Sim {
+    if a.pose_from()? == PoseFrom::Sim {
         rover.set("--pose", "sim");
         rover.outputs.insert("state".into(), "VehicleState".into());
     }
@@ -211,7 +254,7 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
     for p in &a.push {
         bridge.push("--push", p);
     }
-    match a.localisation {
+    match a.pose_from()? {
         PoseFrom::Filter => {
             let loc = g.node_mut("localisation")?;
             loc.set("--initial-pose", format!("{},{},{}", start.0, start.1, start.2));
@@ -229,6 +272,9 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
     }
     let mapping = g.node_mut("mapping")?;
     mapping.set("--map", path_arg(map)).switch("--fuse-scans");
+    if a.empty_map {
+        mapping.switch("--empty-map");
+    }
     if let Some(c) = a.problem.cell_size {
         let simulator = if a.rover == Rover::Emulated { "rover" } else { "bridge" };
         g.node_mut(simulator)?.set("--cell-size", c);
@@ -249,7 +295,7 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
             n.set("--robot", path_arg(r));
         }
     }
-    if a.problem.unknown_free {
+    if a.problem.unknown_free || a.empty_map {
         g.node_mut("planning")?.switch("--unknown-free");
         g.node_mut("tracking")?.switch("--unknown-free");
     }
@@ -309,7 +355,8 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     let (pos_tol, yaw_tol) = (ends.goal.pos_tol, ends.goal.yaw_tol);
     // the nodes get the same robot file; a scene's robot block is the planner's alone
     let robot = merlin_presets::robot(a.problem.robot.as_deref())?;
-    let mut judge = Judge::new(CollisionChecker::new(Arc::new(truth_world.world), robot.footprint), a.remote_goal);
+    let truth_world = Arc::new(truth_world.world);
+    let mut judge = Judge::new(CollisionChecker::new(truth_world.clone(), robot.footprint), a.remote_goal);
 
     let prefix = a.prefix.clone().unwrap_or_else(|| format!("merlin-run-{}", std::process::id()));
     // the simulated rover outlives a killed bridge: a restarted one resumes it from this file
@@ -357,6 +404,9 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     let mut heartbeats = watcher.bus.subscriber::<Heartbeat>(&topics::HEARTBEAT)?;
     let mut truth = watcher.bus.subscriber::<VehicleState>(&topics::TRUTH)?;
     let mut poses = watcher.bus.subscriber::<PoseEstimate>(&topics::POSE)?;
+    // the map as it is made (--empty-map): the map, each update written over it
+    let (mut maps, mut map_updates) = (watcher.bus.subscriber::<Grid>(&topics::MAP)?, watcher.bus.subscriber::<Grid>(&topics::MAP_UPDATE)?);
+    let mut made = MapCopy::default();
     let mut pose_judge = PoseJudge::default();
     let mut trajectories = watcher.bus.subscriber::<Trajectory>(&topics::TRAJECTORY)?;
     let mut drives = watcher.bus.subscriber::<DriveCommand>(&topics::DRIVE)?;
@@ -389,6 +439,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         stale_shm_at_end: Vec::new(),
         estop: None,
         localisation: None,
+        map: None,
     };
     let mut next_progress = Instant::now() + Duration::from_secs(2);
     let mut moving_since: Option<Instant> = None;
@@ -504,6 +555,9 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         for p in poses.drain().0 {
             pose_judge.on_pose(&p);
         }
+        if a.empty_map {
+            follow_map(&mut watcher, &mut made, &mut maps, &mut map_updates);
+        }
         if let Some(f) = failed {
             break f;
         }
@@ -542,6 +596,10 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     out.speed_at_end = judge.last_truth().map(|s| s.v.abs());
     out.counts = judge.counts;
     out.localisation = pose_judge.errors();
+    if a.empty_map {
+        follow_map(&mut watcher, &mut made, &mut maps, &mut map_updates);
+        out.map = made_map_score(made.get(), &truth_world);
+    }
     // the last fault's measuring ends (its node resumed, its shared memory checked)
     let settle = Instant::now() + Duration::from_secs(5);
     while !faults.settled() && Instant::now() < settle {
@@ -554,7 +612,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         std::thread::sleep(Duration::from_millis(10));
     }
     sup.stop();
-    drop((heartbeats, status, truth, poses, trajectories, drives, goal_pub, goals, estop_pub));
+    drop((heartbeats, status, truth, poses, trajectories, drives, goal_pub, goals, estop_pub, maps, map_updates));
     drop(watcher);
     out.faults = faults.reports();
     out.estop = drill.map(|d| d.report());
@@ -620,6 +678,19 @@ mod tests {
         assert_eq!(bridge.iter().filter(|a| *a == "--world").count(), 1, "the shipped world replaced, not added: {bridge:?}");
         let tracking = g.nodes.iter().find(|n| n.name == "tracking").unwrap();
         assert_eq!((tracking.restart, tracking.backoff), (Restart::Always, 1.0), "the file's policy");
+    }
+
+    #[test]
+    fn an_empty_map_is_mapped_on_the_sims_pose_and_planned_with_unknown_free() {
+        let g = graph_of(&["--empty-map"]).unwrap();
+        assert_eq!(g.names(), ["bridge", "mapping", "planning", "tracking"], "no map to localise against: the sim's pose");
+        let has = |node: &str, flag: &str| g.nodes.iter().find(|n| n.name == node).unwrap().args.iter().any(|a| a == flag);
+        assert!(has("mapping", "--empty-map") && has("planning", "--unknown-free") && has("tracking", "--unknown-free"));
+        let both = graph_of(&["--empty-map", "--unknown-free"]).unwrap();
+        let planning = both.nodes.iter().find(|n| n.name == "planning").unwrap();
+        assert_eq!(planning.args.iter().filter(|a| *a == "--unknown-free").count(), 1, "{:?}", planning.args);
+        let e = graph_of(&["--empty-map", "--localisation", "filter"]).unwrap_err().to_string();
+        assert!(e.contains("--localisation filter") && e.contains("--empty-map"), "{e}");
     }
 
     #[test]

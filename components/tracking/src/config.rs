@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::scan_guard::ScanGuardConfig;
+
 /// Every setting of `[tracking]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -18,6 +20,8 @@ pub struct TrackerConfig {
     pub correction: CorrectionConfig,
     /// Stage 3: stop and replan.
     pub replan: ReplanConfig,
+    /// The look ahead on the range scan, whatever the map says.
+    pub scan_guard: ScanGuardConfig,
     /// The pure-pursuit baselines of `merlin bench-track`.
     pub pure_pursuit: PurePursuitConfig,
     /// The Stanley baseline of `merlin bench-track`.
@@ -195,6 +199,15 @@ impl TrackerConfig {
         }
         if r.heading < c.heading {
             e.push(format!("tracking.replan.heading: {} is below correction.heading {}", r.heading, c.heading));
+        }
+        let g = &self.scan_guard;
+        for (n, v) in [("horizon", g.horizon), ("margin", g.margin), ("clear_for", g.clear_for)] {
+            non_negative(&mut e, &format!("scan_guard.{n}"), v);
+        }
+        positive(&mut e, "scan_guard.replan_after", g.replan_after);
+        positive(&mut e, "scan_guard.scan_timeout", g.scan_timeout);
+        if g.min_points == 0 {
+            e.push("tracking.scan_guard.min_points: must be at least 1".to_string());
         }
         let p = &self.pure_pursuit;
         positive(&mut e, "pure_pursuit.lookahead_min", p.lookahead_min);

@@ -24,6 +24,7 @@ pub mod feedback;
 pub mod manoeuvre;
 pub mod node;
 pub mod path;
+pub mod scan_guard;
 mod tracker;
 
 use merlin_interfaces::TrajectoryPoint;

@@ -7,7 +7,9 @@
 //! holds the tracker too (commands of zero, the trajectory kept, nothing judged) until its
 //! release, so a restarted bridge finds no command to drive on; and the tracker's own safety
 //! check engages one when the robot runs away from its commands (faster than any trajectory
-//! may go, or moving while told to stop with no operator driving).
+//! may go, or moving while told to stop with no operator driving). The scan guard
+//! ([`crate::scan_guard`]) stops the robot when the newest range scan shows something on the
+//! path ahead, whatever the map says, and asks for a replan while it stays.
 
 use std::sync::Arc;
 
@@ -16,6 +18,7 @@ use merlin_interfaces::{
 };
 use merlin_world::CollisionChecker;
 
+use crate::scan_guard::{ScanGuard, Verdict};
 use crate::{Controller, Input, Phase, Tracker};
 
 /// What the process must do.
@@ -72,12 +75,42 @@ pub struct TrackingNode {
     /// Seconds of commands of zero (and no teleop), and of running away.
     zero_for: f64,
     runaway_for: f64,
+    /// The look ahead on the range scan, if the robot has one.
+    guard: Option<ScanGuard>,
+    /// Replans the guard asked for in this stop.
+    guard_asks: u32,
 }
 
 impl TrackingNode {
     /// A node around `tracker`, for trajectories within `max_speed` and `max_steer`.
     pub fn new(tracker: Tracker, max_speed: f64, max_steer: f64, state_timeout: f64) -> Self {
-        Self { tracker, max_speed, max_steer, state_timeout, state: None, plan_id: 0, estop: None, zero_for: 0.0, runaway_for: 0.0 }
+        Self {
+            tracker,
+            max_speed,
+            max_steer,
+            state_timeout,
+            state: None,
+            plan_id: 0,
+            estop: None,
+            zero_for: 0.0,
+            runaway_for: 0.0,
+            guard: None,
+            guard_asks: 0,
+        }
+    }
+
+    /// The same node with a look ahead on the range scan.
+    pub fn guarded(mut self, guard: ScanGuard) -> Self {
+        self.guard = Some(guard).filter(ScanGuard::enabled);
+        self
+    }
+
+    /// A range scan (validated by the process), placed at the newest state: the guard's view.
+    pub fn on_scan(&mut self, info: &merlin_interfaces::ScanHeader, ranges: &[f32]) {
+        let (Some(g), Some(s)) = (self.guard.as_mut(), self.state) else { return };
+        // what the footprint can meet within the horizon, with room
+        let reach = g.horizon() * self.max_speed + 2.0;
+        g.on_scan(s.pose.x, s.pose.y, s.pose.theta, info, ranges, reach);
     }
 
     /// The status to start with.
@@ -94,6 +127,10 @@ impl TrackingNode {
             return vec![status(Level::Error, TrackingStatus::TrajectoryRejected, format!("trajectory {id} rejected, holding: {e}"), true)];
         }
         self.plan_id = id;
+        if let Some(g) = self.guard.as_mut() {
+            g.reset();
+            self.guard_asks = 0;
+        }
         let n = t.points.len();
         self.tracker.set_trajectory(t.points);
         if t.info.hold {
@@ -170,6 +207,56 @@ impl TrackingNode {
         }))
     }
 
+    /// The scan guard's verdict on this cycle while the robot follows a path: whether it stops
+    /// the robot (the statuses and replan requests pushed onto `actions`).
+    fn guard_stops(&mut self, s: &VehicleState, now_ns: u64, dt: f64, actions: &mut Vec<Action>) -> bool {
+        let Some(g) = self.guard.as_mut() else { return false };
+        if !matches!(self.tracker.phase(), Phase::Following | Phase::Correcting) {
+            return false;
+        }
+        match g.check(now_ns, dt, self.tracker.path_ahead(g.horizon())) {
+            Verdict::Clear => false,
+            Verdict::Blind => {
+                actions.push(status(
+                    Level::Warn,
+                    TrackingStatus::ScanBlind,
+                    "no recent range scan: the path ahead is checked against the map alone",
+                    false,
+                ));
+                false
+            }
+            Verdict::Resume => {
+                self.guard_asks = 0;
+                actions.push(status(Level::Ok, TrackingStatus::Following, "the way ahead is clear again: following", true));
+                false
+            }
+            Verdict::Stop { obstacle: o, first, replan } => {
+                if first {
+                    let why = format!("range scan: something at ({:.2}, {:.2}), {:.2} m ahead on the path: stopped", o.x, o.y, o.ahead);
+                    actions.push(status(Level::Warn, TrackingStatus::ScanBlocked, why, true));
+                }
+                if replan {
+                    self.guard_asks += 1;
+                    let reason = merlin_interfaces::ReplanReason::Blocked;
+                    actions.push(Action::Replan(ReplanRequest {
+                        header: Header::default(),
+                        pose: s.pose,
+                        phi: s.phi,
+                        plan_id: self.plan_id,
+                        reason,
+                        attempt: self.guard_asks,
+                    }));
+                    let why = format!(
+                        "the range scan shows something at ({:.2}, {:.2}) on the way still: replan asked (request {})",
+                        o.x, o.y, self.guard_asks
+                    );
+                    actions.push(status(Level::Warn, TrackingStatus::ReplanAsked, why, true));
+                }
+                true
+            }
+        }
+    }
+
     /// A state (validated by the process).
     pub fn on_state(&mut self, s: VehicleState) {
         self.state = Some(s);
@@ -190,10 +277,19 @@ impl TrackingNode {
         if self.estop.is_some() {
             return (command(0.0, s.phi), Vec::new());
         }
+        let mut actions = Vec::new();
+        if self.guard_stops(&s, now_ns, dt, &mut actions) {
+            if let Some(stop) = self.runaway(&s, 0.0, dt) {
+                if let Action::EStop(e) = &stop {
+                    actions.push(status(Level::Error, TrackingStatus::EStopEngaged, e.reason.to_string(), true));
+                }
+                actions.push(stop);
+            }
+            return (command(0.0, s.phi), actions);
+        }
         let before = self.tracker.phase();
         let out = self.tracker.update(&Input { x: s.pose.x, y: s.pose.y, theta: s.pose.theta, phi: s.phi, dt });
         let e = out.errors;
-        let mut actions = Vec::new();
         if out.replan {
             let (reason, attempt) = self.tracker.replan_request();
             actions.push(Action::Replan(ReplanRequest {
@@ -251,6 +347,7 @@ impl TrackingNode {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scan_guard::ScanGuard;
     use crate::{TrackerConfig, Vehicle};
     use merlin_interfaces::{Frame, Pose2, TrajectoryHeader, TrajectoryPoint};
 
@@ -295,6 +392,45 @@ mod tests {
         fast.points[3].v = 5.0;
         assert_eq!(codes(&n.on_trajectory(fast)), [TrackingStatus::TrajectoryRejected]);
         assert_eq!(n.on_cycle(S, 0.02).0.speed, 0.0, "the one before a refused trajectory is not followed either");
+    }
+
+    #[test]
+    fn the_range_scan_stops_the_robot_before_what_the_map_lacks_and_it_goes_on_when_that_has_gone() {
+        let robot = merlin_presets::robot(None).unwrap();
+        let cfg: TrackerConfig = merlin_presets::node_table(None, "tracking", merlin_presets::TRACKING).unwrap();
+        let mut n = node().guarded(ScanGuard::new(cfg.scan_guard, robot.footprint));
+        n.on_trajectory(straight(1));
+        let scan = |stamp_ns: u64| {
+            let header = Header { stamp_ns, seq: 0, frame: Frame::BaseLink };
+            merlin_interfaces::ScanHeader { header, angle_min: -0.05, angle_increment: 0.05, range_min: 0.05, range_max: 8.0 }
+        };
+        n.on_state(at(S, 0.0, 0.0));
+        let (cmd, a) = n.on_cycle(S, 0.02);
+        assert!(cmd.speed > 0.0 && codes(&a).contains(&TrackingStatus::ScanBlind), "no scan yet: on the map alone ({a:?})");
+        // three beams end 0.8 m ahead: the front (0.375 m ahead of the axle) meets them within
+        // the next second at 0.5 m/s
+        let mut t = S + 20_000_000;
+        n.on_state(at(t, 0.0, 0.0));
+        n.on_scan(&scan(t), &[0.8; 3]);
+        let (cmd, a) = n.on_cycle(t, 0.02);
+        assert_eq!((cmd.speed, codes(&a)), (0.0, vec![TrackingStatus::ScanBlocked]), "{a:?}");
+        // it has gone: stopped for clear_for more, then on
+        let mut resumed = None;
+        for i in 1..=40 {
+            t += 20_000_000;
+            n.on_state(at(t, 0.0, 0.0));
+            n.on_scan(&scan(t), &[f32::INFINITY; 3]);
+            let (cmd, a) = n.on_cycle(t, 0.02);
+            if cmd.speed > 0.0 {
+                assert!(codes(&a).contains(&TrackingStatus::Following), "{a:?}");
+                resumed = Some(i);
+                break;
+            }
+        }
+        assert_eq!(resumed, Some(25), "after 0.5 s clear");
+        // something 1.5 m ahead is beyond the next second: no stop
+        n.on_scan(&scan(t), &[1.5; 3]);
+        assert!(n.on_cycle(t, 0.02).0.speed > 0.0);
     }
 
     fn estop(engaged: bool, reason: &str) -> EStop {

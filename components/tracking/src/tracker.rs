@@ -65,6 +65,19 @@ impl Tracker {
         self.checker = Some(checker);
     }
 
+    /// The path the robot follows from its place on it (the manoeuvre's while one is driven), as
+    /// far as `horizon` seconds of plan time ahead.
+    pub fn path_ahead(&self, horizon: f64) -> &[TrajectoryPoint] {
+        let r = self.manoeuvre.as_ref().map_or(&self.main, |(_, r)| r);
+        if r.is_empty() {
+            return &[];
+        }
+        let (points, i) = (r.points(), r.index());
+        let t0 = points[i].t;
+        let end = points[i..].iter().position(|p| p.t > t0 + horizon).map_or(points.len(), |k| i + k + 1);
+        &points[i..end]
+    }
+
     /// The manoeuvre being driven, if any.
     pub fn manoeuvre(&self) -> Option<&Manoeuvre> {
         self.manoeuvre.as_ref().map(|(m, _)| m)

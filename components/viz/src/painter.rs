@@ -7,6 +7,7 @@ use merlin_interfaces::{
     ClearRequest, DriveCommand, Goal, Grid, Level, PlanTree, ReplanRequest, Scan, Status, Topic, TrackingState, Trajectory, VehicleState,
     topics,
 };
+use merlin_mapping::MapCopy;
 use merlin_world::Footprint;
 use re_sdk::RecordingStream;
 use re_sdk_types::archetypes::{Arrows3D, Clear, GridMap, LineStrips3D, Points3D, Scalars, TextLog, Transform3D, ViewCoordinates};
@@ -49,6 +50,8 @@ pub struct Painter {
     rec: RecordingStream,
     footprint: Footprint,
     first_map: Option<Grid>,
+    /// The map with every update written over it.
+    live: MapCopy,
     trajectory: Option<Trajectory>,
     path: Vec<[f32; 3]>,
     truth_path: Vec<[f32; 3]>,
@@ -116,6 +119,7 @@ impl Painter {
             rec,
             footprint,
             first_map: None,
+            live: MapCopy::default(),
             trajectory: None,
             path: Vec::new(),
             truth_path: Vec::new(),
@@ -150,9 +154,9 @@ impl Painter {
         self.rec.reset_time();
         self.rec.set_timestamp_nanos_since_epoch(ROBOT_TIME, stamp as i64);
         let r = match m {
-            AnyMessage::Grid(g) => match g.info.validate(g.cells.len()) {
-                Ok(()) => self.grid(topic, g),
-                Err(e) => return self.reject(topic, &e.to_string()),
+            AnyMessage::Grid(g) => match self.follow(topic, g) {
+                Ok(()) => self.grid(topic),
+                Err(why) => return self.reject(topic, &why),
             },
             AnyMessage::VehicleState(s) => match s.validate() {
                 Ok(()) if topic.name == topics::TRUTH.name => self.truth(s),
@@ -195,7 +199,20 @@ impl Painter {
         r
     }
 
-    fn grid(&mut self, topic: &Topic, g: &Grid) -> re_sdk::RecordingStreamResult<()> {
+    /// A map, or a map update (a rectangle) written over the copy of the map; why not.
+    fn follow(&mut self, topic: &Topic, g: &Grid) -> Result<(), String> {
+        if topic.name == topics::MAP.name {
+            self.live.on_map(g.clone()).map_err(|e| e.to_string())?;
+            self.first_map = Some(g.clone());
+        } else {
+            self.live.on_update(g).map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    }
+
+    /// The whole map as it stands, and what the scans found that the loaded map did not have.
+    fn grid(&self, topic: &Topic) -> re_sdk::RecordingStreamResult<()> {
+        let Some(g) = self.live.get() else { return Ok(()) };
         let (w, h) = (g.info.width, g.info.height);
         let cells: Vec<u8> = g.cells.iter().map(|&c| c as u8).collect();
         let o = g.info.origin;
@@ -204,17 +221,11 @@ impl Painter {
             .with_rotation_axis_angle(RotationAxisAngle::new([0.0, 0.0, 1.0], Angle::from_radians(o.theta as f32)))
             .with_colormap(Colormap::RvizMap);
         self.rec.log("world/map", &map)?;
-        if topic.name == topics::MAP.name || self.first_map.is_none() {
-            if topic.name == topics::MAP.name {
-                self.first_map = Some(g.clone());
-            }
+        if topic.name == topics::MAP.name {
             return Ok(());
         }
-        // what the scans found that the first map did not have
+        // what the scans found that the map did not have
         let Some(first) = &self.first_map else { return Ok(()) };
-        if first.info.width != w || first.info.height != h {
-            return Ok(());
-        }
         let r = g.info.resolution;
         let (c, s) = (o.theta.cos(), o.theta.sin());
         let found: Vec<[f32; 3]> = g

@@ -1,7 +1,9 @@
 //! `merlin-mapping`: loads the map (scene JSON, map_server YAML or MovingAI), publishes it as an
-//! occupancy grid on `map` (kept for late joiners), and with `--fuse-scans` fuses the range scans
-//! into it (clearing what it found under the robot's footprint), publishing the grid on
-//! `map_update` whenever a scan added or cleared cells.
+//! occupancy grid on `map` (kept for late joiners), and with `--fuse-scans` keeps a live map:
+//! each range scan ray-cast into log-odds beside the loaded map (the robot's footprint seen free),
+//! the rectangle of cells that changed published on `map_update` at most every update period,
+//! the whole live map every keyframe period. With `--empty-map` the map is all unknown: only its
+//! bounds are the file's.
 //!
 //! The decisions are `merlin_mapping::node::MappingNode`'s (unit-tested there). Status codes:
 //! `merlin_interfaces::MappingStatus`.
@@ -15,9 +17,10 @@ use clap::Parser;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
 use merlin_interfaces::{BusStatus, ClearRequest, Frame, Grid, Level, MappingStatus, Scan, VehicleState, topics};
-use merlin_mapping::node::{Action, MappingNode};
-use merlin_mapping::{FusionConfig, ScanFuser, grid_to_message};
+use merlin_mapping::node::{Action, MappingNode, UpdatePolicy};
+use merlin_mapping::{LiveMap, LiveMapConfig, grid_to_message, region_to_message};
 use merlin_maps::LoadOptions;
+use merlin_world::Cell;
 
 /// Publish the map; fuse range scans into it.
 #[derive(Parser, Debug)]
@@ -38,12 +41,19 @@ struct Args {
     /// Fuse range scans into the map and publish map updates.
     #[arg(long)]
     fuse_scans: bool,
-    /// Votes a cell needs to become an obstacle.
-    #[arg(long, default_value_t = FusionConfig::default().min_hits)]
-    min_hits: u16,
+    /// Scans may clear the map's own obstacles too (a door found open); by default they stay.
+    #[arg(long)]
+    scans_clear_map: bool,
+    /// Start from an all-unknown grid of the map's bounds (a world to be discovered).
+    #[arg(long)]
+    empty_map: bool,
     /// Shortest time between two map updates [s].
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = UpdatePolicy::default().period)]
     update_period: f64,
+    /// The whole live map goes out on `map_update` this often once it differs from the loaded
+    /// one, for nodes that joined late or lost an update [s] (0: never).
+    #[arg(long, default_value_t = UpdatePolicy::default().keyframe_period)]
+    keyframe_period: f64,
     /// Robot file (TOML with a [robot] table; default MERLIN): its real footprint is cleared of
     /// found obstacles at every fused scan.
     #[arg(long)]
@@ -61,7 +71,15 @@ fn run(a: &Args) -> Result<()> {
     let loaded = merlin_maps::load(&a.map, LoadOptions { unknown_is_obstacle: true, cell_size: a.cell_size })?;
     let b = loaded.world.bounds;
     let resolution = a.resolution.unwrap_or_else(|| (b.width().max(b.height()) / 1024.0).clamp(0.025, 0.1));
-    let grid = loaded.world.to_grid(resolution).with_context(|| format!("{}: cannot rasterise", a.map.display()))?;
+    let mut grid = loaded.world.to_grid(resolution).with_context(|| format!("{}: cannot rasterise", a.map.display()))?;
+    if a.empty_map {
+        grid.cells.fill(Cell::Unknown);
+    }
+    for (flag, v) in [("--update-period", a.update_period), ("--keyframe-period", a.keyframe_period)] {
+        if !(v.is_finite() && v >= 0.0) {
+            anyhow::bail!("{flag}: must be a finite number >= 0 [s], got {v}");
+        }
+    }
     let mut node = Node::start("mapping", &a.node)?;
     let map_pub = node.bus.publisher::<Grid>(&topics::MAP)?;
     let update_pub = node.bus.publisher::<Grid>(&topics::MAP_UPDATE)?;
@@ -75,14 +93,8 @@ fn run(a: &Args) -> Result<()> {
         MappingStatus::MapPublished,
         &format!("map {} published: {} x {} cells of {resolution} m", a.map.display(), grid.width, grid.height),
     );
-    if a.min_hits == 0 {
-        anyhow::bail!("--min-hits: must be at least 1");
-    }
-    if !(a.update_period.is_finite() && a.update_period >= 0.0) {
-        anyhow::bail!("--update-period: must be a finite number >= 0 [s], got {}", a.update_period);
-    }
-    let fuser = ScanFuser::new(grid, FusionConfig { min_hits: a.min_hits, ..FusionConfig::default() });
-    let mut mapping = MappingNode::new(fuser, a.update_period);
+    let live = LiveMap::new(grid, LiveMapConfig { prior_fixed: !a.scans_clear_map, ..LiveMapConfig::default() });
+    let mut mapping = MappingNode::new(live, UpdatePolicy { period: a.update_period, keyframe_period: a.keyframe_period });
     if !a.no_footprint_clearing {
         mapping = mapping.clearing(merlin_presets::robot(a.robot.as_deref()).context("--robot")?.footprint);
     }
@@ -114,7 +126,7 @@ fn run(a: &Args) -> Result<()> {
             }
         }
         if a.fuse_scans {
-            // each scan read in place, in shared memory: fused, never copied
+            // each scan read in place, in shared memory: ray-cast, never copied
             let mut rejected = Vec::new();
             let errors = scans.drain_view(|(info, ranges)| match info.validate() {
                 Ok(()) => actions.extend(mapping.on_scan_view(info, ranges)),
@@ -129,7 +141,9 @@ fn run(a: &Args) -> Result<()> {
         for action in actions {
             match action {
                 Action::Status(r) => node.say(&r),
-                Action::PublishUpdate => node.check(update_pub.publish(&grid_to_message(mapping.grid(), update_stamp.next(Frame::Map)))),
+                Action::Publish(region) => {
+                    node.check(update_pub.publish(&region_to_message(mapping.grid(), region, update_stamp.next(Frame::Map))))
+                }
             }
         }
         node.sleep_until(cycle);

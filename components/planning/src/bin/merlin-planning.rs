@@ -24,6 +24,7 @@ use merlin_bus::{Node, NodeArgs};
 use merlin_interfaces::{
     BusStatus, ClearRequest, Frame, Goal, Grid, Level, PlanTree, PlanTreeHeader, ReplanRequest, Trajectory, VehicleState, topics,
 };
+use merlin_mapping::{MapCopy, follow_map};
 use merlin_planner::{PlanOutcome, PlannerConfig, Robot};
 use merlin_planning::node::{Action, PlanningNode, Search, Settings};
 use merlin_planning::recovery::RecoveryConfig;
@@ -164,18 +165,15 @@ fn run(a: &Args) -> Result<()> {
     let clear_pub = node.bus.publisher::<ClearRequest>(&topics::MAP_CLEAR)?;
     let (mut stamp, mut tree_stamp, mut clear_stamp) = (Stamper::default(), Stamper::default(), Stamper::default());
     let mut search: Option<Running> = None;
+    let mut map_copy = MapCopy::default();
     let mut actions = planning.on_start();
     while node.running() {
         node.tick();
         node.check(traj_pub.serve());
         node.check(tree_pub.serve());
         let cycle = Instant::now() + Duration::from_millis(20);
-        for sub in [&mut maps, &mut updates] {
-            let (g, errors) = sub.latest();
-            errors.iter().for_each(|e| node.report(e));
-            if let Some(g) = g {
-                actions.extend(planning.on_map(&g));
-            }
+        if let Some(g) = follow_map(&mut node, &mut map_copy, &mut maps, &mut updates) {
+            actions.extend(planning.on_map(g));
         }
         let (ss, errors) = states.drain();
         errors.iter().for_each(|e| node.report(e));

@@ -1,7 +1,8 @@
 //! `merlin-tracking`: follows the trajectory in a fixed-rate loop (50 Hz by default) with the
 //! three-stage tracker, publishes drive commands and its stage and errors (`tracking`), asks the
 //! planner for a replan when no correction manoeuvre brings the robot back, and reports. It holds
-//! while an e-stop does, and engages one when the robot runs away from its commands.
+//! while an e-stop does, engages one when the robot runs away from its commands, and stops
+//! when the newest range scan shows something on the path ahead (the scan guard).
 //!
 //! The map (for collision-checking manoeuvres) is turned into a collision checker on a worker
 //! thread, so a large map never stalls the control loop.
@@ -21,9 +22,10 @@ use clap::Parser;
 use merlin_bus::node::{Stamper, now_ns};
 use merlin_bus::{Node, NodeArgs};
 use merlin_interfaces::{
-    BusStatus, DriveCommand, EStop, Frame, Grid, Level, ReplanRequest, TrackingState, Trajectory, VehicleState, topics,
+    BusStatus, DriveCommand, EStop, Frame, Grid, Level, ReplanRequest, Scan, TrackingState, Trajectory, VehicleState, topics,
 };
 use merlin_tracking::node::{Action, TrackingNode};
+use merlin_tracking::scan_guard::ScanGuard;
 use merlin_tracking::{Tracker, TrackerConfig, Vehicle};
 use merlin_world::CollisionChecker;
 
@@ -83,6 +85,7 @@ fn run(a: &Args) -> Result<()> {
     let mut updates = node.bus.subscriber::<Grid>(&topics::MAP_UPDATE)?;
     let mut estops = node.bus.subscriber::<EStop>(&topics::ESTOP)?;
     let mut teleop = node.bus.subscriber::<DriveCommand>(&topics::TELEOP)?;
+    let mut scans = node.bus.subscriber::<Scan>(&topics::SCAN)?;
     let drive = node.bus.publisher::<DriveCommand>(&topics::DRIVE)?;
     let estop = node.bus.publisher::<EStop>(&topics::ESTOP)?;
     let replan = node.bus.publisher::<ReplanRequest>(&topics::REPLAN)?;
@@ -92,18 +95,16 @@ fn run(a: &Args) -> Result<()> {
     let (grid_tx, checkers) = map_worker(robot.collision_footprint(), !a.unknown_free);
     let period = Duration::from_secs_f64(1.0 / cfg.rate_hz);
     let max_speed = robot.v_max.max(robot.reverse_speed());
-    let mut tracking_node = TrackingNode::new(Tracker::new(cfg, Vehicle::of(&robot)), max_speed, robot.max_steer, cfg.state_timeout);
+    let mut tracking_node = TrackingNode::new(Tracker::new(cfg, Vehicle::of(&robot)), max_speed, robot.max_steer, cfg.state_timeout)
+        .guarded(ScanGuard::new(cfg.scan_guard, robot.footprint));
+    let mut map_copy = merlin_mapping::MapCopy::default();
     let mut actions = tracking_node.on_start();
     let mut next = Instant::now();
     while node.running() {
         node.tick();
         next += period;
-        for sub in [&mut maps, &mut updates] {
-            let (g, errors) = sub.latest();
-            errors.iter().for_each(|e| node.report(e));
-            if let Some(g) = g {
-                let _ = grid_tx.send(g);
-            }
+        if let Some(g) = merlin_mapping::follow_map(&mut node, &mut map_copy, &mut maps, &mut updates) {
+            let _ = grid_tx.send(g.clone());
         }
         while let Ok(built) = checkers.try_recv() {
             actions.extend(tracking_node.on_map(built.map(|(_, c)| c)));
@@ -130,6 +131,16 @@ fn run(a: &Args) -> Result<()> {
                 Ok(()) => tracking_node.on_state(s),
                 Err(e) => node.status_always(Level::Warn, BusStatus::BadMessage, &format!("state rejected: {e}")),
             }
+        }
+        // the newest scan, read in place in shared memory
+        let mut rejected = None;
+        let (_, errors) = scans.latest_view(|(info, ranges)| match info.validate() {
+            Ok(()) => tracking_node.on_scan(info, ranges),
+            Err(e) => rejected = Some(format!("scan rejected: {e}")),
+        });
+        errors.iter().for_each(|e| node.report(e));
+        if let Some(why) = rejected {
+            node.status_always(Level::Warn, BusStatus::BadMessage, &why);
         }
         let (mut command, cycle) = tracking_node.on_cycle(now_ns(), period.as_secs_f64());
         actions.extend(cycle);
