@@ -97,7 +97,9 @@ fn the_robot_reaches_the_goal_on_a_real_map() {
 #[test]
 fn an_obstacle_the_map_lacks_is_found_and_driven_around() {
     // the ground truth has a box where the plan on the plain office map drives
-    let (code, v, stderr) = run("replan", &["--world", "config/scenes/office-blocked.json"]);
+    // facing south-east: the box is out of the sensor's view until the robot has turned, so the
+    // first plan is made before it is found (tests/recording.rs says why)
+    let (code, v, stderr) = run("replan", &["--world", "config/scenes/office-blocked.json", "--start", "1.5,2.2,-1.0"]);
     assert_reached("office-blocked", code, &v, &stderr);
     assert!(stderr.contains("cells changed by the range sensor"), "mapping published what the sensor found:\n{stderr}");
     assert!(stderr.contains("collides at"), "planning saw the first trajectory blocked:\n{stderr}");

@@ -138,6 +138,12 @@ fn a_run_is_recorded_drawn_and_replayed_with_a_live_planner_bit_for_bit() {
         "config/scenes/office.json",
         "--world",
         "config/scenes/office-blocked.json",
+        // facing south-east, the box lies outside the sensor's 180 degrees until the robot has
+        // turned on its way: the first plan is made before the box is on the map, so a hold and
+        // a replan follow however slow the machine (facing east, a loaded machine's first search
+        // could end after the box was mapped, and its result was dropped unpublished)
+        "--start",
+        "1.5,2.2,-1.0",
         "--prefix",
         &p,
         "--log-dir",

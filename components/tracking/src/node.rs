@@ -237,15 +237,7 @@ impl TrackingNode {
                 }
                 if replan {
                     self.guard_asks += 1;
-                    let reason = merlin_interfaces::ReplanReason::Blocked;
-                    actions.push(Action::Replan(ReplanRequest {
-                        header: Header::default(),
-                        pose: s.pose,
-                        phi: s.phi,
-                        plan_id: self.plan_id,
-                        reason,
-                        attempt: self.guard_asks,
-                    }));
+                    actions.push(self.replan_request(s, merlin_interfaces::ReplanReason::Blocked, self.guard_asks));
                     let why = format!(
                         "the range scan shows something at ({:.2}, {:.2}) on the way still: replan asked (request {})",
                         o.x, o.y, self.guard_asks
@@ -255,6 +247,11 @@ impl TrackingNode {
                 true
             }
         }
+    }
+
+    /// A request for a new trajectory from state `s` (the process stamps the header).
+    fn replan_request(&self, s: &VehicleState, reason: merlin_interfaces::ReplanReason, attempt: u32) -> Action {
+        Action::Replan(ReplanRequest { header: Header::default(), pose: s.pose, phi: s.phi, plan_id: self.plan_id, reason, attempt })
     }
 
     /// A state (validated by the process).
@@ -292,14 +289,7 @@ impl TrackingNode {
         let e = out.errors;
         if out.replan {
             let (reason, attempt) = self.tracker.replan_request();
-            actions.push(Action::Replan(ReplanRequest {
-                header: Header::default(),
-                pose: s.pose,
-                phi: s.phi,
-                plan_id: self.plan_id,
-                reason,
-                attempt,
-            }));
+            actions.push(self.replan_request(&s, reason, attempt));
             let why =
                 format!("stage 3 at point {}: {}; stopped, replan asked (request {attempt})", out.index, self.tracker.replan_reason());
             actions.push(status(Level::Warn, TrackingStatus::ReplanAsked, why, true));
