@@ -108,6 +108,19 @@ fn an_obstacle_the_map_lacks_is_found_and_driven_around() {
 }
 
 #[test]
+fn a_person_crossing_the_way_is_seen_passed_without_a_touch_and_leaves_nothing_on_the_map() {
+    // a disc walking across the first room's diagonal about 1.3 s ahead of the robot (it starts
+    // when the robot first moves): touching it counts as a collision (with the sensor blind to
+    // it, the robot runs into it and this test fails)
+    let (code, v, stderr) = run("crossing", &["--world", "config/scenes/office-crossing.json"]);
+    let seen: Vec<&str> = stderr.lines().filter(|l| l.contains("range scan: something at") || l.contains("collides at")).collect();
+    println!("crossing: {} replans, ghost cells {}, seen:\n  {}", v["replans"], v["ghost_cells"], seen.join("\n  "));
+    assert_reached("crossing", code, &v, &stderr);
+    assert!(!seen.is_empty(), "the scan guard stopped for it, or the map showed it on the way:\n{stderr}");
+    assert_eq!(v["ghost_cells"], 0, "nothing left on the map where it walked: {v}");
+}
+
+#[test]
 fn in_an_unknown_world_the_robot_maps_its_way_to_the_goal() {
     // the office's bounds only: every wall is found by the range sensor on the way
     let (code, v, stderr) = run("empty-map", &["--empty-map"]);

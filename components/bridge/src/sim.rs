@@ -289,6 +289,11 @@ impl SimVehicle {
     /// field of view, counter-clockwise from −fov/2, infinite where nothing is within range or
     /// the beam dropped out.
     pub fn scan(&mut self, world: &World) -> Vec<f32> {
+        self.scan_among(world, &[])
+    }
+
+    /// [`SimVehicle::scan`] in a world where discs (centre, radius) walk about too.
+    pub fn scan_among(&mut self, world: &World, discs: &[([f64; 2], f64)]) -> Vec<f32> {
         let n = self.cfg.beams.max(1);
         let noise = Normal::new(0.0, self.cfg.range_noise.max(1e-12)).expect("finite sigma");
         (0..n)
@@ -297,7 +302,10 @@ impl SimVehicle {
                     return f32::INFINITY;
                 }
                 let a = self.truth.theta - self.cfg.fov / 2.0 + self.cfg.fov * i as f64 / (n.max(2) - 1) as f64;
-                match cast(world, self.truth.x, self.truth.y, a, self.cfg.range_max) {
+                let (x, y, max) = (self.truth.x, self.truth.y, self.cfg.range_max);
+                let disc = discs.iter().filter_map(|&(c, r)| merlin_world::movers::ray_hits_disc(x, y, a, max, c, r)).reduce(f64::min);
+                let wall = cast(world, x, y, a, max);
+                match wall.into_iter().chain(disc).reduce(f64::min) {
                     Some(r) => (r + noise.sample(&mut self.rng)).max(0.0) as f32,
                     None => f32::INFINITY,
                 }

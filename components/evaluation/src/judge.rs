@@ -6,7 +6,8 @@
 //! the run's own goal. Each recovery behaviour planning ran is counted by name.
 
 use merlin_interfaces::{Goal, PlanningStatus, Status, TrackingStatus, Trajectory, VehicleState};
-use merlin_world::CollisionChecker;
+use merlin_world::movers::{FIRST_MOTION_SPEED, footprint_touches_disc};
+use merlin_world::{CollisionChecker, Mover};
 
 /// What the run comes to so far.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,6 +67,10 @@ pub struct Judge {
     last_truth: Option<VehicleState>,
     /// The newest trajectory is a recovery manoeuvre: the tracker's "reached" is its end.
     manoeuvring: bool,
+    /// The true world's discs that walk about, and the stamp of the first true state in motion
+    /// (their clock starts there, as the simulator's does).
+    movers: Vec<Mover>,
+    first_moved_ns: Option<u64>,
 }
 
 /// The end of a run, judged by the truth.
@@ -84,7 +89,28 @@ pub struct Judgement {
 impl Judge {
     /// A judge against `truth` (the real footprint in the true world).
     pub fn new(truth: CollisionChecker, remote_goal: bool) -> Self {
-        Self { truth, remote_goal, counts: Counts::default(), in_collision: false, last_truth: None, manoeuvring: false }
+        Self {
+            truth,
+            remote_goal,
+            counts: Counts::default(),
+            in_collision: false,
+            last_truth: None,
+            manoeuvring: false,
+            movers: Vec::new(),
+            first_moved_ns: None,
+        }
+    }
+
+    /// The same judge in a world where `movers` walk about: touching one counts as a collision.
+    pub fn with_movers(mut self, movers: Vec<Mover>) -> Self {
+        self.movers = movers;
+        self
+    }
+
+    /// Where the movers are at the true state stamped `stamp_ns`: (centre, radius).
+    pub fn movers_at(&self, stamp_ns: u64) -> Vec<([f64; 2], f64)> {
+        let t = self.first_moved_ns.map_or(0.0, |t0| stamp_ns.saturating_sub(t0) as f64 * 1e-9);
+        self.movers.iter().map(|m| (m.at(t), m.radius)).collect()
     }
 
     /// A status of the graph.
@@ -125,7 +151,13 @@ impl Judge {
 
     /// A true state: `true` when the robot has just come to touch an obstacle.
     pub fn on_truth(&mut self, s: VehicleState) -> bool {
-        let hit = !self.truth.is_valid(s.pose.x, s.pose.y, s.pose.theta);
+        if self.first_moved_ns.is_none() && s.v.abs() > FIRST_MOTION_SPEED {
+            self.first_moved_ns = Some(s.header.stamp_ns);
+        }
+        let (x, y, th) = (s.pose.x, s.pose.y, s.pose.theta);
+        let fp = self.truth.footprint();
+        let hit = !self.truth.is_valid(x, y, th)
+            || self.movers_at(s.header.stamp_ns).iter().any(|&(c, r)| footprint_touches_disc(fp, x, y, th, c, r));
         let new = hit && !self.in_collision;
         if new {
             self.counts.collisions += 1;
@@ -223,6 +255,22 @@ mod tests {
         j.on_truth(at(2.0, 5.0));
         assert!(j.on_truth(at(4.4, 5.0)), "a second contact");
         assert_eq!(j.counts.collisions, 2);
+    }
+
+    #[test]
+    fn a_mover_counts_from_the_robots_first_motion_and_touching_it_is_a_collision() {
+        // a disc walking from (2, 4) to (2, 0) at 1 m/s, 1 s after the robot first moves
+        let walker = Mover { radius: 0.3, speed: 1.0, path: vec![[2.0, 4.0], [2.0, 0.0]], start: 1.0, repeat: false };
+        let mut j = judge(false).with_movers(vec![walker]);
+        let s = 1_000_000_000u64;
+        let truth = |stamp_ns: u64, v: f64| VehicleState { header: Header { stamp_ns, ..Header::default() }, v, ..at(2.0, 2.0) };
+        assert!(!j.on_truth(truth(10 * s, 0.0)), "standing: the disc waits at (2, 4)");
+        assert!(!j.on_truth(truth(20 * s, 0.0)), "still waiting: the clock has not started");
+        assert!(!j.on_truth(truth(30 * s, 0.5)), "the robot moves: the clock starts");
+        assert!(!j.on_truth(truth(31 * s, 0.5)), "1.5 m away");
+        assert!(j.on_truth(truth(32 * s + 6 * s / 10, 0.5)), "at (2, 2.4): 0.4 m from the robot's centre, touching");
+        assert!(!j.on_truth(truth(35 * s, 0.5)), "gone by");
+        assert_eq!(j.counts.collisions, 1);
     }
 
     #[test]

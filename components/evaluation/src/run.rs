@@ -158,6 +158,9 @@ struct Outcome {
     localisation: Option<PoseErrors>,
     /// The map made against the ground truth (`--empty-map`).
     map: Option<MapScore>,
+    /// With movers in the world: occupied cells of the live map at the end that are neither near
+    /// a true obstacle nor near a mover where it stands (what a mover left behind).
+    ghost_cells: Option<usize>,
 }
 
 impl RunArgs {
@@ -188,6 +191,21 @@ fn made_map_score(made: Option<&Grid>, truth: &World) -> Option<MapScore> {
             None
         }
     }
+}
+
+/// Occupied cells of `live` farther than 0.15 m from every obstacle of `truth` and from every
+/// mover (centre, radius) where it stands.
+fn ghost_cells(live: &merlin_world::OccupancyGrid, truth: &World, movers: &[([f64; 2], f64)]) -> usize {
+    const NEAR: f64 = 0.15;
+    (0..live.height)
+        .flat_map(|r| (0..live.width).map(move |c| (c, r)))
+        .filter(|&(c, r)| live.get(c, r) == merlin_world::Cell::Occupied)
+        .filter(|&(c, r)| {
+            let [x, y] = live.cell_center(c, r);
+            let far_from_truth = truth.field.at(x, y).is_some_and(|d| d - truth.field.slack() > NEAR) && !truth.point_blocked(x, y);
+            far_from_truth && movers.iter().all(|&(m, rad)| (x - m[0]).hypot(y - m[1]) > rad + NEAR)
+        })
+        .count()
 }
 
 /// Where `merlin run`'s simulated rover lives.
@@ -355,8 +373,10 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     let (pos_tol, yaw_tol) = (ends.goal.pos_tol, ends.goal.yaw_tol);
     // the nodes get the same robot file; a scene's robot block is the planner's alone
     let robot = merlin_presets::robot(a.problem.robot.as_deref())?;
+    let movers = truth_world.scene.as_ref().map(|s| s.movers.clone()).unwrap_or_default();
+    let follow = a.empty_map || !movers.is_empty();
     let truth_world = Arc::new(truth_world.world);
-    let mut judge = Judge::new(CollisionChecker::new(truth_world.clone(), robot.footprint), a.remote_goal);
+    let mut judge = Judge::new(CollisionChecker::new(truth_world.clone(), robot.footprint), a.remote_goal).with_movers(movers);
 
     let prefix = a.prefix.clone().unwrap_or_else(|| format!("merlin-run-{}", std::process::id()));
     // the simulated rover outlives a killed bridge: a restarted one resumes it from this file
@@ -440,6 +460,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         estop: None,
         localisation: None,
         map: None,
+        ghost_cells: None,
     };
     let mut next_progress = Instant::now() + Duration::from_secs(2);
     let mut moving_since: Option<Instant> = None;
@@ -555,7 +576,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         for p in poses.drain().0 {
             pose_judge.on_pose(&p);
         }
-        if a.empty_map {
+        if follow {
             follow_map(&mut watcher, &mut made, &mut maps, &mut map_updates);
         }
         if let Some(f) = failed {
@@ -596,9 +617,15 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     out.speed_at_end = judge.last_truth().map(|s| s.v.abs());
     out.counts = judge.counts;
     out.localisation = pose_judge.errors();
-    if a.empty_map {
+    if follow {
         follow_map(&mut watcher, &mut made, &mut maps, &mut map_updates);
+    }
+    if a.empty_map {
         out.map = made_map_score(made.get(), &truth_world);
+    }
+    if follow && !judge.movers_at(0).is_empty() {
+        let at_end = judge.last_truth().map_or(Vec::new(), |s| judge.movers_at(s.header.stamp_ns));
+        out.ghost_cells = made.get().and_then(|m| grid_from_message(m).ok()).map(|m| ghost_cells(&m, &truth_world, &at_end));
     }
     // the last fault's measuring ends (its node resumed, its shared memory checked)
     let settle = Instant::now() + Duration::from_secs(5);

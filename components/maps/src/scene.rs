@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use merlin_world::{Bounds, Obstacle, Scene};
+use merlin_world::{Bounds, Mover, Obstacle, Scene};
 use serde::{Deserialize, Serialize};
 
 use crate::MapError;
@@ -164,6 +164,8 @@ struct JsonScene {
     start: ScenePose,
     goal: SceneGoal,
     obstacles: Vec<JsonObstacle>,
+    #[serde(default)]
+    movers: Vec<Mover>,
 }
 
 /// A parsed scene file.
@@ -183,6 +185,8 @@ pub struct SceneFile {
     pub goal: SceneGoal,
     /// The obstacles.
     pub obstacles: Vec<Obstacle>,
+    /// Discs that walk a path (the simulated world only; the map never holds them).
+    pub movers: Vec<Mover>,
 }
 
 impl SceneFile {
@@ -242,8 +246,12 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<SceneFile, MapError> {
         start: raw.start,
         goal: raw.goal,
         obstacles,
+        movers: raw.movers,
     };
     file.scene().validate().map_err(|e| MapError::world(path, e))?;
+    for (i, m) in file.movers.iter().enumerate() {
+        m.validate(&format!("movers[{i}]")).map_err(|e| MapError::world(path, e))?;
+    }
     for (f, v) in [
         ("start.x", file.start.x),
         ("start.y", file.start.y),

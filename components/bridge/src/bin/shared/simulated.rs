@@ -14,6 +14,7 @@ use merlin_bus::{Node, Pub};
 use merlin_interfaces::{Frame, Header, Pose2, Scan, ScanHeader, VehicleState, topics};
 use merlin_maps::{LoadOptions, LoadedMap};
 use merlin_planner::{Robot, State};
+use merlin_world::movers::FIRST_MOTION_SPEED;
 
 /// The options of a simulated rover.
 #[derive(clap::Args, Debug)]
@@ -90,6 +91,8 @@ pub struct Sensors {
     stamps: [Stamper; 4],
     scan_every: u64,
     step: u64,
+    /// The stamp of the first true state in motion: the movers' clock starts there.
+    first_moved_ns: Option<u64>,
 }
 
 impl Sensors {
@@ -104,6 +107,7 @@ impl Sensors {
             stamps: Default::default(),
             scan_every: (0.1 / vehicle.dt()).round().max(1.0) as u64,
             step: 0,
+            first_moved_ns: None,
         })
     }
 
@@ -114,6 +118,9 @@ impl Sensors {
         let v = vehicle.wheel_speed();
         let truth = state_msg(truth_stamp, Frame::Map, vehicle.truth(), v * (1.0 - cfg.slip));
         node.check(self.truth.publish(&truth));
+        if self.first_moved_ns.is_none() && truth.v.abs() > FIRST_MOTION_SPEED {
+            self.first_moved_ns = Some(truth.header.stamp_ns);
+        }
         // every sensor of a step stamped alike: the instant the truth was
         let at = |mut m: VehicleState| {
             m.header.stamp_ns = truth.header.stamp_ns;
@@ -127,7 +134,11 @@ impl Sensors {
             node.check(p.publish(&at(state_msg(state_stamp, Frame::Map, vehicle.localised(), v))));
         }
         if self.step.is_multiple_of(self.scan_every) {
-            let ranges = vehicle.scan(&world.world);
+            // the scene's movers where they are now (their clock starts when the robot first moves)
+            let t = self.first_moved_ns.map_or(0.0, |t0| truth.header.stamp_ns.saturating_sub(t0) as f64 * 1e-9);
+            let movers = world.scene.as_ref().map_or(&[][..], |s| &s.movers[..]);
+            let discs: Vec<([f64; 2], f64)> = movers.iter().map(|m| (m.at(t), m.radius)).collect();
+            let ranges = vehicle.scan_among(&world.world, &discs);
             // stamped as the odometry and the truth of this step: the pose the scan was taken from
             let header = Header { stamp_ns: truth.header.stamp_ns, ..scan_stamp.next(Frame::BaseLink) };
             node.check(self.scan.publish(&Scan { info: scan_header(cfg, header), ranges }));
