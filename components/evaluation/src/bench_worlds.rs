@@ -13,7 +13,7 @@ use serde_json::Value;
 
 use crate::scene::SceneArgs;
 use crate::stats::median;
-use crate::worlds::vary;
+use crate::worlds::{crossing, vary};
 
 /// Options of `merlin bench-worlds`.
 #[derive(Args, Debug)]
@@ -37,6 +37,10 @@ pub struct BenchWorldsArgs {
     /// Give each run up after this long [s].
     #[arg(long, default_value_t = 150.0)]
     pub time_limit: f64,
+    /// Instead of changed furniture, the map itself with a person crossing the way (a scene
+    /// only; `worlds::crossing`): timed ahead of the robot, at a seeded place and speed.
+    #[arg(long)]
+    pub crossing: bool,
 }
 
 /// Runs `merlin bench-worlds`: exit 0 when the robot reached the goal in every world without a
@@ -59,7 +63,7 @@ pub fn run_bench_worlds(a: &BenchWorldsArgs) -> Result<ExitCode> {
     }
     let mut rows = Vec::new();
     for seed in a.seed..a.seed + a.count {
-        let v = vary(&a.map, &ends, seed)?;
+        let v = if a.crossing { crossing(&a.map, &ends, seed)? } else { vary(&a.map, &ends, seed)? };
         let world = v.write(&a.out, &format!("world-{seed}"))?;
         let logs = a.out.join(format!("run-{seed}"));
         let out = Command::new(&merlin)
@@ -77,12 +81,14 @@ pub fn run_bench_worlds(a: &BenchWorldsArgs) -> Result<ExitCode> {
         let text = String::from_utf8_lossy(&out.stdout);
         let outcome: Value =
             serde_json::from_str(text.trim()).map_err(|e| anyhow!("world {seed}: no outcome from merlin run ({e}): {text}"))?;
-        let ok = outcome["reached"] == true && outcome["collisions"] == 0;
+        // with a person crossing: nothing may be left where it walked
+        let ok = outcome["reached"] == true && outcome["collisions"] == 0 && (!a.crossing || outcome["ghost_cells"] == 0);
         println!(
-            "world {seed:3}: {} in {:5.1} s, {} collision(s), recoveries {}, {} | {}",
+            "world {seed:3}: {} in {:5.1} s, {} collision(s), ghost cells {}, recoveries {}, {} | {}",
             if ok { "reached" } else { "FAILED " },
             outcome["time"].as_f64().unwrap_or(f64::NAN),
             outcome["collisions"],
+            outcome["ghost_cells"],
             outcome["recoveries"],
             outcome["reason"].as_str().unwrap_or(""),
             v.changes.join("; ")

@@ -92,6 +92,14 @@ fn robot() -> Robot {
 
 /// A plan in `world` with MERLIN: the way, or why there is none.
 fn plan(world: World, e: &Endpoints, seed: u64) -> Result<Vec<(f64, f64)>> {
+    plan_timed(world, e, seed).map(|(way, _)| way)
+}
+
+/// A way's points and the time of each on the plan's timeline [s].
+type TimedWay = (Vec<(f64, f64)>, Vec<f64>);
+
+/// [`plan`] with the time of each of its points on the plan's timeline.
+fn plan_timed(world: World, e: &Endpoints, seed: u64) -> Result<TimedWay> {
     let r = robot();
     let mut cfg = merlin_presets::planner("default", None)?;
     cfg.time_limit = 600.0;
@@ -103,7 +111,8 @@ fn plan(world: World, e: &Endpoints, seed: u64) -> Result<Vec<(f64, f64)>> {
         goal: Goal { pos_tol: g.pos_tol * 0.5, yaw_tol: g.yaw_tol.map(|t| t * 0.5), ..g },
     };
     let traj = planner.plan(&problem, seed).result.map_err(|f| anyhow!("{f}"))?;
-    Ok(traj.samples(planner.robot(), planner.config().dt).iter().map(|p| (p.x, p.y)).collect())
+    let samples = traj.samples(planner.robot(), planner.config().dt);
+    Ok((samples.iter().map(|p| (p.x, p.y)).collect(), samples.iter().map(|p| p.t).collect()))
 }
 
 fn world_of(path: &Path, w: &VariantWorld) -> Result<World> {
@@ -323,6 +332,106 @@ fn changed_grid(base: &OccupancyGrid, way: &[(f64, f64)], rng: &mut ChaCha8Rng) 
     Ok((g, changes))
 }
 
+/// A place along the way with room for a crossing.
+#[derive(Debug, Clone, Copy)]
+struct Place {
+    /// How far along the way [m].
+    along: f64,
+    /// Its index among the way's points.
+    index: usize,
+    /// The point of the way.
+    at: (f64, f64),
+    /// Where the person starts and ends.
+    from: (f64, f64),
+    to: (f64, f64),
+}
+
+/// The person of a crossing variant [m].
+const PERSON_RADIUS: f64 = 0.25;
+/// How far either side of the way a crossing starts and ends [m].
+const CROSSING_HALF: f64 = 1.2;
+
+/// Crossing variant `seed` of the scene at `path`: the scene itself with a person (a disc of
+/// 0.25 m) walking at 0.3-0.7 m/s across the way planned on it, square to it, from up to 1.2 m on
+/// one side (at least 0.5 m) to 1.2 m on the other, at a point between 1 m along the way and 40 % of it; both ends
+/// and the walk clear of the scene's obstacles, the end at least 0.75 m from every part of the
+/// way. It is timed to reach the way 1-3 s before the robot would on the plan's own timeline
+/// (the movers' clock and the plan's both start at the robot's first motion, and the robot is
+/// never ahead of its plan), so it crosses ahead of the robot instead of walking into its side.
+pub fn crossing(path: &Path, e: &Endpoints, seed: u64) -> Result<Variant> {
+    let VariantWorld::Scene(base) = base_of(path)? else {
+        return Err(anyhow!("{}: crossings are written into scenes (.json) only", path.display()));
+    };
+    let world = world_of(path, &VariantWorld::Scene(base.clone()))?;
+    let (way, times) = plan_timed(world_of(path, &VariantWorld::Scene(base.clone()))?, e, seed)
+        .with_context(|| format!("{}: no plan on the map itself", path.display()))?;
+    let along: Vec<f64> = std::iter::once(0.0)
+        .chain(way.windows(2).scan(0.0, |s, w| {
+            *s += (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1);
+            Some(*s)
+        }))
+        .collect();
+    let total = along.last().copied().unwrap_or(0.0);
+    let clear =
+        |x: f64, y: f64, room: f64| world.field.at(x, y).is_some_and(|d| d - world.field.slack() > room) && !world.point_blocked(x, y);
+    // every place along the way with room for a crossing (every 0.1 m, from either side)
+    let mut places: Vec<Place> = Vec::new();
+    for (i, w) in way.windows(2).enumerate() {
+        let (p, q) = (w[0], w[1]);
+        let len = (q.0 - p.0).hypot(q.1 - p.1);
+        let s = along[i + 1];
+        if len < 1e-9 || s < 1.0f64.min(total * 0.4) || s > total * 0.4 || places.last().is_some_and(|pl| s - pl.along < 0.1) {
+            continue;
+        }
+        let (nx, ny) = (-(q.1 - p.1) / len, (q.0 - p.0) / len);
+        for side in [1.0, -1.0] {
+            let from = (q.0 + side * CROSSING_HALF * nx, q.1 + side * CROSSING_HALF * ny);
+            let to = (q.0 - side * CROSSING_HALF * nx, q.1 - side * CROSSING_HALF * ny);
+            let walk_clear = (0..=30).all(|j| {
+                let f = j as f64 / 30.0;
+                clear(from.0 + f * (to.0 - from.0), from.1 + f * (to.1 - from.1), PERSON_RADIUS + 0.05)
+            });
+            let end_aside = way.iter().all(|w| (w.0 - to.0).hypot(w.1 - to.1) > PERSON_RADIUS + 0.5);
+            if walk_clear && end_aside {
+                places.push(Place { along: s, index: i + 1, at: q, from, to });
+            }
+        }
+    }
+    if places.is_empty() {
+        return Err(anyhow!("{}: no place along the way has room for a crossing", path.display()));
+    }
+    // a place the person can reach in time: it starts walking at or after the robot's first
+    // motion (a crossing the robot would meet sooner is drawn again)
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let drawn = (0..200).find_map(|_| {
+        let pl = places[rng.random_range(0..places.len())];
+        let speed = rng.random_range(0.3..=0.7);
+        let ahead = rng.random_range(1.0..=3.0);
+        // at the way `ahead` seconds before the robot would be; when it could not have walked the
+        // whole 1.2 m by then, it starts nearer (at least 0.5 m off the way) at the first motion
+        let reach = times[pl.index] - ahead;
+        let approach = (reach * speed).min(CROSSING_HALF);
+        (approach >= 0.5).then(|| {
+            let f = approach / CROSSING_HALF;
+            let from = (pl.at.0 + f * (pl.from.0 - pl.at.0), pl.at.1 + f * (pl.from.1 - pl.at.1));
+            (pl, from, speed, ahead, reach - approach / speed)
+        })
+    });
+    let Some((Place { along: s, at: q, to, .. }, from, speed, ahead, start)) = drawn else {
+        return Err(anyhow!("{}: seed {seed}: no place along the way the person reaches ahead of the robot", path.display()));
+    };
+    let mut scene = base.clone();
+    let mover = json!({ "radius": PERSON_RADIUS, "speed": speed, "path": [[from.0, from.1], [to.0, to.1]], "start": start });
+    scene["movers"] = json!([mover]);
+    let change = format!(
+        "a person crosses the way {s:.1} m along it at ({:.2}, {:.2}), {speed:.2} m/s, starting {start:.1} s after the robot first moves ({ahead:.1} s ahead of the plan; {} places had room)",
+        q.0,
+        q.1,
+        places.len()
+    );
+    Ok(Variant { world: VariantWorld::Scene(scene), changes: vec![change] })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -345,6 +454,26 @@ mod tests {
         assert_eq!(n(s), n(&base), "one removed, one added");
         assert_ne!(vary(&p, &e, 4).unwrap().world, a.world, "another seed, another world");
         assert!(plan(world_of(&p, &a.world).unwrap(), &e, 1).is_ok(), "solvable on the true world");
+    }
+
+    #[test]
+    fn a_crossing_is_the_scene_with_a_person_walking_across_the_way_and_reads_back() {
+        let (p, e) = office();
+        let a = crossing(&p, &e, 3).unwrap();
+        assert_eq!(a.world, crossing(&p, &e, 3).unwrap().world, "the same seed, the same crossing");
+        assert_ne!(crossing(&p, &e, 4).unwrap().world, a.world);
+        let VariantWorld::Scene(s) = &a.world else { panic!() };
+        let dir = tempfile::tempdir().unwrap();
+        let file = merlin_maps::scene::parse(&p, serde_json::to_string(s).unwrap().as_bytes()).unwrap();
+        let m = &file.movers[0];
+        assert!((0.3..=0.7).contains(&m.speed) && m.radius == PERSON_RADIUS, "{m:?}");
+        let [a0, a1] = [m.path[0], m.path[1]];
+        let walk = (a1[0] - a0[0]).hypot(a1[1] - a0[1]);
+        assert!((CROSSING_HALF + 0.5 - 1e-9..=2.0 * CROSSING_HALF + 1e-9).contains(&walk), "{walk}");
+        let base: Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        assert_eq!(s["obstacles"], base["obstacles"], "the furniture as on the map");
+        assert!(a.write(dir.path(), "x").is_ok());
+        assert!(crossing(Path::new("config/maps/nav2/smoothers_world.yaml"), &e, 1).is_err(), "scenes only");
     }
 
     #[test]

@@ -201,7 +201,7 @@ impl TrackerConfig {
             e.push(format!("tracking.replan.heading: {} is below correction.heading {}", r.heading, c.heading));
         }
         let g = &self.scan_guard;
-        for (n, v) in [("horizon", g.horizon), ("margin", g.margin), ("clear_for", g.clear_for)] {
+        for (n, v) in [("horizon", g.horizon), ("min_length", g.min_length), ("margin", g.margin), ("clear_for", g.clear_for)] {
             non_negative(&mut e, &format!("scan_guard.{n}"), v);
         }
         positive(&mut e, "scan_guard.replan_after", g.replan_after);

@@ -109,7 +109,8 @@ impl TrackingNode {
     pub fn on_scan(&mut self, info: &merlin_interfaces::ScanHeader, ranges: &[f32]) {
         let (Some(g), Some(s)) = (self.guard.as_mut(), self.state) else { return };
         // what the footprint can meet within the horizon, with room
-        let reach = g.horizon() * self.max_speed + 2.0;
+        let (horizon, min_length) = g.horizon();
+        let reach = (horizon * self.max_speed).max(min_length) + 2.0;
         g.on_scan(s.pose.x, s.pose.y, s.pose.theta, info, ranges, reach);
     }
 
@@ -214,7 +215,8 @@ impl TrackingNode {
         if !matches!(self.tracker.phase(), Phase::Following | Phase::Correcting) {
             return false;
         }
-        match g.check(now_ns, dt, self.tracker.path_ahead(g.horizon())) {
+        let (horizon, min_length) = g.horizon();
+        match g.check(now_ns, dt, self.tracker.path_ahead(horizon, min_length)) {
             Verdict::Clear => false,
             Verdict::Blind => {
                 actions.push(status(
@@ -418,9 +420,15 @@ mod tests {
             }
         }
         assert_eq!(resumed, Some(25), "after 0.5 s clear");
-        // something 1.5 m ahead is beyond the next second: no stop
+        // something 1.5 m ahead is beyond the next second and the least length (1 m): no stop
         n.on_scan(&scan(t), &[1.5; 3]);
         assert!(n.on_cycle(t, 0.02).0.speed > 0.0);
+        // 1.2 m ahead is beyond this slow plan's next second (0.5 m), not beyond its first metre
+        t += 20_000_000;
+        n.on_state(at(t, 0.0, 0.0));
+        n.on_scan(&scan(t), &[1.2; 3]);
+        let (cmd, a) = n.on_cycle(t, 0.02);
+        assert_eq!((cmd.speed, codes(&a)), (0.0, vec![TrackingStatus::ScanBlocked]), "{a:?}");
     }
 
     fn estop(engaged: bool, reason: &str) -> EStop {

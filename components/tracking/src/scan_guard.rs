@@ -17,8 +17,10 @@ use crate::path::wrap;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScanGuardConfig {
-    /// How much of the path ahead is checked [s of plan time] (0: no guard).
+    /// How much of the path ahead is checked [s of plan time] (0: no guard) ...
     pub horizon: f64,
+    /// ... and at least this much of it [m] (a plan still speeding up covers little in a second).
+    pub min_length: f64,
     /// The footprint is grown by this for the check [m].
     pub margin: f64,
     /// Scan points inside the swept footprint that block the way (one is dust).
@@ -149,9 +151,9 @@ impl ScanGuard {
         self.cfg.horizon > 0.0
     }
 
-    /// The horizon [s].
-    pub fn horizon(&self) -> f64 {
-        self.cfg.horizon
+    /// The horizon [s] and the least length checked [m].
+    pub fn horizon(&self) -> (f64, f64) {
+        (self.cfg.horizon, self.cfg.min_length)
     }
 
     /// A scan taken at the robot's pose (x, y, theta) in the map frame, stamped `stamp_ns`;
@@ -245,7 +247,15 @@ mod tests {
 
     #[test]
     fn the_guard_stops_waits_for_the_way_to_clear_asks_for_a_replan_and_is_not_blind_by_default() {
-        let cfg = ScanGuardConfig { horizon: 1.0, margin: 0.02, min_points: 2, clear_for: 0.5, replan_after: 3.0, scan_timeout: 0.5 };
+        let cfg = ScanGuardConfig {
+            horizon: 1.0,
+            min_length: 1.0,
+            margin: 0.02,
+            min_points: 2,
+            clear_for: 0.5,
+            replan_after: 3.0,
+            scan_timeout: 0.5,
+        };
         let mut g = ScanGuard::new(cfg, ROBOT);
         let path = straight();
         const MS: u64 = 1_000_000;

@@ -66,15 +66,21 @@ impl Tracker {
     }
 
     /// The path the robot follows from its place on it (the manoeuvre's while one is driven), as
-    /// far as `horizon` seconds of plan time ahead.
-    pub fn path_ahead(&self, horizon: f64) -> &[TrajectoryPoint] {
+    /// far as `horizon` seconds of plan time ahead and at least `min_length` metres (a plan that
+    /// is still speeding up covers little in its first second).
+    pub fn path_ahead(&self, horizon: f64, min_length: f64) -> &[TrajectoryPoint] {
         let r = self.manoeuvre.as_ref().map_or(&self.main, |(_, r)| r);
         if r.is_empty() {
             return &[];
         }
         let (points, i) = (r.points(), r.index());
         let t0 = points[i].t;
-        let end = points[i..].iter().position(|p| p.t > t0 + horizon).map_or(points.len(), |k| i + k + 1);
+        let mut length = 0.0;
+        let mut end = i + 1;
+        while end < points.len() && (points[end - 1].t <= t0 + horizon || length < min_length) {
+            length += (points[end].x - points[end - 1].x).hypot(points[end].y - points[end - 1].y);
+            end += 1;
+        }
         &points[i..end]
     }
 
