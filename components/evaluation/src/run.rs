@@ -374,7 +374,8 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     // the nodes get the same robot file; a scene's robot block is the planner's alone
     let robot = merlin_presets::robot(a.problem.robot.as_deref())?;
     let movers = truth_world.scene.as_ref().map(|s| s.movers.clone()).unwrap_or_default();
-    let follow = a.empty_map || !movers.is_empty();
+    let has_movers = !movers.is_empty();
+    let follow = a.empty_map || has_movers;
     let truth_world = Arc::new(truth_world.world);
     let mut judge = Judge::new(CollisionChecker::new(truth_world.clone(), robot.footprint), a.remote_goal).with_movers(movers);
 
@@ -623,7 +624,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     if a.empty_map {
         out.map = made_map_score(made.get(), &truth_world);
     }
-    if follow && !judge.movers_at(0).is_empty() {
+    if has_movers {
         let at_end = judge.last_truth().map_or(Vec::new(), |s| judge.movers_at(s.header.stamp_ns));
         out.ghost_cells = made.get().and_then(|m| grid_from_message(m).ok()).map(|m| ghost_cells(&m, &truth_world, &at_end));
     }

@@ -363,8 +363,7 @@ pub fn crossing(path: &Path, e: &Endpoints, seed: u64) -> Result<Variant> {
         return Err(anyhow!("{}: crossings are written into scenes (.json) only", path.display()));
     };
     let world = world_of(path, &VariantWorld::Scene(base.clone()))?;
-    let (way, times) = plan_timed(world_of(path, &VariantWorld::Scene(base.clone()))?, e, seed)
-        .with_context(|| format!("{}: no plan on the map itself", path.display()))?;
+    let (way, times) = plan_timed(world.clone(), e, seed).with_context(|| format!("{}: no plan on the map itself", path.display()))?;
     let along: Vec<f64> = std::iter::once(0.0)
         .chain(way.windows(2).scan(0.0, |s, w| {
             *s += (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1);

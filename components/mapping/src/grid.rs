@@ -25,16 +25,7 @@ fn value(c: Cell) -> i8 {
 
 /// A grid as a bus message with `header`.
 pub fn grid_to_message(g: &OccupancyGrid, header: Header) -> Grid {
-    Grid {
-        info: GridHeader {
-            header,
-            width: g.width as u32,
-            height: g.height as u32,
-            resolution: g.resolution,
-            origin: Pose2 { x: g.origin[0], y: g.origin[1], theta: 0.0 },
-        },
-        cells: g.cells.iter().map(|&c| value(c)).collect(),
-    }
+    region_to_message(g, Region { col: 0, row: 0, width: g.width, height: g.height }, header)
 }
 
 /// The rectangle `region` of `g` as a map update with `header`.

@@ -221,16 +221,11 @@ impl LiveMap {
             return 0;
         };
         let mut cleared = 0;
-        let mut done = Inserted::default();
         for r in r0..=r1 {
             for c in c0..=c1 {
                 let [qx, qy] = self.out.cell_center(c, r);
                 if grown.contains(x, y, theta, qx, qy) {
-                    let k = r * self.out.width + c;
-                    let was = self.out.cells[k];
-                    self.odds[k] = self.cfg.min;
-                    self.refresh(c, r, &mut done);
-                    cleared += usize::from(was == Cell::Occupied && self.out.cells[k] != Cell::Occupied);
+                    cleared += usize::from(self.set(c, r, self.cfg.min));
                 }
             }
         }
@@ -246,16 +241,11 @@ impl LiveMap {
             return 0;
         };
         let mut forgotten = 0;
-        let mut done = Inserted::default();
         for r in r0..=r1 {
             for c in c0..=c1 {
                 let [qx, qy] = self.out.cell_center(c, r);
                 if (qx - x).hypot(qy - y) <= radius {
-                    let k = r * self.out.width + c;
-                    let was = self.out.cells[k];
-                    self.odds[k] = 0.0;
-                    self.refresh(c, r, &mut done);
-                    forgotten += usize::from(was == Cell::Occupied && self.out.cells[k] != Cell::Occupied);
+                    forgotten += usize::from(self.set(c, r, 0.0));
                 }
             }
         }
@@ -264,6 +254,16 @@ impl LiveMap {
 }
 
 impl LiveMap {
+    /// Sets a cell's log-odds to `l` and refreshes its published value: whether it was occupied
+    /// and no longer is.
+    fn set(&mut self, c: usize, r: usize, l: f32) -> bool {
+        let k = r * self.out.width + c;
+        let was = self.out.cells[k];
+        self.odds[k] = l;
+        self.refresh(c, r, &mut Inserted::default());
+        was == Cell::Occupied && self.out.cells[k] != Cell::Occupied
+    }
+
     /// Adds `delta` to a cell's log-odds (clamped) and refreshes its published value.
     fn add(&mut self, c: usize, r: usize, delta: f32, done: &mut Inserted) {
         let k = r * self.out.width + c;

@@ -185,14 +185,15 @@ impl TrackingNode {
         self.estop.is_some()
     }
 
-    /// The runaway check on state `s` after a cycle that commanded `speed`: the e-stop to engage.
-    fn runaway(&mut self, s: &VehicleState, speed: f64, dt: f64) -> Option<Action> {
+    /// The runaway check on state `s` after a cycle that commanded `speed`: the e-stop to engage
+    /// and the status saying why pushed onto `actions`; whether it engaged.
+    fn runaway(&mut self, s: &VehicleState, speed: f64, dt: f64, actions: &mut Vec<Action>) -> bool {
         self.zero_for = if speed == 0.0 { self.zero_for + dt } else { 0.0 };
         let over = s.v.abs() > self.max_speed + OVERSPEED;
         let unbidden = self.zero_for >= STOPPED_FOR && s.v.abs() > CREEP;
         self.runaway_for = if over || unbidden { self.runaway_for + dt } else { 0.0 };
         if self.runaway_for < RUNAWAY_FOR || self.estop.is_some() {
-            return None;
+            return false;
         }
         let why = if over {
             format!("runaway: {:.2} m/s for {:.1} s, faster than {:.2} m/s", s.v, self.runaway_for, self.max_speed + OVERSPEED)
@@ -200,12 +201,14 @@ impl TrackingNode {
             format!("runaway: {:.2} m/s for {:.1} s while told to stop for {:.1} s", s.v, self.runaway_for, self.zero_for)
         };
         self.estop = Some("tracking".into());
-        Some(Action::EStop(EStop {
+        actions.push(status(Level::Error, TrackingStatus::EStopEngaged, why.clone(), true));
+        actions.push(Action::EStop(EStop {
             header: Header::default(),
             engaged: true,
             source: merlin_interfaces::text("tracking"),
             reason: merlin_interfaces::text(&why),
-        }))
+        }));
+        true
     }
 
     /// The scan guard's verdict on this cycle while the robot follows a path: whether it stops
@@ -278,12 +281,7 @@ impl TrackingNode {
         }
         let mut actions = Vec::new();
         if self.guard_stops(&s, now_ns, dt, &mut actions) {
-            if let Some(stop) = self.runaway(&s, 0.0, dt) {
-                if let Action::EStop(e) = &stop {
-                    actions.push(status(Level::Error, TrackingStatus::EStopEngaged, e.reason.to_string(), true));
-                }
-                actions.push(stop);
-            }
+            self.runaway(&s, 0.0, dt, &mut actions);
             return (command(0.0, s.phi), actions);
         }
         let before = self.tracker.phase();
@@ -312,11 +310,7 @@ impl TrackingNode {
         if out.phase == Phase::Following && before != Phase::Following {
             actions.push(status(Level::Ok, TrackingStatus::Following, "following", false));
         }
-        if let Some(stop) = self.runaway(&s, out.speed, dt) {
-            if let Action::EStop(e) = &stop {
-                actions.push(status(Level::Error, TrackingStatus::EStopEngaged, e.reason.to_string(), true));
-            }
-            actions.push(stop);
+        if self.runaway(&s, out.speed, dt, &mut actions) {
             return (command(0.0, s.phi), actions);
         }
         let counts = self.tracker.counts();

@@ -45,13 +45,9 @@ pub fn run(a: &EStopArgs) -> Result<ExitCode> {
             publ.publish(&EStop { header: stamp.next(Frame::BaseLink), ..e })?;
             next_send = Instant::now() + Duration::from_millis(200);
         }
-        // statuses kept from before (the topic's history) say nothing about this one
-        for s in status.drain().0.into_iter().filter(|s| s.header.stamp_ns >= sent_from) {
-            let refused = (a.release && s.is(BridgeStatus::EStopRejected)) || s.is(GatewayStatus::Rejected);
-            if s.is(acked) || refused {
-                println!("{}: {}", s.node, s.reason);
-                return Ok(if refused { ExitCode::from(2) } else { ExitCode::SUCCESS });
-            }
+        let refused = |s: &Status| (a.release && s.is(BridgeStatus::EStopRejected)) || s.is(GatewayStatus::Rejected);
+        if let Some(code) = super::answer(&mut status, sent_from, |s| s.is(acked), refused) {
+            return Ok(code);
         }
         std::thread::sleep(Duration::from_millis(5));
     }

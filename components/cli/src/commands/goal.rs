@@ -54,14 +54,10 @@ pub fn run(a: &GoalArgs) -> Result<ExitCode> {
             publ.publish(&Goal { header: stamp.next(Frame::Map), ..g })?;
             next_send = Instant::now() + Duration::from_millis(500);
         }
-        // statuses kept from before this goal (the topic's history) say nothing about it
-        for s in status.drain().0.into_iter().filter(|s| s.header.stamp_ns >= sent_from) {
-            let accepted = s.is(PlanningStatus::GoalAccepted) || s.is(GatewayStatus::GoalAccepted);
-            let refused = s.is(PlanningStatus::GoalRejected) || s.is(GatewayStatus::Rejected);
-            if accepted || refused {
-                println!("{}: {}", s.node, s.reason);
-                return Ok(if refused { ExitCode::from(2) } else { ExitCode::SUCCESS });
-            }
+        let accepted = |s: &Status| s.is(PlanningStatus::GoalAccepted) || s.is(GatewayStatus::GoalAccepted);
+        let refused = |s: &Status| s.is(PlanningStatus::GoalRejected) || s.is(GatewayStatus::Rejected);
+        if let Some(code) = super::answer(&mut status, sent_from, accepted, refused) {
+            return Ok(code);
         }
         std::thread::sleep(Duration::from_millis(10));
     }

@@ -54,13 +54,9 @@ pub fn run(a: &InitialPoseArgs) -> Result<ExitCode> {
     while t0.elapsed().as_secs_f64() < a.wait && node.running() {
         node.tick();
         node.check(publ.serve());
-        for s in status.drain().0.into_iter().filter(|s| s.header.stamp_ns >= sent_from) {
-            let accepted = s.is(LocalisationStatus::InitialPose);
-            let refused = s.is(LocalisationStatus::WrongFrame) || (s.node == "localisation" && s.is(BusStatus::BadMessage));
-            if accepted || refused {
-                println!("{}: {}", s.node, s.reason);
-                return Ok(if refused { ExitCode::from(2) } else { ExitCode::SUCCESS });
-            }
+        let refused = |s: &Status| s.is(LocalisationStatus::WrongFrame) || (s.node == "localisation" && s.is(BusStatus::BadMessage));
+        if let Some(code) = super::answer(&mut status, sent_from, |s| s.is(LocalisationStatus::InitialPose), refused) {
+            return Ok(code);
         }
         std::thread::sleep(Duration::from_millis(10));
     }
