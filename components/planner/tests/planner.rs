@@ -398,7 +398,10 @@ fn every_preset_obeys_the_vehicle_model_forward_and_reverse() {
         for reverse in [false, true] {
             let mut cfg = preset(preset_name);
             cfg.control_space = space;
-            cfg.time_limit = 30.0;
+            // budgets in iterations, not seconds: a seeded search ends where it ends on any
+            // machine (the paper's Rcr without reverse needs 75,527 on the office, 30-32 s here)
+            cfg.time_limit = 600.0;
+            cfg.max_iterations = 150_000;
             // RRT* on the urban scene, which it solves within a few thousand iterations
             let scene = if cfg.star.is_some() { "urban" } else { "office" };
             if cfg.star.is_some() {
