@@ -567,7 +567,7 @@ fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
         .replace("prefix = \"merlin\"", &format!("prefix = \"{p}\""))
         .replace(
             "args = [\"--zenoh-config\", \"config/zenoh/robot.json5\"]",
-            &format!("args = [\"--zenoh-listen\", \"tcp/127.0.0.1:{port}\"]"),
+            &format!("args = [\"--zenoh-listen\", \"tcp/127.0.0.1:{port}\", \"--plain-tcp-on-loopback\"]"),
         );
     let graph_path = dir.path().join("graph.toml");
     std::fs::write(&graph_path, graph).unwrap();
@@ -930,7 +930,7 @@ fn shm_of(pid: u32) -> Vec<(String, u32, u32)> {
 }
 
 #[test]
-fn the_local_bus_is_private_to_the_user_that_runs_the_graph() {
+fn the_local_bus_is_private_to_the_user_that_runs_the_graph_and_only_the_judge_reads_the_truth() {
     let p = prefix("private");
     let logs = tempfile::tempdir().unwrap();
     let _robot = Guard(Some(
@@ -962,6 +962,17 @@ fn the_local_bus_is_private_to_the_user_that_runs_the_graph() {
     }
     println!("local bus: {checked} shared-memory segments of {} nodes, every one owner-only", pids.len());
     assert!(checked >= 8, "{checked}");
+    // the simulator's truth is for judging: no node of the graph subscribes to it, only merlin
+    // run's judge (iceoryx2's record of the service's subscriber ports, by node name)
+    let topic = common::bin("merlin-bus", "merlin-topic");
+    let readers = |t: &str| -> Vec<String> {
+        let out = Command::new(&topic).args(["--prefix", &p, "readers", t]).output().unwrap();
+        assert!(out.status.success(), "readers {t}: {}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).lines().map(str::to_string).collect()
+    };
+    assert_eq!(readers("truth"), ["run"], "only the judge reads the truth");
+    let state = readers("state");
+    assert!(["planning", "tracking"].iter().all(|n| state.iter().any(|r| r == n)), "the readers are seen: {state:?}");
     // the supervisor killed outright (no stop of its own): its nodes follow it (parent-death signal)
     let mut robot = _robot;
     let mut run = robot.take();

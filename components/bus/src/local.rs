@@ -96,6 +96,32 @@ impl LocalBus {
             .map_err(|e| err(topic, "open service", e))
     }
 
+    /// The names of the bus nodes subscribed to fixed-size topic `topic` now, sorted: who reads
+    /// it, from iceoryx2's own record of the service's ports (a node that subscribes is listed
+    /// whatever it does with the messages).
+    pub fn subscriber_nodes<T: ZeroCopySend + Debug + Copy + 'static>(&self, topic: &Topic) -> Result<Vec<String>, BusError> {
+        use iceoryx2::node::NodeView as _;
+        use iceoryx2::service::port_factory::PortFactory as _;
+        let service = self.fixed_service::<T>(topic)?;
+        let mut ids = Vec::new();
+        service.dynamic_config().list_subscribers(|d| {
+            ids.push(d.node_id);
+            CallbackProgression::Continue
+        });
+        let mut names = Vec::new();
+        Node::<ipc::Service>::list(Config::global_config(), |state| {
+            if let NodeState::<ipc::Service>::Alive(view) = state
+                && ids.contains(view.id())
+            {
+                names.push(view.details().as_ref().map_or_else(|| "(unnamed)".to_string(), |d| d.name().as_str().to_string()));
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| err(topic, "list nodes", e))?;
+        names.sort();
+        Ok(names)
+    }
+
     /// A publisher of fixed-size messages `T` on `topic`.
     pub fn publisher<T: ZeroCopySend + Debug + Copy + 'static>(&self, topic: &Topic) -> Result<Publisher<T>, BusError> {
         let inner = self.fixed_service::<T>(topic)?.publisher_builder().create().map_err(|e| err(topic, "create publisher", e))?;

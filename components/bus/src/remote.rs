@@ -5,6 +5,11 @@
 //! `config/zenoh/*.json5` file and the options. Topics whose QoS keeps history (the map, the
 //! trajectory, the status) also answer queries with their last value, so a subscriber that joins
 //! late asks for it and gets it, as on the local bus.
+//!
+//! Receiving never blocks the session: a best-effort topic's subscriber keeps its newest messages
+//! in a ring (the oldest dropped, as the header's sequence numbers tell), a reliable one's queue is
+//! Zenoh's FIFO. Listening and connecting are strict ([`check_endpoints`]): TLS with mutual
+//! authentication (and, listening, access rules), or plain TCP on loopback when asked for.
 
 use std::marker::PhantomData;
 use std::path::PathBuf;
@@ -14,7 +19,7 @@ use std::time::Duration;
 
 use merlin_interfaces::{Priority, Reliability, Topic};
 use zenoh::Wait;
-use zenoh::handlers::FifoChannelHandler;
+use zenoh::handlers::{FifoChannelHandler, RingChannel, RingChannelHandler};
 use zenoh::qos::CongestionControl;
 use zenoh::query::Reply;
 use zenoh::sample::{Locality, Sample};
@@ -65,6 +70,61 @@ impl ZenohOptions {
         }
         Ok(c)
     }
+}
+
+/// Whether `endpoint` (`tcp/HOST:PORT`) is on loopback (127.0.0.0/8, ::1, localhost).
+pub fn on_loopback(endpoint: &str) -> bool {
+    let address = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
+    let host = address.rsplit_once(':').map_or(address, |(h, _)| h).trim_matches(['[', ']']);
+    host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
+/// The value of `key` in `config` (`null` where it has none).
+fn config_field(config: &zenoh::Config, key: &str) -> serde_json::Value {
+    config.get_json(key).ok().and_then(|j| serde_json::from_str(&j).ok()).unwrap_or_default()
+}
+
+/// The endpoints `config` lists under `key` (`listen/endpoints`, `connect/endpoints`) for its
+/// mode: Zenoh keeps either one list or one per mode (its defaults: a router and a peer listen on
+/// every interface).
+pub fn endpoints(config: &zenoh::Config, key: &str) -> Vec<String> {
+    let field = |key: &str| config_field(config, key);
+    let mode = field("mode").as_str().unwrap_or("peer").to_string();
+    let list = match field(key) {
+        serde_json::Value::Object(per_mode) => per_mode.get(&mode).cloned().unwrap_or_default(),
+        v => v,
+    };
+    serde_json::from_value(list).unwrap_or_default()
+}
+
+/// Checks the endpoints of `config` (read from `file`, or the options): every `tls/` one with
+/// mutual authentication, and a listening one with access control on; a plain `tcp/` one only on
+/// loopback and only with `plain_tcp_on_loopback`. The error names the file and the field.
+pub fn check_endpoints(config: &zenoh::Config, file: &str, plain_tcp_on_loopback: bool) -> Result<(), BusError> {
+    let field = |key: &str| config_field(config, key);
+    let bad =
+        |field: &str, detail: String| Err(BusError { topic: file.to_string(), what: "config field", detail: format!("{field}: {detail}") });
+    for (list, listens) in [("listen/endpoints", true), ("connect/endpoints", false)] {
+        for e in endpoints(config, list) {
+            if e.starts_with("tls/") {
+                if field("transport/link/tls/enable_mtls") != serde_json::Value::Bool(true) {
+                    return bad(
+                        "transport/link/tls/enable_mtls",
+                        "must be true (both sides show a certificate of the fleet's authority)".into(),
+                    );
+                }
+                if listens && field("access_control/enabled") != serde_json::Value::Bool(true) {
+                    return bad(
+                        "access_control/enabled",
+                        "must be true where a session listens (deny by default, rights by certificate)".into(),
+                    );
+                }
+            } else if !(plain_tcp_on_loopback && e.starts_with("tcp/") && on_loopback(&e)) {
+                return bad(list, format!("{e:?} is not TLS (plain TCP only on loopback, with --plain-tcp-on-loopback)"));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// One process's Zenoh session.
@@ -166,20 +226,31 @@ impl ZenohBus {
         Ok(ZenohPublisher { inner, last, _queryable: queryable, key: key.to_string(), _m: PhantomData })
     }
 
-    /// A subscriber of `M` on `topic`'s key for this robot.
+    /// A subscriber of `M` on `topic`'s key for this robot (of a best-effort topic: keeping the
+    /// newest `topic.qos.buffer` messages).
     pub fn subscriber<M: Message>(&self, topic: &Topic) -> Result<ZenohSubscriber<M>, BusError> {
-        self.subscriber_on(&topic.zenoh_key(&self.robot_id), topic.qos.history > 0)
+        self.subscriber_for(&topic.zenoh_key(&self.robot_id), topic)
     }
 
-    /// A subscriber of `M` on key expression `key` (wildcards allowed: `merlin/*/state`); with
+    /// A subscriber of `M` on key expression `key` (wildcards allowed: `merlin/*/state`) with
+    /// `topic`'s QoS: history asked for if it keeps one, the newest kept if it is best effort.
+    pub fn subscriber_for<M: Message>(&self, key: &str, topic: &Topic) -> Result<ZenohSubscriber<M>, BusError> {
+        let keep = (topic.qos.reliability == Reliability::BestEffort).then_some(topic.qos.buffer.max(1));
+        self.declare(key, topic.qos.history > 0, keep)
+    }
+
+    /// A subscriber of `M` on key expression `key`, every message queued (reliable); with
     /// `history` it first asks publishers for their last value.
     pub fn subscriber_on<M: Message>(&self, key: &str, history: bool) -> Result<ZenohSubscriber<M>, BusError> {
-        let inner = self
-            .session
-            .declare_subscriber(key.to_string())
-            .allowed_origin(self.locality())
-            .wait()
-            .map_err(|e| err_key(key, "declare subscriber", e))?;
+        self.declare(key, history, None)
+    }
+
+    fn declare<M: Message>(&self, key: &str, history: bool, keep_newest: Option<usize>) -> Result<ZenohSubscriber<M>, BusError> {
+        let builder = self.session.declare_subscriber(key.to_string()).allowed_origin(self.locality());
+        let inner = match keep_newest {
+            Some(n) => Inbox::Newest(builder.with(RingChannel::new(n)).wait().map_err(|e| err_key(key, "declare subscriber", e))?),
+            None => Inbox::Every(builder.wait().map_err(|e| err_key(key, "declare subscriber", e))?),
+        };
         let replies = if history {
             Some(self.session.get(key.to_string()).timeout(Duration::from_secs(5)).wait().map_err(|e| err_key(key, "query history", e))?)
         } else {
@@ -215,9 +286,24 @@ impl<M: Message> ZenohPublisher<M> {
     }
 }
 
+/// A subscriber's queue: every message (reliable), or the newest few (best effort).
+enum Inbox {
+    Every(zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>),
+    Newest(zenoh::pubsub::Subscriber<RingChannelHandler<Sample>>),
+}
+
+impl Inbox {
+    fn try_recv(&self) -> zenoh::Result<Option<Sample>> {
+        match self {
+            Inbox::Every(s) => s.try_recv(),
+            Inbox::Newest(s) => s.try_recv(),
+        }
+    }
+}
+
 /// Receives `M` on one key expression.
 pub struct ZenohSubscriber<M> {
-    inner: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+    inner: Inbox,
     replies: Option<FifoChannelHandler<Reply>>,
     key: String,
     _m: PhantomData<M>,
@@ -253,5 +339,76 @@ impl<M: Message> ZenohSubscriber<M> {
     /// The next message, if one waits.
     pub fn receive(&mut self) -> Result<Option<M>, BusError> {
         Ok(self.receive_keyed()?.map(|(_, m)| m))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use merlin_interfaces::{Header, Pose2, VehicleState, topics};
+
+    fn pair() -> (ZenohBus, ZenohBus) {
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let a = ZenohBus::open("r1", &ZenohOptions { mode: Some("peer".into()), listen: vec![endpoint.clone()], ..Default::default() })
+            .unwrap();
+        let b = ZenohBus::open("r1", &ZenohOptions { mode: Some("client".into()), connect: vec![endpoint], ..Default::default() }).unwrap();
+        (a, b)
+    }
+
+    fn state(seq: u64) -> VehicleState {
+        VehicleState { header: Header { seq, ..Default::default() }, pose: Pose2::default(), v: 0.0, phi: 0.0 }
+    }
+
+    /// Receives until nothing more comes for 0.5 s.
+    fn drain(sub: &mut ZenohSubscriber<VehicleState>) -> Vec<u64> {
+        let (mut seqs, mut quiet) = (Vec::new(), std::time::Instant::now());
+        while quiet.elapsed() < Duration::from_millis(500) {
+            match sub.receive().unwrap() {
+                Some(s) => {
+                    seqs.push(s.header.seq);
+                    quiet = std::time::Instant::now();
+                }
+                None => std::thread::sleep(Duration::from_millis(1)),
+            }
+        }
+        seqs
+    }
+
+    #[test]
+    fn a_best_effort_subscriber_keeps_the_newest_without_holding_the_session() {
+        let (publisher, subscriber) = pair();
+        let key = topics::STATE.zenoh_key("r1");
+        let mut newest: ZenohSubscriber<VehicleState> = subscriber.subscriber_for(&key, &topics::STATE).unwrap();
+        // reliable on the way (blocking, not dropping): only the subscriber's queue decides
+        let publ = publisher.publisher_on::<VehicleState>(&key, &topics::STATUS).unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+        // nobody reads while 1,000 states arrive (a consumer slower than the topic)
+        for seq in 1..=1000 {
+            publ.publish(&state(seq)).unwrap();
+        }
+        std::thread::sleep(Duration::from_secs(1));
+        let kept = drain(&mut newest);
+        let buffer = topics::STATE.qos.buffer;
+        assert!(!kept.is_empty() && kept.len() <= buffer, "the ring keeps at most {buffer}: {}", kept.len());
+        assert_eq!(kept.last(), Some(&1000), "the newest is kept, the oldest dropped (a blocking queue stops at {buffer})");
+    }
+
+    #[test]
+    fn a_reliable_subscriber_gets_every_message_in_order() {
+        let (publisher, subscriber) = pair();
+        let key = topics::STATUS.zenoh_key("r1");
+        let mut every: ZenohSubscriber<VehicleState> = subscriber.subscriber_for(&key, &topics::STATUS).unwrap();
+        let publ = publisher.publisher_on::<VehicleState>(&key, &topics::STATUS).unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+        let sender = std::thread::spawn(move || {
+            for seq in 1..=1000 {
+                publ.publish(&state(seq)).unwrap();
+            }
+            publ
+        });
+        let got = drain(&mut every);
+        drop(sender.join().unwrap());
+        assert_eq!(got, (1..=1000).collect::<Vec<_>>(), "reliable: every message, in order");
     }
 }

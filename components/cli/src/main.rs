@@ -5,11 +5,14 @@
 //! - `merlin tune`: a genetic algorithm over the planner's parameters; writes the tuned preset.
 //! - `merlin bench-bus`: transport latency against the raw libraries; tracking-loop timing.
 //! - `merlin bench-load`: a minute under load with recorder and viewer: loss, peak memory, jitter.
+//! - `merlin bench-fleet`: N robots through one router: latency, router CPU, bytes, jitter with the monitor stalled.
 //! - `merlin bench-link`: tracking-loop jitter with the Zenoh link fine, stalled, gone and back.
 //! - `merlin run`: the whole process graph with the simulated rover; exits 0 at the goal
 //!   (`--kill NODE@T`, `--hang NODE@T`: fault injection, measured in the outcome).
 //! - `merlin launch GRAPH`: start and supervise a graph from a file.
 //! - `merlin certs`: test certificates and Zenoh configurations for TLS with access control.
+//! - `merlin fleet --robots N`: a router, N simulated robots and a monitor; exits 0 when all reached.
+//! - `merlin router`: a fleet's Zenoh router (TLS, mutual authentication, access rules).
 //! - `merlin goal X,Y,THETA`: send a goal to a running graph, locally or over Zenoh.
 //! - `merlin estop --reason TEXT [--release]`: engage or release the e-stop, locally or over Zenoh.
 //! - `merlin record FILE`: every bus message to MCAP; `merlin replay FILE`: back onto the bus.
@@ -27,8 +30,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use commands::{estop, goal, initial_pose, launch, plan, recording, run};
-use merlin_evaluation::{bench, bench_bus, bench_link, bench_load, bench_loc, bench_track, bench_worlds, tune};
-use merlin_launch::certs;
+use merlin_evaluation::{bench, bench_bus, bench_fleet, bench_link, bench_load, bench_loc, bench_track, bench_worlds, fleet, tune};
+use merlin_launch::{certs, router};
 
 /// merlin: kinodynamic RRT planning for car-like robots (Hess, Kempf, Schilling 2013) and the
 /// navigation stack around it.
@@ -57,10 +60,16 @@ enum Command {
     BenchBus(bench_bus::BenchBusArgs),
     /// A minute of the graph at high rates with the recorder and viewer attached: messages lost, peak memory, jitter.
     BenchLoad(bench_load::BenchLoadArgs),
+    /// A fleet through one router: state latency, router CPU, bytes per robot, jitter with the monitor stalled.
+    BenchFleet(bench_fleet::BenchFleetArgs),
     /// The tracking loop's jitter while the Zenoh link to a laptop is fine, stalled, gone and back.
     BenchLink(bench_link::BenchLinkArgs),
     /// Make a test certificate authority, certificates and Zenoh TLS configurations (robot, operator, monitor).
     Certs(certs::CertsArgs),
+    /// A fleet on this machine: a router, N simulated robots, a monitor; each robot sent its goal.
+    Fleet(fleet::FleetArgs),
+    /// A fleet's Zenoh router: every robot's gateway and every laptop connects to it.
+    Router(router::RouterArgs),
     /// Run the whole graph with the simulated rover and drive to the goal.
     Run(Box<run::RunCommand>),
     /// Start and supervise a process graph from a file.
@@ -98,8 +107,11 @@ fn main() -> ExitCode {
         Command::BenchWorlds(a) => bench_worlds::run_bench_worlds(&a),
         Command::BenchBus(a) => bench_bus::run_bench_bus(&a),
         Command::BenchLoad(a) => bench_load::run_bench_load(&a),
+        Command::BenchFleet(a) => bench_fleet::run_bench_fleet(&a),
         Command::BenchLink(a) => bench_link::run_bench_link(&a),
         Command::Certs(a) => certs::run_certs(&a),
+        Command::Fleet(a) => fleet::run_fleet(&a),
+        Command::Router(a) => router::run_router(&a),
         Command::Run(a) => run::run(&a),
         Command::Launch(a) => launch::run(&a),
         Command::Goal(a) => goal::run(&a),

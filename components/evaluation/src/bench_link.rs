@@ -62,7 +62,8 @@ fn laptop(endpoint: &str) -> Result<(Child, mpsc::Receiver<Instant>)> {
     Ok((child, rx))
 }
 
-fn signal(child: &Child, sig: libc::c_int) -> Result<()> {
+/// Sends signal `sig` to `child`.
+pub(crate) fn signal(child: &Child, sig: libc::c_int) -> Result<()> {
     // SAFETY: kill(2) on a child this process started and has not reaped.
     if unsafe { libc::kill(child.id() as libc::pid_t, sig) } != 0 {
         return Err(anyhow!("kill({}, {sig}): {}", child.id(), std::io::Error::last_os_error()));
@@ -84,7 +85,8 @@ pub fn run_bench_link(a: &BenchLinkArgs) -> Result<ExitCode> {
     let mut graph = office_graph(&dir, &prefix)?;
     // the shipped gateway, connecting to the laptop
     let mut gateway = Graph::shipped()?.node_mut("gateway")?.clone();
-    gateway.args = vec!["--zenoh-connect".into(), endpoint.clone()];
+    gateway.args =
+        vec!["--zenoh-connect".into(), endpoint.clone(), "--zenoh-mode".into(), "client".into(), "--plain-tcp-on-loopback".into()];
     gateway.restart = Restart::Never;
     graph.nodes.push(gateway);
     let mut live = Live::start(graph, &dir, "bench-link")?;

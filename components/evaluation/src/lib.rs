@@ -17,6 +17,7 @@
 
 pub mod bench;
 pub mod bench_bus;
+pub mod bench_fleet;
 pub mod bench_link;
 pub mod bench_load;
 pub mod bench_loc;
@@ -25,6 +26,7 @@ pub mod bench_worlds;
 pub mod clock;
 pub mod closed_loop;
 pub mod estop_drill;
+pub mod fleet;
 pub mod judge;
 pub mod live;
 pub mod map_judge;

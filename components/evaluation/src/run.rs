@@ -331,6 +331,17 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
         if let Some(c) = &a.gateway_zenoh_config {
             gateway.set("--zenoh-config", path_arg(c));
         }
+        // connecting only (to a router, or a laptop that listens): a client, which never meshes
+        // with other robots around the router
+        if a.zenoh_listen.is_empty() && a.gateway_zenoh_config.is_none() {
+            gateway.set("--zenoh-mode", "client");
+        }
+        // merlin run is development on one machine: plain TCP where it is loopback (the gateway
+        // refuses it anywhere else)
+        let plain = a.zenoh_listen.iter().chain(&a.zenoh_connect).any(|e| e.starts_with("tcp/"));
+        if plain && a.zenoh_listen.iter().chain(&a.zenoh_connect).all(|e| !e.starts_with("tcp/") || merlin_bus::remote::on_loopback(e)) {
+            gateway.switch("--plain-tcp-on-loopback");
+        }
     }
     if a.planning_over_zenoh {
         let endpoint = a.zenoh_listen.first().ok_or_else(|| anyhow!("--planning-over-zenoh needs --zenoh-listen ENDPOINT"))?;

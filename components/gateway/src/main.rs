@@ -5,6 +5,12 @@
 //! engages is passed on even when malformed (the bridge stops on it and says what was wrong). It is a process of its own, so the local control loop never
 //! waits on the network: a slow or absent remote side only ever slows the gateway.
 //!
+//! The network's share: the ground truth is never forwarded unless asked for (`--forward`),
+//! best-effort topics go out at most at their `--max-rate` (scans at 2 Hz, the state at 20 Hz by
+//! default; the map goes once and then as changed rectangles, as mapping publishes it), and every
+//! endpoint is TLS with mutual authentication (listening: with access rules) or plain TCP on
+//! loopback with `--plain-tcp-on-loopback` (`merlin_bus::remote::check_endpoints`).
+//!
 //! Status codes: `merlin_interfaces::GatewayStatus`.
 
 use std::path::PathBuf;
@@ -28,7 +34,7 @@ struct Args {
     #[command(flatten)]
     node: NodeArgs,
     /// Local topics forwarded to Zenoh, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "state,truth,trajectory,status,heartbeat,map,map_update,scan,estop")]
+    #[arg(long, value_delimiter = ',', default_value = "state,trajectory,status,heartbeat,map,map_update,scan,estop")]
     forward: Vec<String>,
     /// Topics taken from Zenoh into the local bus, comma-separated: for nodes that run on
     /// another machine (e.g. `trajectory,status,heartbeat` for a planner on a laptop). The gateway
@@ -38,6 +44,14 @@ struct Args {
     /// Accept drive commands from `merlin/<robot>/teleop` (off: nobody on the network can steer).
     #[arg(long)]
     allow_teleop: bool,
+    /// The most a best-effort topic is forwarded per second, TOPIC=HZ, comma-separated (a topic
+    /// not named goes at its own rate; reliable topics always do); `none`: no cap at all.
+    #[arg(long, value_delimiter = ',', default_value = "scan=2,state=20")]
+    max_rate: Vec<String>,
+    /// Allow plain-TCP endpoints on loopback (development on one machine); anything else must
+    /// be TLS with mutual authentication.
+    #[arg(long)]
+    plain_tcp_on_loopback: bool,
     /// Robot file (TOML with a [robot] table), for the teleop limits; default MERLIN.
     #[arg(long)]
     robot: Option<PathBuf>,
@@ -86,12 +100,12 @@ fn importer<M: Message>(local: &Bus, zenoh: &ZenohBus, t: &Topic) -> Result<Box<
     Ok(Box::new(Importer::<M> { from: zenoh.subscriber(t)?, to: local.publisher(t)? }))
 }
 
-/// A mover of topic `t` in either direction, by its payload type.
-fn mover(local: &Bus, zenoh: &ZenohBus, t: &Topic, import: bool) -> Result<Box<dyn Forward>> {
+/// A mover of topic `t` in either direction, by its payload type (forwarding at most once per `period_ns`).
+fn mover(local: &Bus, zenoh: &ZenohBus, t: &Topic, import: bool, period_ns: u64) -> Result<Box<dyn Forward>> {
     macro_rules! by_type {
         ($($name:literal => $ty:ty),*) => {
             match t.payload {
-                $($name => if import { importer::<$ty>(local, zenoh, t) } else { forwarder::<$ty>(local, zenoh, t) },)*
+                $($name => if import { importer::<$ty>(local, zenoh, t) } else { forwarder::<$ty>(local, zenoh, t, period_ns) },)*
                 other => Err(anyhow!("topic {} carries {other}, which the gateway cannot move", t.name)),
             }
         };
@@ -103,14 +117,22 @@ fn mover(local: &Bus, zenoh: &ZenohBus, t: &Topic, import: bool) -> Result<Box<d
 struct Forwarder<M: Message> {
     from: Sub<M>,
     to: ZenohPublisher<M>,
+    /// At most one message per this many ns (0: every message).
+    period_ns: u64,
+    last_ns: u64,
 }
 
 impl<M: Message> Forward for Forwarder<M> {
     /// Each message encoded where it lies (a view of the shared memory): not copied out first.
     fn pump(&mut self) -> (usize, Vec<BusError>) {
         let (mut n, mut failed) = (0, Vec::new());
-        let to = &self.to;
+        let (to, period, last) = (&self.to, self.period_ns, &mut self.last_ns);
         let mut errors = self.from.drain_view(|v| {
+            let now = merlin_bus::node::now_ns();
+            if period > 0 && now.saturating_sub(*last) < period {
+                return;
+            }
+            *last = now;
             n += 1;
             if let Err(e) = to.publish_encoded(M::encode_view(v)) {
                 failed.push(e);
@@ -121,14 +143,40 @@ impl<M: Message> Forward for Forwarder<M> {
     }
 }
 
-fn forwarder<M: Message>(local: &Bus, zenoh: &ZenohBus, t: &Topic) -> Result<Box<dyn Forward>> {
-    Ok(Box::new(Forwarder::<M> { from: local.subscriber(t)?, to: zenoh.publisher(t)? }))
+fn forwarder<M: Message>(local: &Bus, zenoh: &ZenohBus, t: &Topic, period_ns: u64) -> Result<Box<dyn Forward>> {
+    Ok(Box::new(Forwarder::<M> { from: local.subscriber(t)?, to: zenoh.publisher(t)?, period_ns, last_ns: 0 }))
+}
+
+/// The forwarding period [ns] of each topic `--max-rate` names; a reliable topic, an unknown one
+/// or a rate that is not a positive number is an error naming it.
+fn periods(rates: &[String]) -> Result<Vec<(&'static str, u64)>> {
+    if rates == ["none"] {
+        return Ok(Vec::new());
+    }
+    rates
+        .iter()
+        .map(|r| {
+            let (name, hz) = r.split_once('=').ok_or_else(|| anyhow!("--max-rate: {r:?} is not TOPIC=HZ"))?;
+            let t = topics::by_name(name).ok_or_else(|| anyhow!("--max-rate: unknown topic {name:?}"))?;
+            if t.qos.reliability == merlin_interfaces::Reliability::Reliable {
+                return Err(anyhow!("--max-rate: {name} is reliable: every message of it is forwarded"));
+            }
+            match hz.parse::<f64>() {
+                Ok(hz) if hz.is_finite() && hz > 0.0 => Ok((t.name, (1e9 / hz) as u64)),
+                _ => Err(anyhow!("--max-rate: {name}: {hz:?} is not a positive rate [Hz]")),
+            }
+        })
+        .collect()
 }
 
 fn run(a: &Args) -> Result<()> {
     let robot = merlin_presets::robot(a.robot.as_deref())?;
     let local = Bus::Local(LocalBus::new(&a.node.prefix, &a.node.robot_id, "gateway-forward")?);
-    let zenoh = ZenohBus::open(&a.node.robot_id, &a.node.zenoh_options())?.remote_only();
+    let periods = periods(&a.max_rate)?;
+    let options = a.node.zenoh_options();
+    let file = a.node.zenoh_config.as_ref().map_or("the gateway's options".to_string(), |p| p.display().to_string());
+    merlin_bus::remote::check_endpoints(&options.to_config()?, &file, a.plain_tcp_on_loopback)?;
+    let zenoh = ZenohBus::open(&a.node.robot_id, &options)?.remote_only();
     let local_args = NodeArgs { transport: "local".into(), ..a.node.clone() };
     let mut node = Node::start("gateway", &local_args)?;
     let mut movers: Vec<Box<dyn Forward>> = Vec::new();
@@ -141,7 +189,8 @@ fn run(a: &Args) -> Result<()> {
                     "--import: {name} comes in only through the gateway's own checks (goals and e-stops always, teleop with --allow-teleop)"
                 ));
             }
-            movers.push(mover(&local, &zenoh, t, import).map_err(|e| anyhow!("{flag}: {e}"))?);
+            let period = periods.iter().find(|(n, _)| *n == t.name).map_or(0, |p| p.1);
+            movers.push(mover(&local, &zenoh, t, import, period).map_err(|e| anyhow!("{flag}: {e}"))?);
         }
     }
     let mut remote_goals: ZenohSubscriber<Goal> = zenoh.subscriber_on(&topics::GOAL.zenoh_key(&a.node.robot_id), false)?;

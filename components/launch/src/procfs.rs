@@ -1,6 +1,7 @@
 //! What /proc says: the files under /dev/shm a process maps, those left behind by processes that
-//! died (mapped by no living process), and whether a process still runs. Fault injection checks a killed
-//! node's files with these, and so do the integration tests.
+//! died (mapped by no living process), whether a process still runs, and the CPU time it used.
+//! Fault injection checks a killed node's files with these, and so do the integration tests;
+//! `merlin bench-fleet` reads the router's CPU time.
 
 use std::path::PathBuf;
 
@@ -39,9 +40,31 @@ pub fn running(pid: u32) -> bool {
     }
 }
 
+/// The CPU time process `pid` has used, user and system [s] (from /proc/PID/stat), if it runs.
+pub fn cpu_seconds(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // after the command's closing parenthesis: state (field 3), ..., utime (14), stime (15)
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    // SAFETY: sysconf(3) reads a constant of the system
+    let per_second = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    (per_second > 0).then(|| ticks / per_second as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_busy_process_has_used_cpu_time() {
+        let t = std::time::Instant::now();
+        let mut x = 0u64;
+        while t.elapsed().as_millis() < 50 {
+            x = x.wrapping_add(std::hint::black_box(1));
+        }
+        assert!(x > 0 && cpu_seconds(std::process::id()).unwrap() > 0.0);
+        assert_eq!(cpu_seconds(u32::MAX), None);
+    }
 
     #[test]
     fn shared_memory_of_this_process_is_seen_and_a_mapped_file_is_not_stale() {

@@ -48,6 +48,8 @@ pub struct PainterStats {
 /// Turns bus messages into Rerun entities on one recording stream.
 pub struct Painter {
     rec: RecordingStream,
+    /// Prefix of every entity path (empty, or `robots/r1/`).
+    root: String,
     footprint: Footprint,
     first_map: Option<Grid>,
     /// The map with every update written over it.
@@ -95,8 +97,17 @@ impl Painter {
     /// (z up), the `map` → `odom` transform (identity: merlin has no localisation node; the sim's
     /// state is already in `map`), the footprint, and the blueprint.
     pub fn new(rec: RecordingStream, footprint: Footprint) -> re_sdk::RecordingStreamResult<Self> {
-        rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
-        rec.log_static("world/map/odom", &Transform3D::from_translation([0.0, 0.0, 0.0]))?;
+        Self::under(rec, footprint, "")
+    }
+
+    /// A painter whose entities are all under `root` (`robots/r1`: one robot of a fleet, drawn
+    /// in one viewer beside the others); no blueprint of its own there (the viewer's default
+    /// shows every robot).
+    pub fn under(rec: RecordingStream, footprint: Footprint, root: &str) -> re_sdk::RecordingStreamResult<Self> {
+        let root = if root.is_empty() { String::new() } else { format!("{}/", root.trim_matches('/')) };
+        let at = |p: &str| format!("{root}{p}");
+        rec.log_static(at("world"), &ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        rec.log_static(at("world/map/odom"), &Transform3D::from_translation([0.0, 0.0, 0.0]))?;
         let outline: Vec<[f32; 3]> = match footprint {
             Footprint::Rectangle { length, width, rear_overhang } => {
                 let (r, f, w) = (-rear_overhang as f32, (length - rear_overhang) as f32, (width / 2.0) as f32);
@@ -109,14 +120,20 @@ impl Painter {
                 })
                 .collect(),
         };
-        rec.log_static("world/map/odom/base_link/footprint", &LineStrips3D::new([outline]).with_colors([rgb(ROBOT)]).with_radii([0.015]))?;
         rec.log_static(
-            "world/map/odom/base_link/heading",
+            at("world/map/odom/base_link/footprint"),
+            &LineStrips3D::new([outline]).with_colors([rgb(ROBOT)]).with_radii([0.015]),
+        )?;
+        rec.log_static(
+            at("world/map/odom/base_link/heading"),
             &Arrows3D::from_vectors([[0.4, 0.0, 0.0]]).with_colors([rgb(ROBOT)]).with_radii([0.02]),
         )?;
-        crate::blueprint::send(&rec)?;
+        if root.is_empty() {
+            crate::blueprint::send(&rec)?;
+        }
         Ok(Self {
             rec,
+            root,
             footprint,
             first_map: None,
             live: MapCopy::default(),
@@ -127,6 +144,11 @@ impl Painter {
             truth_logged_ns: 0,
             stats: PainterStats::default(),
         })
+    }
+
+    /// Entity path `p` under this painter's root.
+    fn at(&self, p: &str) -> String {
+        format!("{}{p}", self.root)
     }
 
     /// The recording stream.
@@ -141,7 +163,10 @@ impl Painter {
 
     fn reject(&mut self, topic: &Topic, why: &str) -> re_sdk::RecordingStreamResult<()> {
         self.stats.rejected += 1;
-        self.rec.log("log/viz", &TextLog::new(format!("{} rejected: {why}", topic.name)).with_level(TextLogLevel::from(TextLogLevel::WARN)))
+        self.rec.log(
+            self.at("log/viz"),
+            &TextLog::new(format!("{} rejected: {why}", topic.name)).with_level(TextLogLevel::from(TextLogLevel::WARN)),
+        )
     }
 
     /// Draws `m`, received on `topic` (at `log_time_ns`, used when the message has no stamp).
@@ -220,7 +245,7 @@ impl Painter {
             .with_translation([o.x as f32, o.y as f32, 0.0])
             .with_rotation_axis_angle(RotationAxisAngle::new([0.0, 0.0, 1.0], Angle::from_radians(o.theta as f32)))
             .with_colormap(Colormap::RvizMap);
-        self.rec.log("world/map", &map)?;
+        self.rec.log(self.at("world/map"), &map)?;
         if topic.name == topics::MAP.name {
             return Ok(());
         }
@@ -240,24 +265,25 @@ impl Painter {
                 [(o.x + c * lx - s * ly) as f32, (o.y + s * lx + c * ly) as f32, 0.01]
             })
             .collect();
-        self.rec.log("world/map/discovered", &Points3D::new(found).with_colors([rgb(NEW)]).with_radii([(r * 0.5) as f32]))
+        self.rec.log(self.at("world/map/discovered"), &Points3D::new(found).with_colors([rgb(NEW)]).with_radii([(r * 0.5) as f32]))
     }
 
     fn state(&mut self, s: &VehicleState) -> re_sdk::RecordingStreamResult<()> {
         let p = s.pose;
-        self.rec.log("world/map/odom/base_link", &pose_transform(p.x, p.y, p.theta))?;
-        self.rec.log("plots/speed/measured", &Scalars::single(s.v))?;
-        self.rec.log("plots/steer/measured", &Scalars::single(s.phi))?;
+        self.rec.log(self.at("world/map/odom/base_link"), &pose_transform(p.x, p.y, p.theta))?;
+        self.rec.log(self.at("plots/speed/measured"), &Scalars::single(s.v))?;
+        self.rec.log(self.at("plots/steer/measured"), &Scalars::single(s.phi))?;
         if let Some(t) = &self.trajectory
             && let Some((cte, he)) = tracking_error(t, s)
         {
-            self.rec.log("plots/error/cross_track", &Scalars::single(cte))?;
-            self.rec.log("plots/error/heading", &Scalars::single(he))?;
+            self.rec.log(self.at("plots/error/cross_track"), &Scalars::single(cte))?;
+            self.rec.log(self.at("plots/error/heading"), &Scalars::single(he))?;
         }
         push_path(&mut self.path, [p.x as f32, p.y as f32, 0.02]);
         if s.header.stamp_ns >= self.path_logged_ns + PATH_PERIOD_NS {
             self.path_logged_ns = s.header.stamp_ns;
-            self.rec.log("world/map/driven", &LineStrips3D::new([self.path.clone()]).with_colors([rgb(ROBOT)]).with_radii([0.01]))?;
+            self.rec
+                .log(self.at("world/map/driven"), &LineStrips3D::new([self.path.clone()]).with_colors([rgb(ROBOT)]).with_radii([0.01]))?;
         }
         Ok(())
     }
@@ -268,7 +294,7 @@ impl Painter {
         let (p, c) = (e.pose, e.covariance);
         if topic.name == topics::INITIAL_POSE.name {
             return self.rec.log(
-                "world/map/initial_pose",
+                self.at("world/map/initial_pose"),
                 &Arrows3D::from_vectors([[0.4 * p.theta.cos() as f32, 0.4 * p.theta.sin() as f32, 0.0]])
                     .with_origins([[p.x as f32, p.y as f32, 0.03]])
                     .with_colors([rgb(GOAL)]),
@@ -287,21 +313,24 @@ impl Painter {
                 [(p.x + u * angle.cos() - v * angle.sin()) as f32, (p.y + u * angle.sin() + v * angle.cos()) as f32, 0.03]
             })
             .collect();
-        self.rec.log("world/map/estimate", &LineStrips3D::new([ring]).with_colors([rgb(ORANGE)]).with_radii([0.005]))?;
-        self.rec.log("plots/localisation/sigma_xy", &Scalars::single((c[0] + c[4]).max(0.0).sqrt()))?;
-        self.rec.log("plots/localisation/sigma_theta", &Scalars::single(c[8].max(0.0).sqrt()))?;
-        self.rec.log("plots/localisation/particles", &Scalars::single(e.particles as f64))?;
+        self.rec.log(self.at("world/map/estimate"), &LineStrips3D::new([ring]).with_colors([rgb(ORANGE)]).with_radii([0.005]))?;
+        self.rec.log(self.at("plots/localisation/sigma_xy"), &Scalars::single((c[0] + c[4]).max(0.0).sqrt()))?;
+        self.rec.log(self.at("plots/localisation/sigma_theta"), &Scalars::single(c[8].max(0.0).sqrt()))?;
+        self.rec.log(self.at("plots/localisation/particles"), &Scalars::single(e.particles as f64))?;
         let m = e.map_to_odom;
-        self.rec.log("plots/localisation/map_to_odom/x", &Scalars::single(m.x))?;
-        self.rec.log("plots/localisation/map_to_odom/y", &Scalars::single(m.y))?;
-        self.rec.log("plots/localisation/map_to_odom/theta", &Scalars::single(m.theta))
+        self.rec.log(self.at("plots/localisation/map_to_odom/x"), &Scalars::single(m.x))?;
+        self.rec.log(self.at("plots/localisation/map_to_odom/y"), &Scalars::single(m.y))?;
+        self.rec.log(self.at("plots/localisation/map_to_odom/theta"), &Scalars::single(m.theta))
     }
 
     fn truth(&mut self, s: &VehicleState) -> re_sdk::RecordingStreamResult<()> {
         push_path(&mut self.truth_path, [s.pose.x as f32, s.pose.y as f32, 0.015]);
         if s.header.stamp_ns >= self.truth_logged_ns + PATH_PERIOD_NS {
             self.truth_logged_ns = s.header.stamp_ns;
-            self.rec.log("world/map/truth", &LineStrips3D::new([self.truth_path.clone()]).with_colors([rgb(TRUTH)]).with_radii([0.008]))?;
+            self.rec.log(
+                self.at("world/map/truth"),
+                &LineStrips3D::new([self.truth_path.clone()]).with_colors([rgb(TRUTH)]).with_radii([0.008]),
+            )?;
         }
         Ok(())
     }
@@ -309,8 +338,8 @@ impl Painter {
     fn trajectory(&mut self, t: &Trajectory) -> re_sdk::RecordingStreamResult<()> {
         if t.points.is_empty() {
             self.trajectory = None;
-            self.rec.log("world/map/trajectory", &Clear::recursive())?;
-            return self.rec.log("log/planning", &TextLog::new(format!("plan {}: hold (stop and wait)", t.info.plan_id)));
+            self.rec.log(self.at("world/map/trajectory"), &Clear::recursive())?;
+            return self.rec.log(self.at("log/planning"), &TextLog::new(format!("plan {}: hold (stop and wait)", t.info.plan_id)));
         }
         // one strip per driving direction: forward green, reverse orange
         let mut strips: Vec<Vec<[f32; 3]>> = Vec::new();
@@ -330,27 +359,31 @@ impl Painter {
             }
         }
         self.trajectory = Some(t.clone());
-        self.rec.log("world/map/trajectory", &LineStrips3D::new(strips).with_colors(colors).with_radii([0.02]))
+        self.rec.log(self.at("world/map/trajectory"), &LineStrips3D::new(strips).with_colors(colors).with_radii([0.02]))
     }
 
     fn tree(&mut self, t: &PlanTree) -> re_sdk::RecordingStreamResult<()> {
-        self.rec.log("world/map/tree", &Clear::recursive())?;
+        self.rec.log(self.at("world/map/tree"), &Clear::recursive())?;
         for (b, batch) in t.edges.chunks(TREE_BATCH).enumerate() {
             let last = batch.last().map_or(0, |e| e.iteration);
             self.rec.set_time_sequence(PLAN_ITER, last as i64);
             let strips: Vec<Vec<[f32; 3]>> = batch.iter().map(|e| e.points.iter().map(|p| [p[0], p[1], 0.005]).collect()).collect();
-            self.rec
-                .log(format!("world/map/tree/edges/{b:04}"), &LineStrips3D::new(strips).with_colors([rgb(TREE)]).with_radii([0.004]))?;
+            self.rec.log(
+                self.at(&format!("world/map/tree/edges/{b:04}")),
+                &LineStrips3D::new(strips).with_colors([rgb(TREE)]).with_radii([0.004]),
+            )?;
             if t.info.with_samples {
                 let samples: Vec<[f32; 3]> = batch.iter().map(|e| [e.sample[0], e.sample[1], 0.006]).collect();
-                self.rec
-                    .log(format!("world/map/tree/samples/{b:04}"), &Points3D::new(samples).with_colors([rgb(SAMPLE)]).with_radii([0.02]))?;
+                self.rec.log(
+                    self.at(&format!("world/map/tree/samples/{b:04}")),
+                    &Points3D::new(samples).with_colors([rgb(SAMPLE)]).with_radii([0.02]),
+                )?;
             }
         }
         self.rec.disable_timeline(PLAN_ITER);
         let cut = if t.edges.len() as u64 == t.info.edges_total { String::new() } else { format!(" (first {} shown)", t.edges.len()) };
         self.rec.log(
-            "log/planning",
+            self.at("log/planning"),
             &TextLog::new(format!(
                 "plan {}: tree of {} edges in {} iterations{cut}",
                 t.info.plan_id, t.info.edges_total, t.info.iterations
@@ -370,7 +403,7 @@ impl Painter {
                 [r * a.cos(), r * a.sin(), 0.05]
             })
             .collect();
-        self.rec.log("world/map/odom/base_link/scan", &Points3D::new(hits).with_colors([rgb(NEW)]).with_radii([0.015]))
+        self.rec.log(self.at("world/map/odom/base_link/scan"), &Points3D::new(hits).with_colors([rgb(NEW)]).with_radii([0.015]))
     }
 
     fn goal(&mut self, g: &Goal) -> re_sdk::RecordingStreamResult<()> {
@@ -381,9 +414,9 @@ impl Painter {
                 [x + g.pos_tol as f32 * a.cos(), y + g.pos_tol as f32 * a.sin(), 0.01]
             })
             .collect();
-        self.rec.log("world/map/goal/region", &LineStrips3D::new([circle]).with_colors([rgb(GOAL)]).with_radii([0.01]))?;
+        self.rec.log(self.at("world/map/goal/region"), &LineStrips3D::new([circle]).with_colors([rgb(GOAL)]).with_radii([0.01]))?;
         self.rec.log(
-            "world/map/goal/pose",
+            self.at("world/map/goal/pose"),
             &Arrows3D::from_vectors([[0.5 * t.cos(), 0.5 * t.sin(), 0.0]])
                 .with_origins([[x, y, 0.01]])
                 .with_colors([rgb(GOAL)])
@@ -400,38 +433,39 @@ impl Painter {
                 [x + r * a.cos(), y + r * a.sin(), 0.02]
             })
             .collect();
-        self.rec.log("world/map/recovery/clear", &LineStrips3D::new([circle]).with_colors([rgb(RECOVERY)]).with_radii([0.015]))?;
+        self.rec.log(self.at("world/map/recovery/clear"), &LineStrips3D::new([circle]).with_colors([rgb(RECOVERY)]).with_radii([0.015]))?;
         let text = format!("mapping asked to forget its findings within {:.1} m of ({:.2}, {:.2})", c.radius, c.x, c.y);
-        self.rec.log("log/recovery", &TextLog::new(text).with_level(level(Level::Warn)))
+        self.rec.log(self.at("log/recovery"), &TextLog::new(text).with_level(level(Level::Warn)))
     }
 
     /// The tracker's commands (`command`) and an operator's (`teleop`) beside each other.
     fn drive(&mut self, topic: &Topic, d: &DriveCommand) -> re_sdk::RecordingStreamResult<()> {
         let who = if topic.name == topics::TELEOP.name { "teleop" } else { "command" };
-        self.rec.log(format!("plots/speed/{who}"), &Scalars::single(d.speed))?;
-        self.rec.log(format!("plots/steer/{who}"), &Scalars::single(d.steer))
+        self.rec.log(self.at(&format!("plots/speed/{who}")), &Scalars::single(d.speed))?;
+        self.rec.log(self.at(&format!("plots/steer/{who}")), &Scalars::single(d.steer))
     }
 
     /// An e-stop as a step in a plot (1 engaged, 0 released) and a line of the log.
     fn estop(&mut self, e: &merlin_interfaces::EStop) -> re_sdk::RecordingStreamResult<()> {
-        self.rec.log("plots/estop", &Scalars::single(if e.engaged { 1.0 } else { 0.0 }))?;
+        self.rec.log(self.at("plots/estop"), &Scalars::single(if e.engaged { 1.0 } else { 0.0 }))?;
         let what = if e.engaged { "e-stop engaged" } else { "e-stop released" };
         let level = if e.engaged { TextLogLevel::ERROR } else { TextLogLevel::INFO };
-        self.rec.log("log/estop", &TextLog::new(format!("{what} by {}: {}", e.source, e.reason)).with_level(TextLogLevel::from(level)))
+        self.rec
+            .log(self.at("log/estop"), &TextLog::new(format!("{what} by {}: {}", e.source, e.reason)).with_level(TextLogLevel::from(level)))
     }
 
     /// The tracker's own view: its stage (1 feedback, 2 manoeuvre, 3 replan) and errors.
     fn tracking(&mut self, t: &TrackingState) -> re_sdk::RecordingStreamResult<()> {
-        self.rec.log("plots/tracker/stage", &Scalars::single(f64::from(t.stage)))?;
-        self.rec.log("plots/tracker/cross_track", &Scalars::single(t.cross_track))?;
-        self.rec.log("plots/tracker/heading", &Scalars::single(t.heading))?;
-        self.rec.log("plots/tracker/along", &Scalars::single(t.along))
+        self.rec.log(self.at("plots/tracker/stage"), &Scalars::single(f64::from(t.stage)))?;
+        self.rec.log(self.at("plots/tracker/cross_track"), &Scalars::single(t.cross_track))?;
+        self.rec.log(self.at("plots/tracker/heading"), &Scalars::single(t.heading))?;
+        self.rec.log(self.at("plots/tracker/along"), &Scalars::single(t.along))
     }
 
     fn replan(&mut self, r: &ReplanRequest) -> re_sdk::RecordingStreamResult<()> {
         let text =
             format!("replan asked at ({:.2}, {:.2}): {:?}, attempt {}, trajectory {}", r.pose.x, r.pose.y, r.reason, r.attempt, r.plan_id);
-        self.rec.log("log/replan", &TextLog::new(text).with_level(level(Level::Warn)))
+        self.rec.log(self.at("log/replan"), &TextLog::new(text).with_level(level(Level::Warn)))
     }
 
     fn status(&mut self, s: &Status) -> re_sdk::RecordingStreamResult<()> {
@@ -441,7 +475,7 @@ impl Painter {
         } else {
             "unnamed".into()
         };
-        self.rec.log(format!("log/{node}"), &TextLog::new(format!("[{}] {}", s.code, s.reason)).with_level(level(s.level)))
+        self.rec.log(self.at(&format!("log/{node}")), &TextLog::new(format!("[{}] {}", s.code, s.reason)).with_level(level(s.level)))
     }
 }
 

@@ -33,6 +33,9 @@ pub struct SinkArgs {
     /// The recording id (every process of one run shares it; default: a new one).
     #[arg(long)]
     pub recording_id: Option<String>,
+    /// Draw everything under this entity path (`robots/r1`: robots of a fleet in one viewer).
+    #[arg(long, default_value = "")]
+    pub entity_root: String,
 }
 
 impl SinkArgs {
@@ -56,6 +59,9 @@ impl SinkArgs {
         }
         if let Some(id) = &self.recording_id {
             a.extend(["--recording-id".into(), id.clone()]);
+        }
+        if !self.entity_root.is_empty() {
+            a.extend(["--entity-root".into(), self.entity_root.clone()]);
         }
         a
     }

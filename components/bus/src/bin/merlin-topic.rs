@@ -1,6 +1,7 @@
 //! `merlin-topic`: publish or echo merlin topics from the command line, like `ros2 topic
 //! pub/echo`, on the local bus or (with `--transport zenoh`) over the network. `echo TOPIC` prints
-//! every message as one JSON line, `pub TOPIC JSON` publishes one; the grid commands move occupancy grids of any size through
+//! every message as one JSON line, `pub TOPIC JSON` publishes one, `readers TOPIC` names the
+//! nodes subscribed to a topic of the local bus (iceoryx2's record of the ports); the grid commands move occupancy grids of any size through
 //! shared memory and print a checksum per message, computed on the sample in place.
 
 use std::process::ExitCode;
@@ -100,6 +101,12 @@ enum Command {
         #[arg(long)]
         copy: bool,
     },
+    /// Name the nodes subscribed to TOPIC on the local bus now, one a line (fixed-size topics:
+    /// state, truth, odom, goal, drive, teleop, estop, status, heartbeat, ...).
+    Readers {
+        /// The topic.
+        topic: String,
+    },
     /// Receive `count` grids on the map topic and print one JSON line each (and one per loss
     /// found: `{"lost": N, ...}`).
     EchoGrid {
@@ -159,6 +166,25 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 "EStop" => echo::<merlin_interfaces::EStop>(&node, t, count, timeout, poll_ms),
                 other => Err(anyhow::anyhow!("topic {} carries {other}, which echo cannot print", t.name)),
             }
+        }
+        Command::Readers { topic } => {
+            let t = topics::by_name(&topic).ok_or_else(|| anyhow::anyhow!("unknown topic {topic:?}"))?;
+            let bus = LocalBus::new(&prefix, &robot, "merlin-topic-readers")?;
+            let names = match t.payload {
+                "VehicleState" => bus.subscriber_nodes::<VehicleState>(t)?,
+                "Goal" => bus.subscriber_nodes::<Goal>(t)?,
+                "DriveCommand" => bus.subscriber_nodes::<DriveCommand>(t)?,
+                "EStop" => bus.subscriber_nodes::<merlin_interfaces::EStop>(t)?,
+                "Status" => bus.subscriber_nodes::<Status>(t)?,
+                "Heartbeat" => bus.subscriber_nodes::<Heartbeat>(t)?,
+                "ReplanRequest" => bus.subscriber_nodes::<ReplanRequest>(t)?,
+                "ClearRequest" => bus.subscriber_nodes::<ClearRequest>(t)?,
+                other => {
+                    anyhow::bail!("readers: topic {} carries {other}, a message with a slice; only fixed-size topics are listed", t.name)
+                }
+            };
+            names.iter().for_each(|n| println!("{n}"));
+            Ok(ExitCode::SUCCESS)
         }
         Command::Pub { topic, message, count, interval_ms, burst_after_ms } => {
             let t = topics::by_name(&topic).ok_or_else(|| anyhow::anyhow!("unknown topic {topic:?}"))?;

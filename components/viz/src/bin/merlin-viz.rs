@@ -35,7 +35,7 @@ fn main() -> ExitCode {
 fn run(a: &Args) -> Result<()> {
     let robot = merlin_presets::robot(a.robot.as_deref())?;
     let rec = open(&a.sinks)?;
-    let mut painter = Painter::new(rec, robot.footprint).context("cannot start the Rerun stream")?;
+    let mut painter = Painter::under(rec, robot.footprint, &a.sinks.entity_root).context("cannot start the Rerun stream")?;
     let mut node = Node::start("viz", &a.node)?;
     let mut subs = topics::ALL.iter().map(|t| TopicSubscriber::new(&node.bus, t)).collect::<Result<Vec<_>, _>>()?;
     node.status(Level::Ok, VizStatus::Streaming, "streaming to Rerun");
