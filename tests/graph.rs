@@ -575,22 +575,24 @@ fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
     let launch_cmd = || {
         let mut c = Command::new(common::merlin_bin());
         c.current_dir(common::root()).args(["launch", graph_path.to_str().unwrap(), "--log-dir", logs.to_str().unwrap()]);
+        // merlin-ros2's DDS on loopback only, on a domain of this test's own
+        c.env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST").env("ROS_DOMAIN_ID", (std::process::id() % 59 + 1).to_string());
         c
     };
     let mut launch = Guard(Some(launch_cmd().stderr(Stdio::piped()).spawn().unwrap()));
     // every node of the file says it lives
-    let seen = heartbeat_pids(&p, 7);
-    // the six nodes of the file, and the supervisor's own node (it hears the heartbeats)
+    let seen = heartbeat_pids(&p, 8);
+    // the seven nodes of the file, and the supervisor's own node (it hears the heartbeats)
     assert_eq!(
         seen.keys().cloned().collect::<Vec<_>>(),
-        ["bridge", "gateway", "launch", "localisation", "mapping", "planning", "tracking"]
+        ["bridge", "gateway", "launch", "localisation", "mapping", "planning", "ros2", "tracking"]
     );
     // a second graph on the prefix is refused, naming the holder, and starts nothing
     let second = launch_cmd().output().unwrap();
     let said = String::from_utf8_lossy(&second.stderr);
     let holder = launch.0.as_ref().unwrap().id();
     assert!(!second.status.success() && said.contains(&format!("pid {holder}")), "the second launch: {said}");
-    assert_eq!(heartbeat_pids(&p, 7), seen, "the same processes, none more");
+    assert_eq!(heartbeat_pids(&p, 8), seen, "the same processes, none more");
     // Ctrl-C: every node stops, the supervisor exits 0
     let child = launch.take();
     // SAFETY: kill(2) with SIGINT on the launch process this test started.
@@ -603,7 +605,7 @@ fn launch_starts_the_graph_file_and_ctrl_c_stops_every_node() {
     }
     // again (the prefix free once more), and SIGKILL: no node alive a second later
     let mut launch = Guard(Some(launch_cmd().stderr(Stdio::null()).spawn().unwrap()));
-    let seen = heartbeat_pids(&p, 7);
+    let seen = heartbeat_pids(&p, 8);
     let mut child = launch.take();
     child.kill().unwrap();
     child.wait().unwrap();

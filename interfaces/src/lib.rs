@@ -23,8 +23,8 @@ pub mod validate;
 
 pub use messages::*;
 pub use status::{
-    BridgeStatus, BusStatus, GatewayStatus, LocalisationStatus, MappingStatus, PlanningStatus, RecorderStatus, Report, RoverStatus,
-    StatusCode, SupervisorStatus, TrackingStatus, VizStatus,
+    BridgeStatus, BusStatus, GatewayStatus, LocalisationStatus, MappingStatus, PlanningStatus, RecorderStatus, Report, Ros2Status,
+    RoverStatus, StatusCode, SupervisorStatus, TrackingStatus, VizStatus,
 };
 pub use topics::{Priority, Qos, Reliability, Topic, check_robot_id, robot_id_arg};
 pub use validate::Invalid;

@@ -175,6 +175,17 @@ status_codes! {
 }
 
 status_codes! {
+    /// `merlin-ros2`.
+    Ros2Status for ["ros2"] {
+        Bridging = 0: "speaking ROS 2 (DDS)",
+        GoalAccepted = 10: "a goal from ROS 2 (/goal_pose) was accepted and passed on",
+        InitialPoseAccepted = 11: "an initial pose from ROS 2 (/initialpose) was accepted and passed on",
+        Refused = 20: "a message from ROS 2 was refused (its field named)",
+        NotSent = 21: "a message could not be sent to ROS 2",
+    }
+}
+
+status_codes! {
     /// `merlin-record`.
     RecorderStatus for ["recorder"] {
         Recording = 1: "recording",
@@ -251,6 +262,7 @@ pub fn table() -> Vec<(&'static [&'static str], u32, &'static str)> {
     rows::<PlanningStatus>(&mut out);
     rows::<TrackingStatus>(&mut out);
     rows::<GatewayStatus>(&mut out);
+    rows::<Ros2Status>(&mut out);
     rows::<RecorderStatus>(&mut out);
     rows::<VizStatus>(&mut out);
     rows::<SupervisorStatus>(&mut out);

@@ -29,7 +29,7 @@ mod commands;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use commands::{estop, goal, initial_pose, launch, plan, recording, run};
+use commands::{convert, estop, goal, initial_pose, launch, plan, recording, run};
 use merlin_evaluation::{bench, bench_bus, bench_fleet, bench_link, bench_load, bench_loc, bench_track, bench_worlds, fleet, tune};
 use merlin_launch::{certs, router};
 
@@ -86,6 +86,8 @@ enum Command {
     Replay(merlin_recorder::cli::ReplayArgs),
     /// Draw a recording as a Rerun file (or stream it to a viewer).
     Viz(recording::VizArgs),
+    /// Convert a recording for other tools (`--ros2`: a ROS 2 bag in MCAP).
+    Convert(convert::ConvertArgs),
 }
 
 fn main() -> ExitCode {
@@ -120,6 +122,7 @@ fn main() -> ExitCode {
         Command::Record(a) => recording::record(&a),
         Command::Replay(a) => recording::replay(&a),
         Command::Viz(a) => recording::viz(&a),
+        Command::Convert(a) => convert::run(&a),
     };
     match result {
         Ok(code) => code,

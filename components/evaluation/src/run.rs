@@ -109,6 +109,13 @@ pub struct RunArgs {
     /// and judge the run by it.
     #[arg(long)]
     pub remote_goal: bool,
+    /// Also start `merlin-ros2`: the graph on ROS 2 (DDS) for RViz, rclpy and Nav2's tools, on the
+    /// domain and discovery range that `ROS_DOMAIN_ID` and `ROS_AUTOMATIC_DISCOVERY_RANGE` give.
+    #[arg(long)]
+    pub ros2: bool,
+    /// Let ROS 2's `/cmd_vel` drive (with --ros2), through the bridge's teleop arbitration.
+    #[arg(long, requires = "ros2")]
+    pub ros2_allow_teleop: bool,
     /// Print the outcome as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -306,7 +313,7 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
     if let Some(c) = &a.tracking_config {
         g.node_mut("tracking")?.set("--config", path_arg(c));
     }
-    for name in ["bridge", "rover", "mapping", "planning", "tracking"] {
+    for name in ["bridge", "rover", "mapping", "planning", "tracking", "ros2"] {
         if let Some(r) = &a.problem.robot
             && let Ok(n) = g.node_mut(name)
         {
@@ -342,6 +349,13 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
         if plain && a.zenoh_listen.iter().chain(&a.zenoh_connect).all(|e| !e.starts_with("tcp/") || merlin_bus::remote::on_loopback(e)) {
             gateway.switch("--plain-tcp-on-loopback");
         }
+    }
+    if a.ros2 {
+        if a.ros2_allow_teleop {
+            g.node_mut("ros2")?.switch("--allow-teleop");
+        }
+    } else {
+        g.remove("ros2");
     }
     if a.planning_over_zenoh {
         let endpoint = a.zenoh_listen.first().ok_or_else(|| anyhow!("--planning-over-zenoh needs --zenoh-listen ENDPOINT"))?;
@@ -717,6 +731,18 @@ mod tests {
         assert_eq!(bridge.iter().filter(|a| *a == "--world").count(), 1, "the shipped world replaced, not added: {bridge:?}");
         let tracking = g.nodes.iter().find(|n| n.name == "tracking").unwrap();
         assert_eq!((tracking.restart, tracking.backoff), (Restart::Always, 1.0), "the file's policy");
+    }
+
+    #[test]
+    fn ros2_joins_the_graph_only_when_asked_and_steers_only_when_allowed() {
+        let g = graph_of(&["--ros2"]).unwrap();
+        assert_eq!(g.names(), ["bridge", "localisation", "mapping", "planning", "tracking", "ros2"]);
+        let ros2 = g.nodes.iter().find(|n| n.name == "ros2").unwrap();
+        assert!(!ros2.args.iter().any(|a| a == "--allow-teleop"), "{:?}", ros2.args);
+        let teleop = graph_of(&["--ros2", "--ros2-allow-teleop"]).unwrap();
+        assert!(teleop.nodes.iter().find(|n| n.name == "ros2").unwrap().args.iter().any(|a| a == "--allow-teleop"));
+        let robot = graph_of(&["--ros2", "--robot", "r.toml"]).unwrap();
+        assert_eq!(arg(&robot, "ros2", "--robot"), Some("r.toml"), "the wheelbase and limits of the robot run");
     }
 
     #[test]

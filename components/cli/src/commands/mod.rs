@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use merlin_bus::Sub;
 use merlin_interfaces::Status;
 
+pub mod convert;
 pub mod estop;
 pub mod goal;
 pub mod initial_pose;

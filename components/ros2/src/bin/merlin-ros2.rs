@@ -1,0 +1,237 @@
+//! `merlin-ros2`: the graph as ROS 2 sees it. It publishes the map, its updates, the plan,
+//! wheel odometry, the transforms map → odom → base_link, the scans, the localisation's
+//! estimate and every node's status as ROS 2 Jazzy's messages over DDS (the table in
+//! `merlin_ros2::translate`), and takes RViz's "2D Goal Pose" (`/goal_pose`), "2D Pose
+//! Estimate" (`/initialpose`) and, with `--allow-teleop`, `/cmd_vel` into the graph, each checked
+//! at the door (`merlin_ros2::convert`): a refusal is a status naming the field, on merlin's
+//! status topic and so on `/diagnostics`.
+//!
+//! Domain and discovery range come from ROS's own variables (`ROS_DOMAIN_ID`,
+//! `ROS_AUTOMATIC_DISCOVERY_RANGE`), so it meets RViz and rclpy wherever they run. A process of
+//! its own, like the Zenoh gateway: DDS never sits in the control loop. Status codes:
+//! `merlin_interfaces::Ros2Status`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use clap::Parser;
+use merlin_bus::node::{Stamper, now_ns};
+use merlin_bus::{Node, NodeArgs, Pub, Sub};
+use merlin_interfaces::{
+    DriveCommand, Frame, Goal, Grid, Invalid, Level, PoseEstimate, Ros2Status, Scan, ScanRef, Status, Trajectory, TrajectoryRef,
+    VehicleState, topics,
+};
+use merlin_ros2::convert::{self, GoalTolerance};
+use merlin_ros2::dds::{self, Discovery, qos};
+use merlin_ros2::msg::{PoseStamped, PoseWithCovarianceStamped, Twist};
+use merlin_ros2::translate::{RosOut, Translator};
+use ros2_client::{Publisher, Subscription};
+
+/// Speak ROS 2 (DDS) for the graph.
+#[derive(Parser, Debug)]
+#[command(name = "merlin-ros2", version, about)]
+struct Args {
+    /// The local graph (prefix, robot id).
+    #[command(flatten)]
+    node: NodeArgs,
+    /// Take `/cmd_vel` as teleop (off: nobody on ROS 2 can steer; the bridge's arbitration and
+    /// dead-man apply as to every teleop command).
+    #[arg(long)]
+    allow_teleop: bool,
+    /// Position tolerance [m] of a goal from `/goal_pose` (a PoseStamped carries none).
+    #[arg(long, default_value_t = 0.5)]
+    goal_pos_tol: f64,
+    /// Heading tolerance [rad] of a goal from `/goal_pose`.
+    #[arg(long, default_value_t = std::f64::consts::FRAC_PI_4)]
+    goal_yaw_tol: f64,
+    /// Robot file (TOML with a [robot] table), for the wheelbase and the teleop limits; default MERLIN.
+    #[arg(long)]
+    robot: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    merlin_bus::node::exit_code("merlin-ros2", run(&Args::parse()))
+}
+
+/// The ROS side's publishers, one per topic of the translation table.
+struct Out {
+    map: Publisher<merlin_ros2::msg::OccupancyGrid>,
+    map_updates: Publisher<merlin_ros2::msg::OccupancyGridUpdate>,
+    plan: Publisher<merlin_ros2::msg::Path>,
+    odom: Publisher<merlin_ros2::msg::Odometry>,
+    tf: Publisher<merlin_ros2::msg::TFMessage>,
+    tf_static: Publisher<merlin_ros2::msg::TFMessage>,
+    scan: Publisher<merlin_ros2::msg::LaserScan>,
+    amcl_pose: Publisher<PoseWithCovarianceStamped>,
+    diagnostics: Publisher<merlin_ros2::msg::DiagnosticArray>,
+}
+
+impl Out {
+    fn new(n: &mut ros2_client::Node) -> Result<Self> {
+        Ok(Out {
+            map: dds::publisher(n, "map", qos::latched())?,
+            map_updates: dds::publisher(n, "map_updates", qos::reliable(10))?,
+            plan: dds::publisher(n, "plan", qos::reliable(1))?,
+            odom: dds::publisher(n, "odom", qos::reliable(10))?,
+            tf: dds::publisher(n, "tf", qos::reliable(100))?,
+            tf_static: dds::publisher(n, "tf_static", qos::latched())?,
+            scan: dds::publisher(n, "scan", qos::sensor())?,
+            amcl_pose: dds::publisher(n, "amcl_pose", qos::latched())?,
+            diagnostics: dds::publisher(n, "diagnostics", qos::reliable(100))?,
+        })
+    }
+
+    /// Sends one message; a failure is the error's text.
+    fn send(&self, m: RosOut) -> Result<(), String> {
+        let r = match m {
+            RosOut::Map(m) => self.map.publish(m).map_err(|e| e.to_string()),
+            RosOut::MapUpdate(m) => self.map_updates.publish(m).map_err(|e| e.to_string()),
+            RosOut::Plan(m) => self.plan.publish(m).map_err(|e| e.to_string()),
+            RosOut::Odom(m) => self.odom.publish(*m).map_err(|e| e.to_string()),
+            RosOut::Tf(m) => self.tf.publish(m).map_err(|e| e.to_string()),
+            RosOut::TfStatic(m) => self.tf_static.publish(m).map_err(|e| e.to_string()),
+            RosOut::Scan(m) => self.scan.publish(m).map_err(|e| e.to_string()),
+            RosOut::AmclPose(m) => self.amcl_pose.publish(*m).map_err(|e| e.to_string()),
+            RosOut::Diagnostics(m) => self.diagnostics.publish(m).map_err(|e| e.to_string()),
+            RosOut::GoalPose(_) => Ok(()),
+        };
+        r.map_err(|e| format!("ROS publish: {e}"))
+    }
+}
+
+/// merlin's topics this node reads.
+struct In {
+    map: Sub<Grid>,
+    map_update: Sub<Grid>,
+    trajectory: Sub<Trajectory>,
+    odom: Sub<VehicleState>,
+    pose: Sub<PoseEstimate>,
+    scan: Sub<Scan>,
+    status: Sub<Status>,
+}
+
+/// Takes every waiting ROS message of `sub`, each checked by `check`: what passes is returned,
+/// what does not is refused with a status naming the field (`what` names the message; a stream,
+/// `/cmd_vel`, repeats the same refusal only once in a row).
+fn take_in<R: 'static + serde::de::DeserializeOwned, M>(
+    node: &mut Node,
+    sub: &Subscription<R>,
+    what: &str,
+    stream: bool,
+    mut check: impl FnMut(&R) -> Result<M, merlin_interfaces::Invalid>,
+) -> Vec<M> {
+    let mut taken = Vec::new();
+    for _ in 0..64 {
+        match sub.take() {
+            Ok(Some((r, _))) => match check(&r) {
+                Ok(m) => taken.push(m),
+                Err(e) => {
+                    let why = format!("{what} from ROS 2 refused: {e}");
+                    if stream {
+                        node.status(Level::Warn, Ros2Status::Refused, &why)
+                    } else {
+                        node.status_always(Level::Warn, Ros2Status::Refused, &why)
+                    }
+                }
+            },
+            Ok(None) => break,
+            Err(e) => node.status_always(Level::Warn, Ros2Status::Refused, &format!("{what} from ROS 2 unreadable: {e}")),
+        }
+    }
+    taken
+}
+
+fn run(a: &Args) -> Result<()> {
+    let robot = merlin_presets::robot(a.robot.as_deref())?;
+    let discovery = Discovery::from_env()?;
+    let tol = GoalTolerance { pos_tol: a.goal_pos_tol, yaw_tol: a.goal_yaw_tol };
+    Goal { pos_tol: tol.pos_tol, yaw_tol: tol.yaw_tol, ..Default::default() }
+        .validate()
+        .map_err(|e| anyhow::anyhow!("--goal-*-tol: {e}"))?;
+    let mut node = Node::start("ros2", &a.node)?;
+    let context = discovery.context()?;
+    let mut ros = dds::node(&context, &format!("merlin_{}", a.node.robot_id.replace('-', "_")))?;
+    let out = Out::new(&mut ros)?;
+    let goals: Subscription<PoseStamped> = dds::subscription(&mut ros, "goal_pose", qos::reliable(10))?;
+    let initial: Subscription<PoseWithCovarianceStamped> = dds::subscription(&mut ros, "initialpose", qos::reliable(10))?;
+    // /cmd_vel is heard either way: without --allow-teleop each command is refused aloud
+    let cmd_vel: Subscription<Twist> = dds::subscription(&mut ros, "cmd_vel", qos::sensor())?;
+    let bus = &node.bus;
+    let mut inp = In {
+        map: bus.subscriber(&topics::MAP)?,
+        map_update: bus.subscriber(&topics::MAP_UPDATE)?,
+        trajectory: bus.subscriber(&topics::TRAJECTORY)?,
+        odom: bus.subscriber(&topics::ODOM)?,
+        pose: bus.subscriber(&topics::POSE)?,
+        scan: bus.subscriber(&topics::SCAN)?,
+        status: bus.subscriber(&topics::STATUS)?,
+    };
+    let goal_pub: Pub<Goal> = bus.publisher(&topics::GOAL)?;
+    let initial_pub: Pub<PoseEstimate> = bus.publisher(&topics::INITIAL_POSE)?;
+    let teleop_pub: Option<Pub<DriveCommand>> = if a.allow_teleop { Some(bus.publisher(&topics::TELEOP)?) } else { None };
+    let mut tr = Translator::new(robot.wheelbase, &a.node.robot_id);
+    let mut stamps = Stamper::default();
+    let teleop = if a.allow_teleop { "; /cmd_vel as teleop" } else { "; /cmd_vel refused (no --allow-teleop)" };
+    let reason = format!("on ROS 2 domain {} ({:?} discovery): /goal_pose, /initialpose in{teleop}", discovery.domain, discovery.range);
+    node.status(Level::Ok, Ros2Status::Bridging, &reason);
+    let mut sent: Vec<RosOut> = vec![tr.tf_static(now_ns())];
+    let max_speed = robot.v_max.max(robot.reverse_speed());
+    while node.running() {
+        node.tick();
+        let cycle = Instant::now() + Duration::from_millis(5);
+        for e in inp.map.drain_view(|(info, cells)| sent.push(tr.map_msg(info, cells))) {
+            node.report(&e);
+        }
+        let mut skipped = Vec::new();
+        for e in inp.map_update.drain_view(|(info, cells)| match tr.map_update(info, cells) {
+            Ok(m) => sent.push(m),
+            Err(why) => skipped.push(why),
+        }) {
+            node.report(&e);
+        }
+        for why in skipped {
+            node.status(Level::Warn, Ros2Status::NotSent, &why);
+        }
+        let errors = inp.trajectory.drain_view(|(info, points)| sent.push(tr.plan(&TrajectoryRef { info, points })));
+        errors.iter().for_each(|e| node.report(e));
+        let errors = inp.odom.drain_view(|s| sent.extend(tr.odom(s)));
+        errors.iter().for_each(|e| node.report(e));
+        let errors = inp.pose.drain_view(|p| sent.extend(tr.pose(p)));
+        errors.iter().for_each(|e| node.report(e));
+        let errors = inp.scan.drain_view(|(info, ranges)| sent.push(tr.scan(&ScanRef { info, ranges })));
+        errors.iter().for_each(|e| node.report(e));
+        let mut statuses = Vec::new();
+        let errors = inp.status.drain_view(|s| statuses.push(*s));
+        errors.iter().for_each(|e| node.report(e));
+        if !statuses.is_empty() {
+            sent.push(tr.statuses(&statuses));
+        }
+        for m in sent.drain(..) {
+            if let Err(e) = out.send(m) {
+                node.status(Level::Warn, Ros2Status::NotSent, &e);
+            }
+        }
+        let map = tr.map().copied();
+        for g in take_in(&mut node, &goals, "goal", false, |p| convert::goal(p, map.as_ref(), tol, stamps.next(Frame::Map).seq, now_ns())) {
+            node.check(goal_pub.publish(&g));
+            let why = format!("goal ({:.2}, {:.2}, {:.2}) from ROS 2 accepted", g.pose.x, g.pose.y, g.pose.theta);
+            node.status_always(Level::Ok, Ros2Status::GoalAccepted, &why);
+        }
+        for e in take_in(&mut node, &initial, "initial pose", false, |p| convert::initial_pose(p, stamps.next(Frame::Map).seq, now_ns())) {
+            node.check(initial_pub.publish(&e));
+            let why = format!("initial pose ({:.2}, {:.2}, {:.2}) from ROS 2 accepted", e.pose.x, e.pose.y, e.pose.theta);
+            node.status_always(Level::Ok, Ros2Status::InitialPoseAccepted, &why);
+        }
+        let commands = take_in(&mut node, &cmd_vel, "cmd_vel", true, |t| match &teleop_pub {
+            Some(_) => convert::drive(t, robot.wheelbase, max_speed, robot.max_steer, stamps.next(Frame::BaseLink).seq, now_ns()),
+            None => Err(Invalid::new("geometry_msgs/Twist", "/cmd_vel", "teleop is not allowed (merlin-ros2 runs without --allow-teleop)")),
+        });
+        if let Some(to) = &teleop_pub {
+            commands.iter().for_each(|c| node.check(to.publish(c)));
+        }
+        node.sleep_until(cycle);
+    }
+    Ok(())
+}
