@@ -253,6 +253,31 @@ fn a_ros2_user_sees_the_map_plan_odometry_and_scan_and_sends_the_goal_rviz_style
     assert_eq!(u["y"].as_i64(), Some(cell(update.info.origin.y, first_map.info.origin.y)), "{u}");
     assert_eq!((u["width"].as_u64(), u["height"].as_u64()), (Some(update.info.width as u64), Some(update.info.height as u64)));
     assert_eq!(u["occupied"].as_u64(), Some(update.cells.iter().filter(|&&c| c >= 65).count() as u64), "{u}");
+    // every message's values: the sums over each topic as rosbags read them, against the recording's
+    let mut want = BTreeMap::<&str, f64>::new();
+    for r in &recording.messages {
+        let mut add = |k, v: f64| *want.entry(k).or_default() += v;
+        match (&r.message, r.topic.name) {
+            (AnyMessage::VehicleState(s), "odom") => {
+                add("odom_x", s.pose.x);
+                add("odom_y", s.pose.y);
+                add("odom_v", s.v);
+            }
+            (AnyMessage::PoseEstimate(e), "pose") => {
+                add("amcl_x", e.pose.x);
+                add("amcl_var_x", e.covariance[0]);
+            }
+            (AnyMessage::Scan(s), _) => add("scan_finite", s.ranges.iter().filter(|r| r.is_finite()).map(|&r| r as f64).sum()),
+            (AnyMessage::Trajectory(t), _) => add("plan_poses", t.points.len() as f64),
+            (AnyMessage::Grid(g), "map_update") => add("update_cells", g.cells.len() as f64),
+            _ => {}
+        }
+    }
+    for (k, v) in &want {
+        let got = b["sums"][*k].as_f64().unwrap();
+        assert!((got - v).abs() <= 1e-6 * v.abs().max(1.0), "{k}: the bag sums {got}, the recording {v}");
+    }
+    println!("the bag read back: {:?}; its values summed as the recording's: {want:?}", b["counts"]);
     let odom = recording.messages.iter().find(|r| r.topic.name == "odom").unwrap();
     let AnyMessage::VehicleState(s) = &odom.message else { panic!("odom carries VehicleState") };
     assert_eq!(b["odom"]["stamp_ns"].as_u64(), Some(s.header.stamp_ns));

@@ -30,12 +30,28 @@ def bag(path, map_out):
     from pathlib import Path
 
     counts, first = {}, {}
+    # every message's values, summed per topic (compared with the recording's own)
+    sums = {"odom_x": 0.0, "odom_y": 0.0, "odom_v": 0.0, "amcl_x": 0.0, "amcl_var_x": 0.0, "scan_finite": 0.0,
+            "plan_poses": 0, "update_cells": 0}
     with AnyReader([Path(path)]) as reader:
         for conn, _t, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             if conn.topic not in first:
                 first[conn.topic] = msg
+            if conn.topic == "/odom":
+                sums["odom_x"] += msg.pose.pose.position.x
+                sums["odom_y"] += msg.pose.pose.position.y
+                sums["odom_v"] += msg.twist.twist.linear.x
+            elif conn.topic == "/amcl_pose":
+                sums["amcl_x"] += msg.pose.pose.position.x
+                sums["amcl_var_x"] += msg.pose.covariance[0]
+            elif conn.topic == "/scan":
+                sums["scan_finite"] += float(sum(r for r in msg.ranges if math.isfinite(r)))
+            elif conn.topic == "/plan":
+                sums["plan_poses"] += len(msg.poses)
+            elif conn.topic == "/map_updates":
+                sums["update_cells"] += len(msg.data)
         types = {c.topic: c.msgtype for c in reader.connections}
     m = first.get("/map")
     if m is not None:
@@ -47,6 +63,7 @@ def bag(path, map_out):
     say(
         event="bag",
         counts=counts,
+        sums=sums,
         types=types,
         map=None if m is None else {
             "width": m.info.width, "height": m.info.height, "resolution": float(m.info.resolution),
