@@ -71,12 +71,15 @@ fn with_no_manoeuvre_feasible_the_planner_replans_and_the_robot_resumes() {
     let limited = shipped.replace("max_length = 8.0", "max_length = 0.5");
     assert_ne!(limited, shipped, "the shipped config has the field");
     std::fs::write(&cfg, limited).unwrap();
-    let (code, v, stderr, stages) = run("replan", &["--push", "1.5,0,0.45,0.5", "--tracking-config", cfg.to_str().unwrap()]);
+    // on the rover's code path: the emulated rover (its motor controller behind the serial line) is pushed
+    let args = ["--rover", "emulated", "--push", "1.5,0,0.45,0.5", "--tracking-config", cfg.to_str().unwrap()];
+    let (code, v, stderr, stages) = run("replan", &args);
     assert_eq!(code, 0, "{}\n{stderr}", v["reason"]);
     assert_eq!(v["reached"], true);
     assert_eq!(v["collisions"], 0);
     assert_eq!(v["corrections"], 0, "no manoeuvre within 0.5 m: {stderr}");
     assert!(v["tracker_replans"].as_u64().unwrap() >= 1, "stage 3: {stderr}");
+    assert!(stderr.contains("rover: sim: pushed"), "the emulated rover was pushed: {stderr}");
     assert!(stderr.contains("no collision-free manoeuvre"), "{stderr}");
     assert!(stderr.contains("tracker asks for a replan"), "the request reached the planner: {stderr}");
     assert!(v["plans"].as_u64().unwrap() >= 2, "a new trajectory came back: {v}");

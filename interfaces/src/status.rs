@@ -87,6 +87,7 @@ status_codes! {
         Running = 0: "the simulated rover runs, its motor controller on the pseudo-terminal",
         LinkLost = 1: "the controller heard no valid frame for its link timeout: braking by itself",
         AtRest = 2: "the rover's wheels came to rest",
+        Pushed = 3: "the rover was pushed (--push)",
     }
 }
 

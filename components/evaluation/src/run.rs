@@ -237,9 +237,6 @@ pub enum PoseFrom {
 /// on a pseudo-terminal linked at `<log dir>/rover.tty`) publishing state, truth and scans, and the
 /// bridge on its serial backend against it, its wheel odometry on `odom`.
 fn emulated_rover(g: &mut Graph, a: &RunArgs, world: &Path, start: (f64, f64, f64)) -> Result<()> {
-    if !a.push.is_empty() {
-        bail!("--push: the emulated rover takes no pushes (use --rover sim)");
-    }
     let link = path_arg(&std::path::absolute(a.log_dir.join("rover.tty"))?);
     let mut rover = g.node_mut("bridge")?.clone();
     rover.name = "rover".into();
@@ -247,6 +244,9 @@ fn emulated_rover(g: &mut Graph, a: &RunArgs, world: &Path, start: (f64, f64, f6
     rover.args.clear();
     rover.set("--world", path_arg(world)).set("--start", format!("{},{},{}", start.0, start.1, start.2));
     rover.set("--link", &link).set("--duration", 0);
+    for p in &a.push {
+        rover.push("--push", p);
+    }
     rover.inputs.clear();
     rover.outputs = [("truth", "VehicleState"), ("scan", "Scan")].map(|(t, p)| (t.into(), p.into())).into();
     if a.pose_from()? == PoseFrom::Sim {
@@ -731,6 +731,16 @@ mod tests {
         assert_eq!(bridge.iter().filter(|a| *a == "--world").count(), 1, "the shipped world replaced, not added: {bridge:?}");
         let tracking = g.nodes.iter().find(|n| n.name == "tracking").unwrap();
         assert_eq!((tracking.restart, tracking.backoff), (Restart::Always, 1.0), "the file's policy");
+    }
+
+    #[test]
+    fn the_emulated_rover_is_pushed_and_the_bridge_drives_it_over_the_serial_line() {
+        let g = graph_of(&["--rover", "emulated", "--push", "1,0,0.3,0", "--log-dir", "L"]).unwrap();
+        assert_eq!(g.names(), ["rover", "bridge", "localisation", "mapping", "planning", "tracking"]);
+        assert_eq!(arg(&g, "rover", "--push"), Some("1,0,0.3,0"), "the rover is the world: it is pushed");
+        assert_eq!(arg(&g, "bridge", "--push"), None);
+        assert_eq!(arg(&g, "bridge", "--backend"), Some("serial"));
+        assert!(arg(&g, "bridge", "--device").unwrap().ends_with("L/rover.tty"));
     }
 
     #[test]

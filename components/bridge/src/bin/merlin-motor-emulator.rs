@@ -216,6 +216,7 @@ fn run_rover(a: &Args, mut pty: File) -> Result<()> {
     let vehicle = SimVehicle::new(robot.clone(), cfg, State::new(start.0, start.1, start.2, 0.0));
     let controller = MotorController::new(ControllerConfig { link_timeout: a.link_timeout, ..ControllerConfig::default() });
     let mut rover = EmulatedRover { controller, vehicle };
+    let mut pushes = simulated::Pushes::parse(&a.sim.push)?;
     let mut node = Node::start("rover", &a.node)?;
     // the wheel odometry goes to the bridge over the serial line, not onto the bus from here
     let mut sensors = simulated::Sensors::new(&node, &rover.vehicle, a.pose, false)?;
@@ -249,6 +250,9 @@ fn run_rover(a: &Args, mut pty: File) -> Result<()> {
             None => {}
         }
         step += 1;
+        for what in pushes.apply(rover.controller.speed(), &mut rover.vehicle) {
+            node.status_always(Level::Warn, RoverStatus::Pushed, &what);
+        }
         sensors.publish(&mut node, &mut rover.vehicle, &world, &cfg);
         if step.is_multiple_of(odom_every) {
             let _ = pty.write_all(rover.controller.odometry((t * 1000.0) as u64).encode().as_bytes());

@@ -44,10 +44,6 @@ struct Args {
     /// The simulated rover (sim backend), the robot and the start (both backends).
     #[command(flatten)]
     sim: simulated::WorldArgs,
-    /// Sim backend: shove the true pose at T seconds after the robot first moves, by DX, DY [m]
-    /// (map frame) and DTHETA [rad]: a forced deviation for tests (repeatable).
-    #[arg(long, value_name = "T,DX,DY,DTHETA", allow_hyphen_values = true)]
-    push: Vec<String>,
     /// Sim backend: save the rover's physical state here every step, and resume from it when the
     /// file exists at the start (a restarted bridge drives on the same rover from where it stood).
     #[arg(long)]
@@ -149,8 +145,7 @@ const MAX_SERIAL_ERRORS: u32 = 100;
 
 fn run_sim(a: &Args) -> Result<()> {
     let simulated::Simulated { robot, cfg, world, start } = simulated::load(&a.sim)?;
-    let mut pushes = a.push.iter().map(|p| merlin_bridge::Push::parse(p)).collect::<Result<Vec<_>, String>>().map_err(|e| anyhow!(e))?;
-    let mut moving_since: Option<Instant> = None;
+    let mut pushes = simulated::Pushes::parse(&a.sim.push)?;
     let resumed = match &a.state_file {
         Some(p) if p.exists() => Some(merlin_presets::state_file::read(p, SimSnapshot::validate)?),
         _ => None,
@@ -175,15 +170,7 @@ fn run_sim(a: &Args) -> Result<()> {
         node.tick();
         next += period;
         let out = commands.output(&mut node);
-        if out.speed != 0.0 && moving_since.is_none() {
-            moving_since = Some(Instant::now());
-        }
-        if let Some(t0) = moving_since
-            && let Some(i) = pushes.iter().position(|p| t0.elapsed().as_secs_f64() >= p.at)
-        {
-            let p = pushes.remove(i);
-            sim.push(p.dx, p.dy, p.dtheta);
-            let what = format!("sim: pushed by ({:.2} m, {:.2} m, {:.2} rad) {:.1} s after the start", p.dx, p.dy, p.dtheta, p.at);
+        for what in pushes.apply(out.speed, &mut sim) {
             node.status_always(Level::Warn, BridgeStatus::Pushed, &what);
         }
         sim.step(out);

@@ -34,6 +34,42 @@ pub struct WorldArgs {
     /// Robot file (TOML with a [robot] table); default MERLIN.
     #[arg(long)]
     pub robot: Option<PathBuf>,
+    /// Shove the true pose T seconds after the robot first moves, by DX, DY [m] (map frame) and
+    /// DTHETA [rad]: a forced deviation for tests (repeatable).
+    #[arg(long, value_name = "T,DX,DY,DTHETA", allow_hyphen_values = true)]
+    pub push: Vec<String>,
+}
+
+/// The `--push`es still to come, timed from the rover's first motion.
+pub struct Pushes {
+    left: Vec<merlin_bridge::Push>,
+    moving_since: Option<std::time::Instant>,
+}
+
+impl Pushes {
+    /// The pushes of `--push`; a malformed one is an error naming the option.
+    pub fn parse(args: &[String]) -> Result<Self> {
+        let left = args.iter().map(|p| merlin_bridge::Push::parse(p)).collect::<Result<Vec<_>, String>>().map_err(|e| anyhow!(e))?;
+        Ok(Pushes { left, moving_since: None })
+    }
+
+    /// After a step at `speed` [m/s] (the clock starts at the first that is not zero): shoves the
+    /// rover by every push that is due, and says what each did.
+    pub fn apply(&mut self, speed: f64, vehicle: &mut SimVehicle) -> Vec<String> {
+        if speed != 0.0 && self.moving_since.is_none() {
+            self.moving_since = Some(std::time::Instant::now());
+        }
+        let Some(t0) = self.moving_since else { return Vec::new() };
+        let elapsed = t0.elapsed().as_secs_f64();
+        let (due, later): (Vec<_>, Vec<_>) = self.left.drain(..).partition(|p| elapsed >= p.at);
+        self.left = later;
+        due.iter()
+            .map(|p| {
+                vehicle.push(p.dx, p.dy, p.dtheta);
+                format!("sim: pushed by ({:.2} m, {:.2} m, {:.2} rad) {:.1} s after the start", p.dx, p.dy, p.dtheta, p.at)
+            })
+            .collect()
+    }
 }
 
 /// A simulated rover's surroundings.
