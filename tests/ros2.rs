@@ -40,9 +40,10 @@ fn python() -> PathBuf {
     p
 }
 
-/// A ROS domain of this test's own (0 to 232; parallel test processes differ by pid).
+/// A ROS domain of this test's own: 60 to 99 (below 102, whose DDS ports stay out of Linux's
+/// ephemeral range; tests/graph.rs's launch test takes 1 to 59), parallel test processes apart by pid.
 fn domain(k: u32) -> String {
-    (100 + (std::process::id() % 60) * 2 + k).to_string()
+    (60 + (std::process::id() % 20) * 2 + k).to_string()
 }
 
 /// ROS's environment for both sides: the domain, loopback discovery, logs in `dir`.
@@ -278,11 +279,24 @@ fn a_ros2_user_sees_the_map_plan_odometry_and_scan_and_sends_the_goal_rviz_style
         assert!((got - v).abs() <= 1e-6 * v.abs().max(1.0), "{k}: the bag sums {got}, the recording {v}");
     }
     println!("the bag read back: {:?}; its values summed as the recording's: {want:?}", b["counts"]);
+    // the transforms: odom → base_link the first odometry, map → odom the first estimate's
+    // correction, stamped 0.1 s after its scan (the transform tolerance)
+    let pose = recording.messages.iter().find_map(|r| match &r.message {
+        AnyMessage::PoseEstimate(e) if r.topic.name == "pose" => Some(e),
+        _ => None,
+    });
+    let pose = pose.expect("estimates recorded");
+    let m2o = &b["tf"]["map>odom"];
+    assert!((m2o[0].as_f64().unwrap() - pose.map_to_odom.x).abs() < 1e-12, "map → odom: {m2o}");
+    assert!((m2o[2].as_f64().unwrap() - (pose.map_to_odom.theta / 2.0).sin()).abs() < 1e-12, "map → odom: {m2o}");
+    assert_eq!(m2o[4].as_u64(), Some(pose.header.stamp_ns + 100_000_000), "map → odom post-dated by the tolerance");
     let odom = recording.messages.iter().find(|r| r.topic.name == "odom").unwrap();
     let AnyMessage::VehicleState(s) = &odom.message else { panic!("odom carries VehicleState") };
     assert_eq!(b["odom"]["stamp_ns"].as_u64(), Some(s.header.stamp_ns));
     assert_eq!(b["odom"]["x"].as_f64(), Some(s.pose.x), "the first odometry, to the bit");
     assert_eq!((b["odom"]["frame"].as_str(), b["odom"]["child"].as_str()), (Some("odom"), Some("base_link")));
+    let o2b = &b["tf"]["odom>base_link"];
+    assert_eq!((o2b[0].as_f64(), o2b[4].as_u64()), (Some(s.pose.x), Some(s.header.stamp_ns)), "odom → base_link: {o2b}");
 }
 
 #[test]

@@ -33,6 +33,7 @@ def bag(path, map_out):
     # every message's values, summed per topic (compared with the recording's own)
     sums = {"odom_x": 0.0, "odom_y": 0.0, "odom_v": 0.0, "amcl_x": 0.0, "amcl_var_x": 0.0, "scan_finite": 0.0,
             "plan_poses": 0, "update_cells": 0}
+    tf = {}
     with AnyReader([Path(path)]) as reader:
         for conn, _t, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
@@ -52,6 +53,12 @@ def bag(path, map_out):
                 sums["plan_poses"] += len(msg.poses)
             elif conn.topic == "/map_updates":
                 sums["update_cells"] += len(msg.data)
+            elif conn.topic == "/tf":
+                for t in msg.transforms:
+                    key = t.header.frame_id + ">" + t.child_frame_id
+                    if key not in tf:
+                        tf[key] = [t.transform.translation.x, t.transform.translation.y, t.transform.rotation.z,
+                                   t.transform.rotation.w, t.header.stamp.sec * 10**9 + t.header.stamp.nanosec]
         types = {c.topic: c.msgtype for c in reader.connections}
     m = first.get("/map")
     if m is not None:
@@ -64,6 +71,7 @@ def bag(path, map_out):
         event="bag",
         counts=counts,
         sums=sums,
+        tf=tf,
         types=types,
         map=None if m is None else {
             "width": m.info.width, "height": m.info.height, "resolution": float(m.info.resolution),
@@ -186,6 +194,10 @@ def live(args):
     say(event="amcl_pose", frame=a.header.frame_id, x=a.pose.pose.position.x, y=a.pose.pose.position.y,
         var_x=a.pose.covariance[0])
     say(event="topics", topics={n: t for n, t in node.get_topic_names_and_types()})
+    # /diagnostics' publisher discovered (and matched a moment later) before anything is sent whose
+    # answer comes there: statuses are volatile, and a quiet graph may send none for a while
+    spin_until(lambda: node.count_publishers("/diagnostics") > 0, 30, "merlin-ros2's /diagnostics publisher")
+    spin_for(0.5)
     # volatile topics: what is sent before merlin-ros2's subscription is matched is lost (as in ROS)
     for pub, name in [(goal_pub, "/goal_pose"), (init_pub, "/initialpose"), (cmd_pub, "/cmd_vel")]:
         spin_until(lambda: pub.get_subscription_count() > 0, 30, "merlin-ros2's subscription of " + name)
@@ -249,10 +261,11 @@ def live(args):
         # Ros2Status::InitialPoseAccepted
         spin_until(lambda: diag_since(t0, "merlin/ros2", code=11), 10, "initial pose acceptance")
         t1 = diag_since(t0, "merlin/ros2", code=11)[0][0]
-        spin_until(lambda: [e for e in seen["amcl"] if e[0] > t1], 10, "an estimate after the initial pose")
-        # LocalisationStatus::InitialPose: the filter took it
+        # LocalisationStatus::InitialPose: the filter took it; the first estimate after that
         spin_until(lambda: diag_since(t0, "merlin/localisation", code=10), 10, "the localisation's taking it")
-        e = [e for e in seen["amcl"] if e[0] > t1][0][1]
+        t2 = diag_since(t0, "merlin/localisation", code=10)[0][0]
+        spin_until(lambda: [e for e in seen["amcl"] if e[0] > t2], 10, "an estimate after the initial pose")
+        e = [e for e in seen["amcl"] if e[0] > t2][0][1]
         say(event="initial_pose", before=[ax, ay], given=[ix, iy],
             after=[e.pose.pose.position.x, e.pose.pose.position.y],
             localisation_said=diag_since(t0, "merlin/localisation", code=10)[0][3])

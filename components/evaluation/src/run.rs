@@ -116,6 +116,10 @@ pub struct RunArgs {
     /// Let ROS 2's `/cmd_vel` drive (with --ros2), through the bridge's teleop arbitration.
     #[arg(long, requires = "ros2")]
     pub ros2_allow_teleop: bool,
+    /// ROS 2 discovery on the machine's networks (with --ros2; default: this machine only, as
+    /// DDS here has no authentication: use it on a network you trust).
+    #[arg(long, requires = "ros2")]
+    pub ros2_subnet: bool,
     /// Print the outcome as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -353,6 +357,9 @@ pub fn sim_graph(a: &RunArgs, prefix: &str, map: &Path, world: &Path, start: (f6
     if a.ros2 {
         if a.ros2_allow_teleop {
             g.node_mut("ros2")?.switch("--allow-teleop");
+        }
+        if a.ros2_subnet {
+            g.node_mut("ros2")?.set("--discovery-range", "subnet");
         }
     } else {
         g.remove("ros2");
@@ -751,6 +758,9 @@ mod tests {
         assert!(!ros2.args.iter().any(|a| a == "--allow-teleop"), "{:?}", ros2.args);
         let teleop = graph_of(&["--ros2", "--ros2-allow-teleop"]).unwrap();
         assert!(teleop.nodes.iter().find(|n| n.name == "ros2").unwrap().args.iter().any(|a| a == "--allow-teleop"));
+        assert_eq!(arg(&g, "ros2", "--discovery-range"), Some("localhost"), "DDS on this machine unless asked");
+        let subnet = graph_of(&["--ros2", "--ros2-subnet"]).unwrap();
+        assert_eq!(arg(&subnet, "ros2", "--discovery-range"), Some("subnet"));
         let robot = graph_of(&["--ros2", "--robot", "r.toml"]).unwrap();
         assert_eq!(arg(&robot, "ros2", "--robot"), Some("r.toml"), "the wheelbase and limits of the robot run");
     }

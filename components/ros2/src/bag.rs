@@ -12,7 +12,20 @@ use anyhow::{Context, Result, anyhow};
 use merlin_bus::any::AnyMessage;
 use merlin_recorder::file::Recording;
 
-use crate::translate::{RosOut, Translator, ros_topics};
+use crate::translate::{RosOut, Translator, qos_of, ros_topics};
+
+/// A channel's `offered_qos_profiles`, as rosbag2 (Jazzy) writes it, so `ros2 bag play` offers
+/// each topic as it was published (a latched `/map` stays latched). Durations: infinite.
+fn offered_qos(topic: &str) -> String {
+    let q = qos_of(topic);
+    let inf = "\n    sec: 2147483647\n    nsec: 4294967295";
+    format!(
+        "- history: 1\n  depth: {}\n  reliability: {}\n  durability: {}\n  deadline:{inf}\n  lifespan:{inf}\n  liveliness: 1\n  liveliness_lease_duration:{inf}\n  avoid_ros_namespace_conventions: false",
+        q.depth,
+        if q.reliable { 1 } else { 2 },
+        if q.latched { 1 } else { 2 },
+    )
+}
 
 /// What a conversion wrote.
 #[derive(Debug, Clone, Default, serde::Serialize)]
@@ -57,7 +70,8 @@ pub fn convert(input: &Path, output: &Path, wheelbase: f64) -> Result<Converted>
     let mut channels = BTreeMap::new();
     for (topic, type_name, schema) in ros_topics() {
         let schema_id = w.add_schema(&type_name, "ros2msg", schema.as_bytes()).map_err(|e| anyhow!("{}: {e}", output.display()))?;
-        let id = w.add_channel(schema_id, topic, "cdr", &BTreeMap::new()).map_err(|e| anyhow!("{}: {e}", output.display()))?;
+        let meta = BTreeMap::from([("offered_qos_profiles".to_string(), offered_qos(topic))]);
+        let id = w.add_channel(schema_id, topic, "cdr", &meta).map_err(|e| anyhow!("{}: {e}", output.display()))?;
         channels.insert(topic, (id, 0u32));
     }
     let mut report = Converted::default();

@@ -115,7 +115,9 @@ pub fn occupancy_grid_update(map: &GridHeader, region: &GridHeader, cells: &[i8]
     let cx = (region.origin.x - map.origin.x) / res;
     let cy = (region.origin.y - map.origin.y) / res;
     let on_cells = |c: f64| (c - c.round()).abs() < 1e-6;
-    if (region.resolution - res).abs() > 1e-9 || !on_cells(cx) || !on_cells(cy) || cx < -0.5 || cy < -0.5 {
+    // merlin's rectangles are cut from the map's own cells: a turned map's corner offsets would need turning too
+    let turned = map.origin.theta != 0.0 || region.origin.theta != 0.0;
+    if turned || (region.resolution - res).abs() > 1e-9 || !on_cells(cx) || !on_cells(cy) || cx < -0.5 || cy < -0.5 {
         return None;
     }
     let (x, y) = (cx.round() as u64, cy.round() as u64);
@@ -132,18 +134,11 @@ pub fn occupancy_grid_update(map: &GridHeader, region: &GridHeader, cells: &[i8]
     })
 }
 
-/// A trajectory as `nav_msgs/Path`: every state of it, stamped at the time it is planned for.
+/// A trajectory as `nav_msgs/Path`: every state of it, each stamped as the path (as Nav2's
+/// planners do: a pose stamped at its planned time, in the future, would make a tf lookup extrapolate).
 pub fn path(t: &TrajectoryRef) -> Path {
     let h = header(&t.info.header);
-    let t0 = t.info.header.stamp_ns;
-    let poses = t
-        .points
-        .iter()
-        .map(|p| PoseStamped {
-            header: Header { stamp: time(t0 + (p.t.max(0.0) * 1e9) as u64), frame_id: h.frame_id.clone() },
-            pose: pose(&Pose2 { x: p.x, y: p.y, theta: p.theta }),
-        })
-        .collect();
+    let poses = t.points.iter().map(|p| PoseStamped { header: h.clone(), pose: pose(&Pose2 { x: p.x, y: p.y, theta: p.theta }) }).collect();
     Path { header: h, poses }
 }
 
@@ -183,9 +178,11 @@ pub fn transform(stamp_ns: u64, parent: &str, child: &str, p: &Pose2) -> Transfo
     }
 }
 
-/// `/tf` of the localisation's estimate: map → odom at its stamp.
-pub fn map_to_odom(e: &PoseEstimate) -> TFMessage {
-    TFMessage { transforms: vec![transform(e.header.stamp_ns, "map", "odom", &e.map_to_odom)] }
+/// `/tf` of the localisation's estimate: map → odom, stamped `tolerance_ns` after the scan it
+/// comes from (AMCL's `transform_tolerance`: valid until the next estimate, so a lookup at the
+/// newest odometry's stamp does not extrapolate).
+pub fn map_to_odom(e: &PoseEstimate, tolerance_ns: u64) -> TFMessage {
+    TFMessage { transforms: vec![transform(e.header.stamp_ns + tolerance_ns, "map", "odom", &e.map_to_odom)] }
 }
 
 /// `/tf` of wheel odometry: odom → base_link.
@@ -250,23 +247,34 @@ pub struct GoalTolerance {
     pub yaw_tol: f64,
 }
 
-/// RViz's "2D Goal Pose" as a merlin goal: in `map`, planar, finite, and on the map when one is
-/// known (a goal outside it is refused, naming the map's bounds).
+/// A position on the map `m` (its origin may be turned), or an error naming the field.
+fn on_map(message: &'static str, field: &str, p: &Pose2, m: Option<&GridHeader>) -> Result<(), Invalid> {
+    let m = m.ok_or_else(|| Invalid::new(message, field, "no map yet: a pose cannot be checked against it"))?;
+    let (dx, dy) = (p.x - m.origin.x, p.y - m.origin.y);
+    let (c, s) = (m.origin.theta.cos(), m.origin.theta.sin());
+    let (gx, gy) = (c * dx + s * dy, -s * dx + c * dy);
+    let (w, h) = (m.width as f64 * m.resolution, m.height as f64 * m.resolution);
+    if !(0.0..=w).contains(&gx) || !(0.0..=h).contains(&gy) {
+        let o = &m.origin;
+        return Err(Invalid::new(
+            message,
+            field,
+            format!(
+                "({:.2}, {:.2}) is outside the map ({w:.2} x {h:.2} m from its origin ({:.2}, {:.2}, {:.2}))",
+                p.x, p.y, o.x, o.y, o.theta
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// RViz's "2D Goal Pose" as a merlin goal: in `map`, planar, finite, and on the map (a goal
+/// outside it, or one before any map, is refused, naming the map's bounds).
 pub fn goal(p: &PoseStamped, map: Option<&GridHeader>, tol: GoalTolerance, seq: u64, now_ns: u64) -> Result<Goal, Invalid> {
     const M: &str = "geometry_msgs/PoseStamped";
     require_frame(M, &p.header, "map")?;
     let pose = pose2(M, "pose", &p.pose)?;
-    if let Some(m) = map {
-        let (x0, y0) = (m.origin.x, m.origin.y);
-        let (x1, y1) = (x0 + m.width as f64 * m.resolution, y0 + m.height as f64 * m.resolution);
-        if !(x0..=x1).contains(&pose.x) || !(y0..=y1).contains(&pose.y) {
-            return Err(Invalid::new(
-                M,
-                "pose.position",
-                format!("({:.2}, {:.2}) is outside the map [{x0:.2}, {x1:.2}] x [{y0:.2}, {y1:.2}]", pose.x, pose.y),
-            ));
-        }
-    }
+    on_map(M, "pose.position", &pose, map)?;
     let g = Goal {
         header: MerlinHeader { stamp_ns: now_ns, seq, frame: Frame::Map },
         pose,
@@ -278,12 +286,13 @@ pub fn goal(p: &PoseStamped, map: Option<&GridHeader>, tol: GoalTolerance, seq: 
     Ok(g)
 }
 
-/// RViz's "2D Pose Estimate" as merlin's initial pose: in `map`, planar, its (x, y, yaw)
-/// covariance taken over (zero: the localisation's defaults).
-pub fn initial_pose(p: &PoseWithCovarianceStamped, seq: u64, now_ns: u64) -> Result<PoseEstimate, Invalid> {
+/// RViz's "2D Pose Estimate" as merlin's initial pose: in `map`, planar, on the map, its
+/// (x, y, yaw) covariance taken over (zero: the localisation's defaults).
+pub fn initial_pose(p: &PoseWithCovarianceStamped, map: Option<&GridHeader>, seq: u64, now_ns: u64) -> Result<PoseEstimate, Invalid> {
     const M: &str = "geometry_msgs/PoseWithCovarianceStamped";
     require_frame(M, &p.header, "map")?;
     let pose = pose2(M, "pose.pose", &p.pose.pose)?;
+    on_map(M, "pose.pose.position", &pose, map)?;
     let c = &p.pose.covariance;
     let idx = [0, 1, 5];
     let mut covariance = [0.0; 9];
@@ -306,8 +315,8 @@ pub fn initial_pose(p: &PoseWithCovarianceStamped, seq: u64, now_ns: u64) -> Res
 /// A `geometry_msgs/Twist` on `/cmd_vel` as a car's drive command: speed `linear.x`, steering
 /// angle from the yaw rate by the bicycle model, atan(L ω / v). A car cannot turn on the spot
 /// nor move sideways: a yaw rate at standstill, or any other component, is refused; so is a
-/// command beyond the robot's limits (`DriveCommand::validate`).
-pub fn drive(t: &Twist, wheelbase: f64, max_speed: f64, max_steer: f64, seq: u64, now_ns: u64) -> Result<DriveCommand, Invalid> {
+/// command beyond the robot's limits (forward, reverse and steering).
+pub fn drive(t: &Twist, car: &CarLimits, seq: u64, now_ns: u64) -> Result<DriveCommand, Invalid> {
     const M: &str = "geometry_msgs/Twist";
     let parts = [
         ("linear.x", t.linear.x),
@@ -328,16 +337,32 @@ pub fn drive(t: &Twist, wheelbase: f64, max_speed: f64, max_steer: f64, seq: u64
         }
     }
     let (v, w) = (t.linear.x, t.angular.z);
+    if v < -car.reverse_speed {
+        return Err(Invalid::new(M, "linear.x", format!("reverse {v} m/s is beyond the robot's {} m/s", car.reverse_speed)));
+    }
     let steer = if w == 0.0 {
         0.0
     } else if v.abs() < 1e-3 {
         return Err(Invalid::new(M, "angular.z", format!("a car cannot turn on the spot: {w} rad/s at {v} m/s")));
     } else {
-        (wheelbase * w / v).atan()
+        (car.wheelbase * w / v).atan()
     };
     let c = DriveCommand { header: MerlinHeader { stamp_ns: now_ns, seq, frame: Frame::BaseLink }, speed: v, steer };
-    c.validate(max_speed, max_steer)?;
+    c.validate(car.max_speed, car.max_steer)?;
     Ok(c)
+}
+
+/// What a `/cmd_vel` is checked against: the robot's geometry and limits.
+#[derive(Debug, Clone, Copy)]
+pub struct CarLimits {
+    /// Wheelbase [m].
+    pub wheelbase: f64,
+    /// Fastest forward [m/s].
+    pub max_speed: f64,
+    /// Fastest reverse [m/s] (a magnitude).
+    pub reverse_speed: f64,
+    /// Largest steering angle [rad].
+    pub max_steer: f64,
 }
 
 #[cfg(test)]
@@ -413,6 +438,13 @@ mod tests {
         assert_eq!((g.pos_tol, g.header.seq, g.header.frame), (0.5, 7, Frame::Map));
         p.pose.position.x = 20.0;
         assert!(goal(&p, Some(&map_info()), tol, 7, 9).unwrap_err().reason.contains("outside the map"));
+        p.pose.position.x = 3.0;
+        assert!(goal(&p, None, tol, 7, 9).unwrap_err().reason.contains("no map yet"));
+        // a turned map: (3, 2) is off its cells once the map turns a quarter about its origin
+        let turned = GridHeader { origin: Pose2 { theta: std::f64::consts::FRAC_PI_2, ..map_info().origin }, ..map_info() };
+        assert!(goal(&p, Some(&turned), tol, 7, 9).unwrap_err().reason.contains("outside the map"));
+        p.pose.position = Point { x: -3.0, y: 3.0, z: 0.0 };
+        assert!(goal(&p, Some(&turned), tol, 7, 9).is_ok(), "4 m up the turned map's x, 1 m across");
         p.pose.position.x = f64::NAN;
         assert_eq!(goal(&p, None, tol, 7, 9).unwrap_err().field, "pose.position.x");
         p.pose.position.x = 3.0;
@@ -430,28 +462,34 @@ mod tests {
         c[6] = 0.01;
         let p = PoseWithCovarianceStamped {
             header: Header { stamp: Time::default(), frame_id: "map".into() },
-            pose: PoseWithCovariance { pose: pose(&Pose2 { x: 1.0, y: -2.0, theta: -0.5 }), covariance: c },
+            pose: PoseWithCovariance { pose: pose(&Pose2 { x: 1.0, y: 2.0, theta: -0.5 }), covariance: c },
         };
-        let e = initial_pose(&p, 1, 2).unwrap();
+        let e = initial_pose(&p, Some(&map_info()), 1, 2).unwrap();
         assert_eq!(e.covariance, [0.25, 0.01, 0.0, 0.01, 0.16, 0.0, 0.0, 0.0, 0.07]);
         assert_eq!(covariance6(&e.covariance), c);
         let mut bad = p.clone();
         bad.pose.covariance[0] = -1.0;
-        assert!(initial_pose(&bad, 1, 2).is_err());
+        assert!(initial_pose(&bad, Some(&map_info()), 1, 2).is_err());
+        let mut off = p.clone();
+        off.pose.pose.position.y = -20.0;
+        assert!(initial_pose(&off, Some(&map_info()), 1, 2).unwrap_err().reason.contains("outside the map"));
     }
 
     #[test]
     fn a_twist_becomes_a_steering_angle_or_is_refused() {
         let t = |v, w| Twist { linear: Vector3 { x: v, y: 0.0, z: 0.0 }, angular: Vector3 { x: 0.0, y: 0.0, z: w } };
-        let c = drive(&t(0.5, 0.5), 0.25, 1.0, 0.5, 1, 2).unwrap();
+        let car = CarLimits { wheelbase: 0.25, max_speed: 1.0, reverse_speed: 0.4, max_steer: 0.5 };
+        let c = drive(&t(0.5, 0.5), &car, 1, 2).unwrap();
         assert!(close(c.steer, (0.25f64).atan()) && close(c.speed, 0.5));
         assert_eq!(c.header.frame, Frame::BaseLink);
-        assert!(drive(&t(0.0, 0.5), 0.25, 1.0, 0.5, 1, 2).unwrap_err().reason.contains("on the spot"));
-        assert!(drive(&t(5.0, 0.0), 0.25, 1.0, 0.5, 1, 2).is_err());
-        assert!(drive(&t(f64::NAN, 0.0), 0.25, 1.0, 0.5, 1, 2).is_err());
+        assert!(drive(&t(0.0, 0.5), &car, 1, 2).unwrap_err().reason.contains("on the spot"));
+        assert!(drive(&t(5.0, 0.0), &car, 1, 2).is_err());
+        assert!(drive(&t(-0.3, 0.0), &car, 1, 2).is_ok());
+        assert_eq!(drive(&t(-0.6, 0.0), &car, 1, 2).unwrap_err().field, "linear.x", "beyond the reverse limit");
+        assert!(drive(&t(f64::NAN, 0.0), &car, 1, 2).is_err());
         let mut sideways = t(0.5, 0.0);
         sideways.linear.y = 0.1;
-        assert_eq!(drive(&sideways, 0.25, 1.0, 0.5, 1, 2).unwrap_err().field, "linear.y");
+        assert_eq!(drive(&sideways, &car, 1, 2).unwrap_err().field, "linear.y");
     }
 
     #[test]
@@ -463,7 +501,7 @@ mod tests {
         ];
         let p = path(&TrajectoryRef { info: &info, points: &points });
         assert_eq!(p.poses.len(), 2);
-        assert_eq!(p.poses[1].header.stamp, Time { sec: 1, nanosec: 500_000_000 });
+        assert_eq!(p.poses[1].header.stamp, Time { sec: 1, nanosec: 0 }, "stamped as the path");
         let s = VehicleState {
             header: MerlinHeader { stamp_ns: 3, seq: 1, frame: Frame::Odom },
             pose: Pose2 { x: 1.0, y: 2.0, theta: 0.3 },

@@ -16,7 +16,7 @@ use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, P
 use crate::msg::RosType;
 
 /// Where DDS discovery looks, as ROS 2 Jazzy's `ROS_AUTOMATIC_DISCOVERY_RANGE` says.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Range {
     /// This machine only (loopback).
     Localhost,
@@ -35,9 +35,9 @@ pub struct Discovery {
 
 impl Discovery {
     /// From the values of `ROS_DOMAIN_ID`, `ROS_AUTOMATIC_DISCOVERY_RANGE` and
-    /// `ROS_LOCALHOST_ONLY` (each `None` when unset); a value ROS would not take is an error
-    /// naming the variable. `OFF` (no discovery at all) is refused: a bridge that finds no one
-    /// would be silent.
+    /// `ROS_LOCALHOST_ONLY` (each `None` when unset; `ROS_LOCALHOST_ONLY=1` wins, as in Jazzy's
+    /// rcl); a value ROS would not take is an error naming the variable. `OFF` (no discovery at
+    /// all) is refused: a bridge that finds no one would be silent.
     pub fn from_vars(domain: Option<&str>, range: Option<&str>, localhost_only: Option<&str>) -> Result<Self> {
         let domain = match domain.map(str::trim).filter(|s| !s.is_empty()) {
             None => 0,
@@ -47,10 +47,8 @@ impl Discovery {
             },
         };
         let range = match range.map(str::trim).filter(|s| !s.is_empty()) {
-            None | Some("SYSTEM_DEFAULT") | Some("SUBNET") => match localhost_only.map(str::trim) {
-                Some("1") if range.is_none() => Range::Localhost,
-                _ => Range::Subnet,
-            },
+            _ if localhost_only.map(str::trim) == Some("1") => Range::Localhost,
+            None | Some("SYSTEM_DEFAULT") | Some("SUBNET") => Range::Subnet,
             Some("LOCALHOST") => Range::Localhost,
             Some("OFF") => bail!("ROS_AUTOMATIC_DISCOVERY_RANGE: OFF is not supported (merlin-ros2 would reach no one)"),
             Some(other) => bail!("ROS_AUTOMATIC_DISCOVERY_RANGE: {other:?} is not one of SUBNET, LOCALHOST, SYSTEM_DEFAULT"),
@@ -113,6 +111,16 @@ pub mod qos {
     pub fn sensor() -> QosProfile {
         QosProfile::default().reliability(Reliability::BestEffort).durability(Durability::Volatile).history(History::KeepLast { depth: 5 })
     }
+
+    /// The profile of ROS topic `topic` (`crate::translate::qos_of`).
+    pub fn of(topic: &str) -> QosProfile {
+        let q = crate::translate::qos_of(topic);
+        match (q.reliable, q.latched) {
+            (true, true) => latched(),
+            (true, false) => reliable(q.depth),
+            (false, _) => sensor().history(History::KeepLast { depth: q.depth }),
+        }
+    }
 }
 
 fn topic<M: RosType>(node: &mut Node, name: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
@@ -142,7 +150,7 @@ mod tests {
         assert_eq!(d(None, None, None).unwrap(), Discovery { domain: 0, range: Range::Subnet });
         assert_eq!(d(Some("42"), Some("LOCALHOST"), None).unwrap(), Discovery { domain: 42, range: Range::Localhost });
         assert_eq!(d(None, None, Some("1")).unwrap().range, Range::Localhost, "the older ROS_LOCALHOST_ONLY");
-        assert_eq!(d(None, Some("SUBNET"), Some("1")).unwrap().range, Range::Subnet, "the newer variable wins");
+        assert_eq!(d(None, Some("SUBNET"), Some("1")).unwrap().range, Range::Localhost, "ROS_LOCALHOST_ONLY=1 wins, as in rcl");
         assert!(d(Some("233"), None, None).unwrap_err().to_string().contains("ROS_DOMAIN_ID"));
         assert!(d(Some("x"), None, None).unwrap_err().to_string().contains("ROS_DOMAIN_ID"));
         assert!(d(None, Some("OFF"), None).unwrap_err().to_string().contains("OFF"));

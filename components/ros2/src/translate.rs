@@ -38,6 +38,29 @@ pub enum RosOut {
     GoalPose(PoseStamped),
 }
 
+/// A topic's QoS by ROS convention: reliable or best effort, transient local (latched) or volatile, depth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TopicQos {
+    pub reliable: bool,
+    pub latched: bool,
+    pub depth: usize,
+}
+
+/// The QoS of each ROS topic merlin speaks (the node's publishers and subscriptions, and the
+/// bag's `offered_qos_profiles`).
+pub fn qos_of(topic: &str) -> TopicQos {
+    let q = |reliable, latched, depth| TopicQos { reliable, latched, depth };
+    match topic {
+        // as map_server and AMCL: a late subscriber (RViz) gets the last one
+        "/map" | "/tf_static" | "/amcl_pose" => q(true, true, 1),
+        "/plan" => q(true, false, 1),
+        "/tf" | "/diagnostics" => q(true, false, 100),
+        // sensor data; /cmd_vel best effort so that either kind of publisher matches
+        "/scan" | "/cmd_vel" => q(false, false, 5),
+        _ => q(true, false, 10),
+    }
+}
+
 /// Every ROS topic merlin writes, with its type name and schema: (topic, type, schema).
 pub fn ros_topics() -> Vec<(&'static str, String, String)> {
     fn t<M: RosType>(name: &'static str) -> (&'static str, String, String) {
@@ -103,6 +126,8 @@ pub struct Translator {
     pub wheelbase: f64,
     /// The robot id, the hardware id of diagnostics.
     pub robot_id: String,
+    /// map → odom is stamped this long after its scan [ns] (AMCL's `transform_tolerance`).
+    pub tf_tolerance_ns: u64,
     /// The last whole map's geometry, which updates are placed on.
     map: Option<GridHeader>,
 }
@@ -110,7 +135,7 @@ pub struct Translator {
 impl Translator {
     /// A translator for a robot of this wheelbase.
     pub fn new(wheelbase: f64, robot_id: &str) -> Self {
-        Translator { wheelbase, robot_id: robot_id.into(), map: None }
+        Translator { wheelbase, robot_id: robot_id.into(), tf_tolerance_ns: 100_000_000, map: None }
     }
 
     /// The last whole map's geometry (goals are checked against it).
@@ -151,7 +176,7 @@ impl Translator {
 
     /// The localisation's estimate: `/amcl_pose` and map → odom.
     pub fn pose(&self, e: &PoseEstimate) -> [RosOut; 2] {
-        [RosOut::AmclPose(Box::new(convert::pose_with_covariance(e))), RosOut::Tf(convert::map_to_odom(e))]
+        [RosOut::AmclPose(Box::new(convert::pose_with_covariance(e))), RosOut::Tf(convert::map_to_odom(e, self.tf_tolerance_ns))]
     }
 
     /// A range scan.

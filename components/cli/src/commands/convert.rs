@@ -16,7 +16,7 @@ pub struct ConvertArgs {
     /// Convert to a ROS 2 bag (MCAP, CDR): the one target there is.
     #[arg(long)]
     pub ros2: bool,
-    /// Where the converted file goes (default: FILE with `-ros2.mcap`).
+    /// Where the converted file goes (default: beside FILE, its name ending `-ros2.mcap`).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Robot file (for the wheelbase of odometry's yaw rate; default MERLIN).
@@ -33,9 +33,11 @@ pub fn run(a: &ConvertArgs) -> Result<ExitCode> {
         bail!("convert: say what to convert to (--ros2)");
     }
     let robot = merlin_presets::robot(a.robot.as_deref())?;
-    let out = a.out.clone().unwrap_or_else(|| a.file.with_extension("").with_extension("ros2.mcap"));
-    if out == a.file {
-        bail!("convert: --out {} is the input file", out.display());
+    let stem = a.file.file_stem().map_or("recording".into(), |s| s.to_string_lossy().to_string());
+    let out = a.out.clone().unwrap_or_else(|| a.file.with_file_name(format!("{stem}-ros2.mcap")));
+    let same = |p: &std::path::Path| std::fs::canonicalize(p).ok();
+    if same(&out).is_some() && same(&out) == same(&a.file) {
+        bail!("convert: --out {} is the input file {}", out.display(), a.file.display());
     }
     let report = merlin_ros2::bag::convert(&a.file, &out, robot.wheelbase)?;
     if a.json {

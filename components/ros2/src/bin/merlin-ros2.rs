@@ -49,6 +49,15 @@ struct Args {
     /// Robot file (TOML with a [robot] table), for the wheelbase and the teleop limits; default MERLIN.
     #[arg(long)]
     robot: Option<PathBuf>,
+    /// Where DDS discovery looks, over `ROS_AUTOMATIC_DISCOVERY_RANGE` (the shipped graph says
+    /// `localhost`: DDS here has no authentication, so nothing on the network can send goals
+    /// unless the robot is told to listen there).
+    #[arg(long, value_enum)]
+    discovery_range: Option<dds::Range>,
+    /// map → odom is stamped this long [s] after the scan it comes from (AMCL's
+    /// `transform_tolerance`), so lookups at the newest odometry do not extrapolate.
+    #[arg(long, default_value_t = 0.1)]
+    transform_tolerance: f64,
 }
 
 fn main() -> ExitCode {
@@ -71,20 +80,21 @@ struct Out {
 impl Out {
     fn new(n: &mut ros2_client::Node) -> Result<Self> {
         Ok(Out {
-            map: dds::publisher(n, "map", qos::latched())?,
-            map_updates: dds::publisher(n, "map_updates", qos::reliable(10))?,
-            plan: dds::publisher(n, "plan", qos::reliable(1))?,
-            odom: dds::publisher(n, "odom", qos::reliable(10))?,
-            tf: dds::publisher(n, "tf", qos::reliable(100))?,
-            tf_static: dds::publisher(n, "tf_static", qos::latched())?,
-            scan: dds::publisher(n, "scan", qos::sensor())?,
-            amcl_pose: dds::publisher(n, "amcl_pose", qos::latched())?,
-            diagnostics: dds::publisher(n, "diagnostics", qos::reliable(100))?,
+            map: dds::publisher(n, "map", qos::of("/map"))?,
+            map_updates: dds::publisher(n, "map_updates", qos::of("/map_updates"))?,
+            plan: dds::publisher(n, "plan", qos::of("/plan"))?,
+            odom: dds::publisher(n, "odom", qos::of("/odom"))?,
+            tf: dds::publisher(n, "tf", qos::of("/tf"))?,
+            tf_static: dds::publisher(n, "tf_static", qos::of("/tf_static"))?,
+            scan: dds::publisher(n, "scan", qos::of("/scan"))?,
+            amcl_pose: dds::publisher(n, "amcl_pose", qos::of("/amcl_pose"))?,
+            diagnostics: dds::publisher(n, "diagnostics", qos::of("/diagnostics"))?,
         })
     }
 
-    /// Sends one message; a failure is the error's text.
+    /// Sends one message; a failure is the error's text, naming the topic.
     fn send(&self, m: RosOut) -> Result<(), String> {
+        let topic = m.topic();
         let r = match m {
             RosOut::Map(m) => self.map.publish(m).map_err(|e| e.to_string()),
             RosOut::MapUpdate(m) => self.map_updates.publish(m).map_err(|e| e.to_string()),
@@ -97,7 +107,7 @@ impl Out {
             RosOut::Diagnostics(m) => self.diagnostics.publish(m).map_err(|e| e.to_string()),
             RosOut::GoalPose(_) => Ok(()),
         };
-        r.map_err(|e| format!("ROS publish: {e}"))
+        r.map_err(|e| format!("ROS publish on {topic}: {e}"))
     }
 }
 
@@ -112,14 +122,43 @@ struct In {
     status: Sub<Status>,
 }
 
+/// Refusals of a stream (`/cmd_vel` at a joystick's rate): each field's said at most once a
+/// second, with the number of those not said since.
+#[derive(Default)]
+struct Throttle {
+    last: std::collections::HashMap<String, (Instant, u64)>,
+}
+
+impl Throttle {
+    /// The text to say now for a refusal of `field`, or `None` (counted) within a second of the last.
+    fn say(&mut self, field: &str, why: String) -> Option<String> {
+        let now = Instant::now();
+        match self.last.get_mut(field) {
+            Some((at, quiet)) if now.duration_since(*at) < Duration::from_secs(1) => {
+                *quiet += 1;
+                None
+            }
+            Some((at, quiet)) => {
+                let n = std::mem::take(quiet);
+                *at = now;
+                Some(if n > 0 { format!("{why} ({n} more like it in the last second)") } else { why })
+            }
+            None => {
+                self.last.insert(field.to_string(), (now, 0));
+                Some(why)
+            }
+        }
+    }
+}
+
 /// Takes every waiting ROS message of `sub`, each checked by `check`: what passes is returned,
-/// what does not is refused with a status naming the field (`what` names the message; a stream,
-/// `/cmd_vel`, repeats the same refusal only once in a row).
+/// what does not is refused with a status naming the field (`what` names the message; a stream's
+/// refusals go through its `throttle`).
 fn take_in<R: 'static + serde::de::DeserializeOwned, M>(
     node: &mut Node,
     sub: &Subscription<R>,
     what: &str,
-    stream: bool,
+    mut throttle: Option<&mut Throttle>,
     mut check: impl FnMut(&R) -> Result<M, merlin_interfaces::Invalid>,
 ) -> Vec<M> {
     let mut taken = Vec::new();
@@ -129,10 +168,12 @@ fn take_in<R: 'static + serde::de::DeserializeOwned, M>(
                 Ok(m) => taken.push(m),
                 Err(e) => {
                     let why = format!("{what} from ROS 2 refused: {e}");
-                    if stream {
-                        node.status(Level::Warn, Ros2Status::Refused, &why)
-                    } else {
-                        node.status_always(Level::Warn, Ros2Status::Refused, &why)
+                    let said = match throttle.as_deref_mut() {
+                        Some(t) => t.say(&e.field, why),
+                        None => Some(why),
+                    };
+                    if let Some(why) = said {
+                        node.status_always(Level::Warn, Ros2Status::Refused, &why);
                     }
                 }
             },
@@ -145,7 +186,13 @@ fn take_in<R: 'static + serde::de::DeserializeOwned, M>(
 
 fn run(a: &Args) -> Result<()> {
     let robot = merlin_presets::robot(a.robot.as_deref())?;
-    let discovery = Discovery::from_env()?;
+    let mut discovery = Discovery::from_env()?;
+    if let Some(r) = a.discovery_range {
+        discovery.range = r;
+    }
+    if !(a.transform_tolerance.is_finite() && (0.0..=10.0).contains(&a.transform_tolerance)) {
+        anyhow::bail!("--transform-tolerance: must be 0 to 10 s, got {}", a.transform_tolerance);
+    }
     let tol = GoalTolerance { pos_tol: a.goal_pos_tol, yaw_tol: a.goal_yaw_tol };
     Goal { pos_tol: tol.pos_tol, yaw_tol: tol.yaw_tol, ..Default::default() }
         .validate()
@@ -154,10 +201,10 @@ fn run(a: &Args) -> Result<()> {
     let context = discovery.context()?;
     let mut ros = dds::node(&context, &format!("merlin_{}", a.node.robot_id.replace('-', "_")))?;
     let out = Out::new(&mut ros)?;
-    let goals: Subscription<PoseStamped> = dds::subscription(&mut ros, "goal_pose", qos::reliable(10))?;
-    let initial: Subscription<PoseWithCovarianceStamped> = dds::subscription(&mut ros, "initialpose", qos::reliable(10))?;
+    let goals: Subscription<PoseStamped> = dds::subscription(&mut ros, "goal_pose", qos::of("/goal_pose"))?;
+    let initial: Subscription<PoseWithCovarianceStamped> = dds::subscription(&mut ros, "initialpose", qos::of("/initialpose"))?;
     // /cmd_vel is heard either way: without --allow-teleop each command is refused aloud
-    let cmd_vel: Subscription<Twist> = dds::subscription(&mut ros, "cmd_vel", qos::sensor())?;
+    let cmd_vel: Subscription<Twist> = dds::subscription(&mut ros, "cmd_vel", qos::of("/cmd_vel"))?;
     let bus = &node.bus;
     let mut inp = In {
         map: bus.subscriber(&topics::MAP)?,
@@ -172,12 +219,22 @@ fn run(a: &Args) -> Result<()> {
     let initial_pub: Pub<PoseEstimate> = bus.publisher(&topics::INITIAL_POSE)?;
     let teleop_pub: Option<Pub<DriveCommand>> = if a.allow_teleop { Some(bus.publisher(&topics::TELEOP)?) } else { None };
     let mut tr = Translator::new(robot.wheelbase, &a.node.robot_id);
-    let mut stamps = Stamper::default();
+    tr.tf_tolerance_ns = (a.transform_tolerance * 1e9) as u64;
+    // one numbering per publisher, taken only by what is published: the reliable topics' readers
+    // check it for gaps
+    let (mut goal_stamps, mut initial_stamps, mut teleop_stamps) = (Stamper::default(), Stamper::default(), Stamper::default());
+    let mut cmd_vel_refusals = Throttle::default();
+    let mut retry: Vec<RosOut> = Vec::new();
     let teleop = if a.allow_teleop { "; /cmd_vel as teleop" } else { "; /cmd_vel refused (no --allow-teleop)" };
     let reason = format!("on ROS 2 domain {} ({:?} discovery): /goal_pose, /initialpose in{teleop}", discovery.domain, discovery.range);
     node.status(Level::Ok, Ros2Status::Bridging, &reason);
     let mut sent: Vec<RosOut> = vec![tr.tf_static(now_ns())];
-    let max_speed = robot.v_max.max(robot.reverse_speed());
+    let car = convert::CarLimits {
+        wheelbase: robot.wheelbase,
+        max_speed: robot.v_max.max(robot.reverse_speed()),
+        reverse_speed: if robot.reverse { robot.reverse_speed() } else { 0.0 },
+        max_steer: robot.max_steer,
+    };
     while node.running() {
         node.tick();
         let cycle = Instant::now() + Duration::from_millis(5);
@@ -208,28 +265,38 @@ fn run(a: &Args) -> Result<()> {
         if !statuses.is_empty() {
             sent.push(tr.statuses(&statuses));
         }
-        for m in sent.drain(..) {
+        // a latched message (the map, tf_static) that could not be sent is tried again next cycle:
+        // it may be the only one there will be
+        let again = std::mem::take(&mut retry);
+        for m in again.into_iter().chain(sent.drain(..)) {
+            let keep = matches!(m, RosOut::Map(_) | RosOut::TfStatic(_)).then(|| m.clone());
             if let Err(e) = out.send(m) {
                 node.status(Level::Warn, Ros2Status::NotSent, &e);
+                retry.extend(keep);
             }
         }
         let map = tr.map().copied();
-        for g in take_in(&mut node, &goals, "goal", false, |p| convert::goal(p, map.as_ref(), tol, stamps.next(Frame::Map).seq, now_ns())) {
+        for mut g in take_in(&mut node, &goals, "goal", None, |p| convert::goal(p, map.as_ref(), tol, 0, now_ns())) {
+            g.header = goal_stamps.next(Frame::Map);
             node.check(goal_pub.publish(&g));
             let why = format!("goal ({:.2}, {:.2}, {:.2}) from ROS 2 accepted", g.pose.x, g.pose.y, g.pose.theta);
             node.status_always(Level::Ok, Ros2Status::GoalAccepted, &why);
         }
-        for e in take_in(&mut node, &initial, "initial pose", false, |p| convert::initial_pose(p, stamps.next(Frame::Map).seq, now_ns())) {
+        for mut e in take_in(&mut node, &initial, "initial pose", None, |p| convert::initial_pose(p, map.as_ref(), 0, now_ns())) {
+            e.header = initial_stamps.next(Frame::Map);
             node.check(initial_pub.publish(&e));
             let why = format!("initial pose ({:.2}, {:.2}, {:.2}) from ROS 2 accepted", e.pose.x, e.pose.y, e.pose.theta);
             node.status_always(Level::Ok, Ros2Status::InitialPoseAccepted, &why);
         }
-        let commands = take_in(&mut node, &cmd_vel, "cmd_vel", true, |t| match &teleop_pub {
-            Some(_) => convert::drive(t, robot.wheelbase, max_speed, robot.max_steer, stamps.next(Frame::BaseLink).seq, now_ns()),
+        let commands = take_in(&mut node, &cmd_vel, "cmd_vel", Some(&mut cmd_vel_refusals), |t| match &teleop_pub {
+            Some(_) => convert::drive(t, &car, 0, now_ns()),
             None => Err(Invalid::new("geometry_msgs/Twist", "/cmd_vel", "teleop is not allowed (merlin-ros2 runs without --allow-teleop)")),
         });
         if let Some(to) = &teleop_pub {
-            commands.iter().for_each(|c| node.check(to.publish(c)));
+            for mut c in commands {
+                c.header = teleop_stamps.next(Frame::BaseLink);
+                node.check(to.publish(&c));
+            }
         }
         node.sleep_until(cycle);
     }
