@@ -11,23 +11,14 @@ mod common;
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use merlin_bus::any::AnyMessage;
 use merlin_recorder::file::Recording;
 use serde_json::Value;
 
-struct Guard(Option<Child>);
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        if let Some(c) = self.0.as_mut() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
+use common::Guard;
 
 /// The venv's Python with rclpy; a missing one fails the test (CI installs it), naming the fix.
 fn python() -> PathBuf {

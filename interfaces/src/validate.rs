@@ -25,7 +25,8 @@ impl Invalid {
     }
 }
 
-fn finite(message: &'static str, field: &str, v: f64) -> Result<(), Invalid> {
+/// `v` is finite, or an error naming `message.field`.
+pub fn finite(message: &'static str, field: &str, v: f64) -> Result<(), Invalid> {
     if v.is_finite() { Ok(()) } else { Err(Invalid { message, field: field.into(), reason: format!("must be finite, got {v}") }) }
 }
 

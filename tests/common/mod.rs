@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output};
 use std::sync::OnceLock;
 
 /// The repository root.
@@ -76,4 +76,23 @@ pub fn footprint_points(rep: &serde_json::Value) -> Vec<(f64, f64)> {
         }
     }
     pts
+}
+
+/// A child process killed (SIGKILL) and reaped on drop, so a failing test leaves nothing running.
+pub struct Guard(pub Option<Child>);
+
+impl Guard {
+    /// The child, no longer guarded.
+    pub fn take(&mut self) -> Child {
+        self.0.take().unwrap()
+    }
+}
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        if let Some(c) = self.0.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
 }

@@ -11,6 +11,8 @@ use merlin_interfaces::{
     VehicleState,
 };
 
+use merlin_interfaces::validate::finite;
+
 use crate::msg::{
     DiagnosticArray, DiagnosticStatus, Header, KeyValue, LaserScan, MapMetaData, OccupancyGrid, OccupancyGridUpdate, Odometry, Path, Point,
     Pose, PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, TFMessage, Time, Transform, TransformStamped, Twist,
@@ -77,9 +79,7 @@ pub fn pose(p: &Pose2) -> Pose {
 /// ROS's pose in the plane: finite position, a rotation about z.
 pub fn pose2(message: &'static str, field: &str, p: &Pose) -> Result<Pose2, Invalid> {
     for (axis, v) in [("x", p.position.x), ("y", p.position.y), ("z", p.position.z)] {
-        if !v.is_finite() {
-            return Err(Invalid::new(message, format!("{field}.position.{axis}"), format!("must be finite, got {v}")));
-        }
+        finite(message, &format!("{field}.position.{axis}"), v)?;
     }
     let theta = yaw(message, &format!("{field}.orientation"), &p.orientation)?;
     Ok(Pose2 { x: p.position.x, y: p.position.y, theta })
@@ -149,6 +149,18 @@ pub fn covariance6(c: &[f64; 9]) -> [f64; 36] {
     for (i, &r) in map.iter().enumerate() {
         for (j, &col) in map.iter().enumerate() {
             out[r * 6 + col] = c[i * 3 + j];
+        }
+    }
+    out
+}
+
+/// The planar 3×3 covariance over (x, y, θ) inside a 6×6 one (the inverse of [`covariance6`]).
+pub fn covariance3(c: &[f64; 36]) -> [f64; 9] {
+    let map = [0, 1, 5];
+    let mut out = [0.0; 9];
+    for (i, &r) in map.iter().enumerate() {
+        for (j, &col) in map.iter().enumerate() {
+            out[i * 3 + j] = c[r * 6 + col];
         }
     }
     out
@@ -293,18 +305,10 @@ pub fn initial_pose(p: &PoseWithCovarianceStamped, map: Option<&GridHeader>, seq
     require_frame(M, &p.header, "map")?;
     let pose = pose2(M, "pose.pose", &p.pose.pose)?;
     on_map(M, "pose.pose.position", &pose, map)?;
-    let c = &p.pose.covariance;
-    let idx = [0, 1, 5];
-    let mut covariance = [0.0; 9];
-    for (i, &r) in idx.iter().enumerate() {
-        for (j, &col) in idx.iter().enumerate() {
-            covariance[i * 3 + j] = c[r * 6 + col];
-        }
-    }
     let e = PoseEstimate {
         header: MerlinHeader { stamp_ns: now_ns, seq, frame: Frame::Map },
         pose,
-        covariance,
+        covariance: covariance3(&p.pose.covariance),
         map_to_odom: Pose2::default(),
         particles: 0,
     };
@@ -327,9 +331,7 @@ pub fn drive(t: &Twist, car: &CarLimits, seq: u64, now_ns: u64) -> Result<DriveC
         ("angular.z", t.angular.z),
     ];
     for (field, v) in parts {
-        if !v.is_finite() {
-            return Err(Invalid::new(M, field, format!("must be finite, got {v}")));
-        }
+        finite(M, field, v)?;
     }
     for (field, v) in [parts[1], parts[2], parts[3], parts[4]] {
         if v != 0.0 {

@@ -128,14 +128,16 @@ fn topic<M: RosType>(node: &mut Node, name: &str, qos: &QosProfile) -> Result<ru
     node.create_topic(&n, MessageTypeName::new(M::PACKAGE, M::NAME), qos).with_context(|| format!("ROS topic /{name}"))
 }
 
-/// A publisher of `/name`.
-pub fn publisher<M: RosType>(node: &mut Node, name: &str, qos: QosProfile) -> Result<Publisher<M>> {
+/// A publisher of `/name`, with the topic's QoS ([`qos::of`]).
+pub fn publisher<M: RosType>(node: &mut Node, name: &str) -> Result<Publisher<M>> {
+    let qos = qos::of(&format!("/{name}"));
     let t = topic::<M>(node, name, &qos)?;
     node.create_publisher(&t, Some(qos)).with_context(|| format!("ROS publisher of /{name}"))
 }
 
-/// A subscription of `/name`.
-pub fn subscription<M: RosType>(node: &mut Node, name: &str, qos: QosProfile) -> Result<Subscription<M>> {
+/// A subscription of `/name`, with the topic's QoS ([`qos::of`]).
+pub fn subscription<M: RosType>(node: &mut Node, name: &str) -> Result<Subscription<M>> {
+    let qos = qos::of(&format!("/{name}"));
     let t = topic::<M>(node, name, &qos)?;
     node.create_subscription(&t, Some(qos)).with_context(|| format!("ROS subscription of /{name}"))
 }

@@ -24,7 +24,7 @@ use merlin_interfaces::{
     VehicleState, topics,
 };
 use merlin_ros2::convert::{self, GoalTolerance};
-use merlin_ros2::dds::{self, Discovery, qos};
+use merlin_ros2::dds::{self, Discovery};
 use merlin_ros2::msg::{PoseStamped, PoseWithCovarianceStamped, Twist};
 use merlin_ros2::translate::{RosOut, Translator};
 use ros2_client::{Publisher, Subscription};
@@ -80,31 +80,34 @@ struct Out {
 impl Out {
     fn new(n: &mut ros2_client::Node) -> Result<Self> {
         Ok(Out {
-            map: dds::publisher(n, "map", qos::of("/map"))?,
-            map_updates: dds::publisher(n, "map_updates", qos::of("/map_updates"))?,
-            plan: dds::publisher(n, "plan", qos::of("/plan"))?,
-            odom: dds::publisher(n, "odom", qos::of("/odom"))?,
-            tf: dds::publisher(n, "tf", qos::of("/tf"))?,
-            tf_static: dds::publisher(n, "tf_static", qos::of("/tf_static"))?,
-            scan: dds::publisher(n, "scan", qos::of("/scan"))?,
-            amcl_pose: dds::publisher(n, "amcl_pose", qos::of("/amcl_pose"))?,
-            diagnostics: dds::publisher(n, "diagnostics", qos::of("/diagnostics"))?,
+            map: dds::publisher(n, "map")?,
+            map_updates: dds::publisher(n, "map_updates")?,
+            plan: dds::publisher(n, "plan")?,
+            odom: dds::publisher(n, "odom")?,
+            tf: dds::publisher(n, "tf")?,
+            tf_static: dds::publisher(n, "tf_static")?,
+            scan: dds::publisher(n, "scan")?,
+            amcl_pose: dds::publisher(n, "amcl_pose")?,
+            diagnostics: dds::publisher(n, "diagnostics")?,
         })
     }
 
     /// Sends one message; a failure is the error's text, naming the topic.
     fn send(&self, m: RosOut) -> Result<(), String> {
         let topic = m.topic();
+        fn put<M: serde::Serialize>(p: &Publisher<M>, m: M) -> Result<(), String> {
+            p.publish(m).map_err(|e| e.to_string())
+        }
         let r = match m {
-            RosOut::Map(m) => self.map.publish(m).map_err(|e| e.to_string()),
-            RosOut::MapUpdate(m) => self.map_updates.publish(m).map_err(|e| e.to_string()),
-            RosOut::Plan(m) => self.plan.publish(m).map_err(|e| e.to_string()),
-            RosOut::Odom(m) => self.odom.publish(*m).map_err(|e| e.to_string()),
-            RosOut::Tf(m) => self.tf.publish(m).map_err(|e| e.to_string()),
-            RosOut::TfStatic(m) => self.tf_static.publish(m).map_err(|e| e.to_string()),
-            RosOut::Scan(m) => self.scan.publish(m).map_err(|e| e.to_string()),
-            RosOut::AmclPose(m) => self.amcl_pose.publish(*m).map_err(|e| e.to_string()),
-            RosOut::Diagnostics(m) => self.diagnostics.publish(m).map_err(|e| e.to_string()),
+            RosOut::Map(m) => put(&self.map, m),
+            RosOut::MapUpdate(m) => put(&self.map_updates, m),
+            RosOut::Plan(m) => put(&self.plan, m),
+            RosOut::Odom(m) => put(&self.odom, *m),
+            RosOut::Tf(m) => put(&self.tf, m),
+            RosOut::TfStatic(m) => put(&self.tf_static, m),
+            RosOut::Scan(m) => put(&self.scan, m),
+            RosOut::AmclPose(m) => put(&self.amcl_pose, *m),
+            RosOut::Diagnostics(m) => put(&self.diagnostics, m),
             RosOut::GoalPose(_) => Ok(()),
         };
         r.map_err(|e| format!("ROS publish on {topic}: {e}"))
@@ -201,10 +204,10 @@ fn run(a: &Args) -> Result<()> {
     let context = discovery.context()?;
     let mut ros = dds::node(&context, &format!("merlin_{}", a.node.robot_id.replace('-', "_")))?;
     let out = Out::new(&mut ros)?;
-    let goals: Subscription<PoseStamped> = dds::subscription(&mut ros, "goal_pose", qos::of("/goal_pose"))?;
-    let initial: Subscription<PoseWithCovarianceStamped> = dds::subscription(&mut ros, "initialpose", qos::of("/initialpose"))?;
+    let goals: Subscription<PoseStamped> = dds::subscription(&mut ros, "goal_pose")?;
+    let initial: Subscription<PoseWithCovarianceStamped> = dds::subscription(&mut ros, "initialpose")?;
     // /cmd_vel is heard either way: without --allow-teleop each command is refused aloud
-    let cmd_vel: Subscription<Twist> = dds::subscription(&mut ros, "cmd_vel", qos::of("/cmd_vel"))?;
+    let cmd_vel: Subscription<Twist> = dds::subscription(&mut ros, "cmd_vel")?;
     let bus = &node.bus;
     let mut inp = In {
         map: bus.subscriber(&topics::MAP)?,
