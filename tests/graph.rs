@@ -1,5 +1,6 @@
-//! The process graph for real: `merlin run` starts the real binaries (bridge with the simulated
-//! rover, mapping, planning, tracking, and the Zenoh gateway where asked), talking over real
+//! The process graph for real: `merlin run` starts the real binaries (the emulated rover on a
+//! pseudo-terminal, the bridge on its serial backend, localisation, mapping, planning, tracking,
+//! and the Zenoh gateway where asked), talking over real
 //! iceoryx2 services, and drives to the goal. Each test has its own service prefix, log
 //! directory and Zenoh port, so the tests run in parallel.
 
@@ -15,6 +16,11 @@ use serde_json::Value;
 
 /// A child process killed when the test ends, passed or not.
 use common::Guard;
+
+/// The emulated motor controller's deceleration on a stop [m/s²] (`ControllerConfig::decel` of
+/// components/bridge/src/controller.rs): the bridge's watchdog stops the commands, the rover
+/// brakes from its speed by physics.
+const CONTROLLER_DECEL: f64 = 3.0;
 
 fn prefix(test: &str) -> String {
     format!("test-{test}-{}", std::process::id())
@@ -238,6 +244,7 @@ fn killing_tracking_stops_the_robot_within_the_command_timeout() {
         }
         assert!(Instant::now() < deadline, "the robot never started to drive");
     }
+    let mut speed = 0.0f64;
     let hb = Command::new(&topic).args(["--prefix", &p, "echo", "heartbeat", "--count", "20", "--timeout", "10"]).output().unwrap();
     let pid = String::from_utf8_lossy(&hb.stdout)
         .lines()
@@ -249,6 +256,10 @@ fn killing_tracking_stops_the_robot_within_the_command_timeout() {
     let mut last_cmd = 0u64;
     while let Ok(l) = drives.try_recv() {
         last_cmd = last_cmd.max(stamp(&l));
+    }
+    // the true speed at the kill (the emulated rover brakes from it at its controller's decel)
+    while let Ok(l) = truths.try_recv() {
+        speed = serde_json::from_str::<Value>(&l).unwrap()["v"].as_f64().unwrap().abs();
     }
     let killed_at = now_ns();
     // SAFETY: kill(2) with SIGKILL on the tracking process of this test's own graph.
@@ -274,9 +285,13 @@ fn killing_tracking_stops_the_robot_within_the_command_timeout() {
         }
     };
     let stop_s = (stopped_at - last_cmd) as f64 * 1e-9;
-    println!("tracking killed: robot stopped {stop_s:.3} s after the last command (cmd_timeout 0.2 s, bridge cycle 0.01 s)");
-    // cmd_timeout + one bridge cycle, and 20 ms for the scheduler of a loaded 2-core machine
-    assert!(stop_s <= 0.2 + 0.01 + 0.02, "stopped {stop_s:.3} s after the last command");
+    let braking = speed / CONTROLLER_DECEL;
+    println!(
+        "tracking killed at {speed:.2} m/s: robot stopped {stop_s:.3} s after the last command (cmd_timeout 0.2 s, bridge cycle 0.01 s, braking {braking:.3} s)"
+    );
+    // cmd_timeout + one bridge cycle + the controller's braking from the speed at the kill, and
+    // 50 ms for the scheduler of a loaded 2-core machine, the serial line and the 100 Hz truth
+    assert!(stop_s <= 0.2 + 0.01 + braking + 0.05, "stopped {stop_s:.3} s after the last command");
     // the supervisor restarts tracking and the robot still reaches the goal
     let out = robot.take().wait_with_output().unwrap();
     let v: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap();
@@ -650,7 +665,8 @@ fn every_node_killed_or_hung_in_turn_the_graph_resumes_and_the_robot_reaches_the
     // + one cycle (and 20 ms for the scheduler of a loaded 2-core machine)
     assert_eq!(hang["commands_stopped"], true, "{hang}");
     let stop = hang["stop_after_last_command_s"].as_f64().unwrap_or_else(|| panic!("no standstill seen: {hang}"));
-    assert!(stop <= 0.2 + 0.01 + 0.02, "stopped {stop:.3} s after the last command");
+    let braking = hang["speed_at_fault"].as_f64().unwrap().abs() / CONTROLLER_DECEL;
+    assert!(stop <= 0.2 + 0.01 + braking + 0.05, "stopped {stop:.3} s after the last command (braking {braking:.3} s)");
     assert!(hang["moving_again_s"].as_f64().is_some(), "drove on after the restart: {hang}");
     // planning, mapping and the gateway dying never stopped the commands: tracking drove on
     for node in ["mapping", "planning", "gateway"] {

@@ -41,6 +41,11 @@ pub struct BenchWorldsArgs {
     /// only; `worlds::crossing`): timed ahead of the robot, at a seeded place and speed.
     #[arg(long)]
     pub crossing: bool,
+    /// The simulated rover of each run (`merlin run --rover`): `sim` by default, the in-process
+    /// one the published figures were measured on (no inertia, no serial line, one process fewer
+    /// on a 2-core machine).
+    #[arg(long, value_enum, default_value_t = crate::run::Rover::Sim)]
+    pub rover: crate::run::Rover,
 }
 
 /// Runs `merlin bench-worlds`: exit 0 when the robot reached the goal in every world without a
@@ -75,6 +80,7 @@ pub fn run_bench_worlds(a: &BenchWorldsArgs) -> Result<ExitCode> {
             .arg("--log-dir")
             .arg(&logs)
             .args(["--seed", &seed.to_string(), "--time-limit", &a.time_limit.to_string()])
+            .args(["--rover", a.rover.name()])
             .output()
             .context("merlin run")?;
         std::fs::write(logs.join("run.stderr"), &out.stderr).ok();

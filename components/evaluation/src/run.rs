@@ -1,7 +1,8 @@
 //! `merlin run`: the process graph with the simulated rover, driven to a goal and judged.
 //!
-//! `merlin run` is the embedded default: it starts the whole graph with the sim bridge (on the
-//! office scene unless told otherwise), sends the goal, prints progress, and exits 0 when the
+//! `merlin run` is the embedded default: it starts the whole graph against the emulated rover (a
+//! process playing MERLIN's motor controller on a pseudo-terminal, the bridge on its serial
+//! backend; on the office scene unless told otherwise), sends the goal, prints progress, and exits 0 when the
 //! robot reached the goal within tolerance without touching anything. It judges by the
 //! simulation's ground truth (`truth` topic), not by the robot's own estimate.
 
@@ -64,10 +65,11 @@ pub struct RunArgs {
     /// [rad] (a forced deviation; repeatable).
     #[arg(long, value_name = "T,DX,DY,DTHETA", allow_hyphen_values = true)]
     pub push: Vec<String>,
-    /// The simulated rover: `sim` (inside the bridge, its sim backend) or `emulated` (a process of
-    /// its own playing MERLIN's motor controller on a pseudo-terminal, with the vehicle and the
-    /// range sensor behind it; the bridge runs its serial backend, the rover's code path).
-    #[arg(long, value_enum, default_value_t = Rover::Sim)]
+    /// The simulated rover: `emulated` (a process of its own playing MERLIN's motor controller on
+    /// a pseudo-terminal, with the vehicle and the range sensor behind it; the bridge runs its
+    /// serial backend, the rover's code path) or `sim` (inside the bridge, its sim backend: no
+    /// inertia, no serial line; fast, for benchmarks).
+    #[arg(long, value_enum, default_value_t = Rover::Emulated)]
     pub rover: Rover,
     /// Where the pose comes from: `filter` (`merlin-localisation`, from the rover's wheel
     /// odometry and scans, starting at the start pose) or `sim` (the simulator stands in for a
@@ -226,6 +228,16 @@ pub enum Rover {
     Sim,
     /// A process of its own behind the serial line (`merlin-motor-emulator --world`).
     Emulated,
+}
+
+impl Rover {
+    /// The name `--rover` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Rover::Sim => "sim",
+            Rover::Emulated => "emulated",
+        }
+    }
 }
 
 /// Where `merlin run`'s pose comes from.
@@ -414,9 +426,10 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     let prefix = a.prefix.clone().unwrap_or_else(|| format!("merlin-run-{}", std::process::id()));
     // the simulated rover outlives a killed bridge: a restarted one resumes it from this file
     let state_file = a.log_dir.join("bridge-state.json");
-    // and a restarted localisation from its last estimate in the file beside it
-    for f in [state_file.clone(), state_file.with_file_name("localisation-state.json")] {
-        if f.exists() {
+    // and a restarted localisation from its last estimate in the file beside it; the emulated
+    // rover links its pseudo-terminal beside them (a link left by a killed run is not the rover)
+    for f in [state_file.clone(), state_file.with_file_name("localisation-state.json"), a.log_dir.join("rover.tty")] {
+        if f.symlink_metadata().is_ok() {
             std::fs::remove_file(&f).with_context(|| format!("{}: cannot remove the last run's state", f.display()))?;
         }
     }
@@ -429,7 +442,10 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         "preset": a.preset, "planner": merlin_presets::planner(&a.preset, None)?, "seed": a.seed,
         "robot": robot, "robot_id": a.robot_id, "prefix": prefix,
         "planning": args_of("planning"), "bridge": args_of("bridge"), "mapping": args_of("mapping"), "tracking": args_of("tracking"),
-        "localisation": args_of("localisation"),
+        "localisation": args_of("localisation"), "rover": args_of("rover"),
+        "simulated_rover": a.rover.name(),
+        // who publishes what in this run (replay leaves out a replaced node's topics by it)
+        "outputs": graph.nodes.iter().map(|n| (n.name.clone(), n.outputs.keys().cloned().collect::<Vec<_>>())).collect::<std::collections::BTreeMap<_, _>>(),
     });
     std::fs::write(&config_path, serde_json::to_string_pretty(&effective)?)
         .with_context(|| format!("{}: cannot write", config_path.display()))?;
@@ -443,6 +459,13 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         .map(|k| FaultSpec::parse(FaultKind::Kill, k))
         .chain(a.hang.iter().map(|h| FaultSpec::parse(FaultKind::Hang, h)))
         .collect::<Result<Vec<_>>>()?;
+    if let Some(f) = specs.iter().find(|f| f.node == "rover") {
+        bail!(
+            "--kill/--hang {}@{}: the emulated rover is the simulated world, not a node of the robot (it is never restarted); fault the bridge, its side of the serial line",
+            f.node,
+            f.at
+        );
+    }
     if let Some(f) = specs.iter().find(|f| !names.contains(&f.node)) {
         bail!("--kill/--hang {}@{}: no node {:?} in the graph (nodes: {})", f.node, f.at, f.node, names.join(", "));
     }
@@ -722,12 +745,12 @@ mod tests {
 
     #[test]
     fn the_run_graph_is_the_shipped_one_with_the_runs_overrides() {
-        let g = graph_of(&["--preset", "paper", "--seed", "7", "--push", "1,0,0.3,0", "--push", "2,0,0,1"]).unwrap();
+        let g = graph_of(&["--rover", "sim", "--preset", "paper", "--seed", "7", "--push", "1,0,0.3,0", "--push", "2,0,0,1"]).unwrap();
         assert_eq!(g.names(), ["bridge", "localisation", "mapping", "planning", "tracking"], "no gateway without a Zenoh option");
         assert_eq!(arg(&g, "bridge", "--world"), Some("w.json"));
         assert_eq!(arg(&g, "bridge", "--pose"), None, "the sim gives no pose: the localisation does");
         assert_eq!(arg(&g, "localisation", "--initial-pose"), Some("1,2,0.5"), "the localisation starts at the start");
-        let sim = graph_of(&["--localisation", "sim"]).unwrap();
+        let sim = graph_of(&["--rover", "sim", "--localisation", "sim"]).unwrap();
         assert_eq!(sim.names(), ["bridge", "mapping", "planning", "tracking"], "the sim stands in for the localisation");
         assert_eq!(arg(&sim, "bridge", "--pose"), Some("sim"));
         assert_eq!(arg(&g, "bridge", "--start"), Some("1,2,0.5"));
@@ -741,19 +764,27 @@ mod tests {
     }
 
     #[test]
-    fn the_emulated_rover_is_pushed_and_the_bridge_drives_it_over_the_serial_line() {
-        let g = graph_of(&["--rover", "emulated", "--push", "1,0,0.3,0", "--log-dir", "L"]).unwrap();
+    fn by_default_the_emulated_rover_is_pushed_and_the_bridge_drives_it_over_the_serial_line() {
+        let g = graph_of(&["--push", "1,0,0.3,0", "--log-dir", "L"]).unwrap();
         assert_eq!(g.names(), ["rover", "bridge", "localisation", "mapping", "planning", "tracking"]);
         assert_eq!(arg(&g, "rover", "--push"), Some("1,0,0.3,0"), "the rover is the world: it is pushed");
         assert_eq!(arg(&g, "bridge", "--push"), None);
         assert_eq!(arg(&g, "bridge", "--backend"), Some("serial"));
         assert!(arg(&g, "bridge", "--device").unwrap().ends_with("L/rover.tty"));
+        assert_eq!(arg(&g, "rover", "--start"), Some("1,2,0.5"));
+        assert_eq!(arg(&g, "rover", "--world"), Some("w.json"));
+        let outputs = |n: &str| g.nodes.iter().find(|x| x.name == n).unwrap().outputs.keys().cloned().collect::<Vec<_>>();
+        assert_eq!(outputs("rover"), ["scan", "truth"], "the world's sensor and its truth");
+        assert_eq!(outputs("bridge"), ["odom"], "the rover's wheel odometry, through the serial line");
+        let sim = graph_of(&["--localisation", "sim"]).unwrap();
+        assert_eq!(sim.names(), ["rover", "bridge", "mapping", "planning", "tracking"]);
+        assert_eq!(arg(&sim, "rover", "--pose"), Some("sim"), "the emulator stands in for the localisation");
     }
 
     #[test]
     fn ros2_joins_the_graph_only_when_asked_and_steers_only_when_allowed() {
         let g = graph_of(&["--ros2"]).unwrap();
-        assert_eq!(g.names(), ["bridge", "localisation", "mapping", "planning", "tracking", "ros2"]);
+        assert_eq!(g.names(), ["rover", "bridge", "localisation", "mapping", "planning", "tracking", "ros2"]);
         let ros2 = g.nodes.iter().find(|n| n.name == "ros2").unwrap();
         assert!(!ros2.args.iter().any(|a| a == "--allow-teleop"), "{:?}", ros2.args);
         let teleop = graph_of(&["--ros2", "--ros2-allow-teleop"]).unwrap();
@@ -768,7 +799,7 @@ mod tests {
     #[test]
     fn an_empty_map_is_mapped_on_the_sims_pose_and_planned_with_unknown_free() {
         let g = graph_of(&["--empty-map"]).unwrap();
-        assert_eq!(g.names(), ["bridge", "mapping", "planning", "tracking"], "no map to localise against: the sim's pose");
+        assert_eq!(g.names(), ["rover", "bridge", "mapping", "planning", "tracking"], "no map to localise against: the sim's pose");
         let has = |node: &str, flag: &str| g.nodes.iter().find(|n| n.name == node).unwrap().args.iter().any(|a| a == flag);
         assert!(has("mapping", "--empty-map") && has("planning", "--unknown-free") && has("tracking", "--unknown-free"));
         let both = graph_of(&["--empty-map", "--unknown-free"]).unwrap();

@@ -139,7 +139,7 @@ pub struct ReplayArgs {
     pub node: NodeArgs,
 }
 
-const NODES: &[&str] = &["bridge", "mapping", "planning", "tracking", "gateway", "operator"];
+const NODES: &[&str] = &["rover", "bridge", "localisation", "mapping", "planning", "tracking", "gateway", "ros2", "operator"];
 
 /// Replays until the end (or, with `--loop`, until stopped).
 pub fn run_replay(a: &ReplayArgs) -> Result<()> {
@@ -178,7 +178,7 @@ pub fn run_replay(a: &ReplayArgs) -> Result<()> {
         std::thread::sleep(Duration::from_millis(20));
     }
     let speed = if a.speed == 0.0 { f64::INFINITY } else { a.speed };
-    let opts = ReplayOptions { speed, replace: a.replace.clone() };
+    let opts = ReplayOptions { speed, replace: a.replace.clone(), outputs: ReplayOptions::outputs_of(&recording) };
     let last = recording.messages.last().map_or(0, |m| m.log_time_ns);
     let span = (last - recording.messages[0].log_time_ns) as f64 * 1e-9;
     eprintln!("merlin replay: {}: {} messages over {span:.1} s at {}x", a.file.display(), recording.messages.len(), a.speed);

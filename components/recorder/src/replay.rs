@@ -1,6 +1,7 @@
 //! Replay: a recording republished on the bus at its recorded timing (or faster), leaving out
 //! what the nodes being replaced publish, so those can run live on the recorded inputs.
 
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use merlin_bus::Bus;
@@ -16,12 +17,34 @@ pub struct ReplayOptions {
     pub speed: f64,
     /// Nodes whose messages are left out (their topics, and their status and heartbeat).
     pub replace: Vec<String>,
+    /// Who published what in the recorded run (node → topics, from its effective configuration),
+    /// where known: a node that stands in for another (the emulated rover publishing the truth
+    /// and scans the registry gives the bridge) is replaced by what it published. Unknown: the
+    /// registry's producers.
+    pub outputs: Option<BTreeMap<String, Vec<String>>>,
 }
 
-/// Whether `r` is published by one of the nodes in `replace`.
-pub fn replaced(r: &Recorded, replace: &[String]) -> bool {
-    let by = |n: &str| replace.iter().any(|x| x == n);
-    by(r.topic.producer) || (r.topic.producer == "*" && r.message.node().is_some_and(|n| by(&n)))
+impl ReplayOptions {
+    /// The recorded run's outputs per node, from the `config` metadata `merlin run` writes
+    /// (none for a recording without it, or of an older run).
+    pub fn outputs_of(recording: &Recording) -> Option<BTreeMap<String, Vec<String>>> {
+        let config: serde_json::Value = serde_json::from_str(recording.metadata.get("config")?).ok()?;
+        serde_json::from_value(config.get("outputs")?.clone()).ok()
+    }
+}
+
+/// Whether `r` is published by one of the nodes in `opts.replace`.
+pub fn replaced(r: &Recorded, opts: &ReplayOptions) -> bool {
+    let by = |n: &str| opts.replace.iter().any(|x| x == n);
+    if r.topic.producer == "*" {
+        return r.message.node().is_some_and(|n| by(&n));
+    }
+    let publishes = |topics: &Vec<String>| topics.iter().any(|t| t == r.topic.name);
+    match &opts.outputs {
+        Some(outputs) if outputs.values().any(publishes) => outputs.iter().any(|(node, topics)| by(node) && publishes(topics)),
+        // an operator's topic, or a run that did not say
+        _ => by(r.topic.producer),
+    }
 }
 
 /// Publishes a recording, one pass.
@@ -47,7 +70,7 @@ impl Replayer {
             if !running() {
                 break;
             }
-            if replaced(r, &opts.replace) {
+            if replaced(r, opts) {
                 continue;
             }
             if opts.speed.is_finite() {
@@ -75,5 +98,34 @@ impl Replayer {
             p.serve()?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use merlin_bus::any::AnyMessage;
+    use merlin_interfaces::VehicleState;
+
+    #[test]
+    fn a_replaced_node_leaves_out_what_it_published_in_the_recorded_run() {
+        let truth = Recorded { topic: &topics::TRUTH, log_time_ns: 1, message: AnyMessage::VehicleState(VehicleState::default()) };
+        let goal = Recorded { topic: &topics::GOAL, log_time_ns: 2, message: AnyMessage::Goal(Default::default()) };
+        let recorded =
+            BTreeMap::from([("rover".to_string(), vec!["truth".to_string(), "scan".to_string()]), ("bridge".into(), vec!["odom".into()])]);
+        let opts = |replace: &str, outputs: Option<&BTreeMap<String, Vec<String>>>| ReplayOptions {
+            speed: 1.0,
+            replace: vec![replace.to_string()],
+            outputs: outputs.cloned(),
+        };
+        // the emulated rover published the truth the registry gives the bridge
+        assert!(replaced(&truth, &opts("rover", Some(&recorded))));
+        assert!(!replaced(&truth, &opts("bridge", Some(&recorded))), "the live bridge does not publish the world's truth");
+        // a recording that does not say: the registry
+        assert!(replaced(&truth, &opts("bridge", None)));
+        assert!(!replaced(&truth, &opts("rover", None)));
+        // an operator's topic is no node's output: the registry
+        assert!(replaced(&goal, &opts("operator", Some(&recorded))));
+        assert!(!replaced(&goal, &opts("rover", Some(&recorded))));
     }
 }
