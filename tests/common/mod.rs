@@ -25,6 +25,17 @@ pub fn bin(package: &str, name: &str) -> PathBuf {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut cmd = Command::new(cargo);
         cmd.current_dir(root()).args(["build", "-q", "--workspace", "--bins", "--tests"]);
+        // without the variables cargo sets for a running test: build scripts that watch one
+        // (ring's, CARGO_MANIFEST_DIR) would otherwise rebuild a tree of crates here, and again
+        // at the next `cargo test` (about 4 minutes each way on this machine)
+        for (k, _) in std::env::vars_os() {
+            let k = k.to_string_lossy().into_owned();
+            let set_for_tests =
+                ["CARGO_PKG_", "CARGO_MANIFEST_", "CARGO_CRATE_", "CARGO_BIN_", "CARGO_PRIMARY_PACKAGE", "CARGO_TARGET_TMPDIR"];
+            if set_for_tests.iter().any(|p| k.starts_with(p)) || k == "OUT_DIR" {
+                cmd.env_remove(&k);
+            }
+        }
         if profile == "release" {
             cmd.arg("--release");
         }
