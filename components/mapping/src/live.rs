@@ -13,6 +13,15 @@
 //! (free, occupied, or unknown for a map that starts empty). Hits close to an obstacle of the
 //! map are that obstacle seen again from a pose a few centimetres off, and mark nothing.
 //!
+//! Something that moved in is forgotten once out of view: a cell the map says free that the beams
+//! had seen free before it was hit, and that no scan has hit for `forget_after` seconds (by the
+//! scans' stamps), is what the map says again. Cells in view are cleared by the beams through
+//! them; this is for those out of view, what a person walking past left where the robot no longer
+//! looks (as the decay of Nav2's spatio-temporal voxel layer, but only for what moved). An
+//! obstacle that was there when first seen (a crate the map lacks: beams end on it, none passed
+//! through it) is kept however long it is out of view, and so is everything found where the map
+//! says unknown (a world being discovered).
+//!
 //! The cells whose published value changed are gathered as one rectangle, so that an update
 //! carries that rectangle, not the whole grid ([`LiveMap::take_changes`]).
 
@@ -38,11 +47,24 @@ pub struct LiveMapConfig {
     pub known_guard: f64,
     /// The map's obstacles stay whatever the scans see (off: scans clear them too).
     pub prior_fixed: bool,
+    /// An obstacle that moved into a cell the map says free, seen free before, and not hit again
+    /// for this long [s] is forgotten (infinite: never).
+    pub forget_after: f64,
 }
 
 impl Default for LiveMapConfig {
     fn default() -> Self {
-        Self { hit: 0.85, miss: -0.4, max: 3.5, min: -1.2, occupied_at: 2.0, free_at: -0.8, known_guard: 0.15, prior_fixed: true }
+        Self {
+            hit: 0.85,
+            miss: -0.4,
+            max: 3.5,
+            min: -1.2,
+            occupied_at: 2.0,
+            free_at: -0.8,
+            known_guard: 0.15,
+            prior_fixed: true,
+            forget_after: 5.0,
+        }
     }
 }
 
@@ -64,6 +86,9 @@ impl LiveMapConfig {
         }
         if !(self.known_guard.is_finite() && self.known_guard >= 0.0) {
             return Err(format!("mapping.known_guard: must be a finite number >= 0 [m], got {}", self.known_guard));
+        }
+        if self.forget_after.is_nan() || self.forget_after <= 0.0 {
+            return Err(format!("mapping.forget_after: must be > 0 [s] (infinite: never), got {}", self.forget_after));
         }
         Ok(())
     }
@@ -108,6 +133,8 @@ pub struct Inserted {
     pub changed: usize,
     /// Beams that ended on something (within range).
     pub hits: usize,
+    /// Obstacles not seen again for `forget_after`, forgotten.
+    pub forgotten: usize,
 }
 
 /// The prior, the log-odds, and the published grid.
@@ -121,6 +148,13 @@ pub struct LiveMap {
     /// The scan that last updated each cell (at most once per scan).
     seen_in: Vec<u32>,
     scan_no: u32,
+    /// The stamp of the last hit on each cell that something moved into (the map says free, the
+    /// beams had seen it free) [ns], and those cells while their log-odds are above 0 (what may
+    /// be forgotten).
+    hit_at: Vec<u64>,
+    transient: Vec<usize>,
+    /// The newest scan's stamp when the transient cells were last looked at [ns].
+    swept_at: u64,
     /// The combined layers, as published.
     out: OccupancyGrid,
     changed: Option<Region>,
@@ -153,7 +187,19 @@ impl LiveMap {
                 }
             }
         }
-        Self { odds: vec![0.0; w * h], near_prior, seen_in: vec![0; w * h], scan_no: 0, out: prior.clone(), prior, changed: None, cfg }
+        Self {
+            odds: vec![0.0; w * h],
+            near_prior,
+            seen_in: vec![0; w * h],
+            scan_no: 0,
+            hit_at: vec![0; w * h],
+            transient: Vec::new(),
+            swept_at: 0,
+            out: prior.clone(),
+            prior,
+            changed: None,
+            cfg,
+        }
     }
 
     /// The published grid: the map with what the scans saw.
@@ -195,7 +241,9 @@ impl LiveMap {
                 if self.seen_in[k] != self.scan_no {
                     self.seen_in[k] = self.scan_no;
                     if !self.near_prior[k] {
+                        let seen_free = self.odds[k] < 0.0;
                         self.add(c, row, self.cfg.hit, &mut done);
+                        self.hit(k, seen_free, info.header.stamp_ns);
                     }
                 }
             }
@@ -204,6 +252,7 @@ impl LiveMap {
         for (end, returned) in ends {
             self.trace((x, y), end, returned, &mut done);
         }
+        done.forgotten = self.forget_unseen(info.header.stamp_ns, &mut done);
         done
     }
 
@@ -254,6 +303,48 @@ impl LiveMap {
 }
 
 impl LiveMap {
+    /// A hit on cell `k` at `stamp_ns`, last `seen_free` before it: something that moved into a
+    /// cell the map says free may be forgotten later.
+    fn hit(&mut self, k: usize, seen_free: bool, stamp_ns: u64) {
+        let moved_in = self.hit_at[k] != 0 || seen_free;
+        if self.prior.cells[k] != Cell::Free || !self.cfg.forget_after.is_finite() || !moved_in {
+            return;
+        }
+        if self.hit_at[k] == 0 {
+            self.transient.push(k);
+        }
+        self.hit_at[k] = stamp_ns.max(1);
+    }
+
+    /// Forgets, at most every 0.1 s of scan time, the transient cells not hit for
+    /// `forget_after` by `now_ns`; drops those whose log-odds fell to 0 or below (seen free since,
+    /// or forgotten). Returns the occupied cells forgotten.
+    fn forget_unseen(&mut self, now_ns: u64, done: &mut Inserted) -> usize {
+        if self.transient.is_empty() || now_ns < self.swept_at + 100_000_000 {
+            return 0;
+        }
+        self.swept_at = now_ns;
+        let after_ns = (self.cfg.forget_after * 1e9) as u64;
+        let w = self.out.width;
+        let mut forgotten = 0;
+        let mut kept = Vec::with_capacity(self.transient.len());
+        for k in std::mem::take(&mut self.transient) {
+            if self.odds[k] > 0.0 && now_ns.saturating_sub(self.hit_at[k]) > after_ns {
+                let was = self.out.cells[k];
+                self.odds[k] = 0.0;
+                self.refresh(k % w, k / w, done);
+                forgotten += usize::from(was == Cell::Occupied && self.out.cells[k] != Cell::Occupied);
+            }
+            if self.odds[k] > 0.0 {
+                kept.push(k);
+            } else {
+                self.hit_at[k] = 0;
+            }
+        }
+        self.transient = kept;
+        forgotten
+    }
+
     /// Sets a cell's log-odds to `l` and refreshes its published value: whether it was occupied
     /// and no longer is.
     fn set(&mut self, c: usize, r: usize, l: f32) -> bool {
@@ -452,6 +543,50 @@ mod tests {
         assert_eq!(at(&m, 2.52, 2.52), Cell::Occupied, "seen again, 4 scans after it was seen free");
         assert_eq!(m.forget_within(2.5, 2.5, 0.2), 1);
         assert_eq!((at(&m, 2.52, 2.52), at(&m, 1.5, 2.52)), (Cell::Unknown, Cell::Free), "what the map says again");
+    }
+
+    #[test]
+    fn what_moved_in_is_forgotten_out_of_view_and_what_was_there_or_was_unknown_is_kept() {
+        let (mut ahead, hit) = fan(1, 0.0, 2.0);
+        // the same sensor looking the other way (west, into open space): the cell is out of view
+        let (mut away, none) = fan(1, 0.0, f32::INFINITY);
+        away.angle_min = std::f32::consts::PI;
+        let (mut clear, _) = fan(1, 0.0, f32::INFINITY);
+        let at_s = |info: &mut ScanHeader, t: f64| info.header.stamp_ns = ((t + 2.0) * 1e9) as u64;
+        let mut run = |prior: Cell, cfg: LiveMapConfig, moved_in: bool| {
+            let mut m = LiveMap::new(empty(prior), cfg);
+            // the beam ahead first passes the cell (free): what is hit there later moved in
+            for n in 0..usize::from(moved_in) * 3 {
+                at_s(&mut clear, -1.0 + 0.1 * n as f64);
+                m.insert(1.0, 2.52, 0.0, &clear, &none);
+            }
+            // four hits (the last at 0.15 s) outweigh the three misses
+            for n in 0..4 {
+                at_s(&mut ahead, 0.05 * n as f64);
+                m.insert(1.0, 2.52, 0.0, &ahead, &hit);
+            }
+            assert_eq!(at(&m, 3.02, 2.52), Cell::Occupied, "seen four times");
+            let mut states = Vec::new();
+            for t in [1.0, 4.0, 5.1, 5.3, 9.0] {
+                at_s(&mut away, t);
+                let done = m.insert(1.0, 2.52, 0.0, &away, &none);
+                states.push((t, at(&m, 3.02, 2.52), done.forgotten));
+            }
+            states
+        };
+        // last hit at 0.15 s: forgotten once more than 5 s have passed (at the sweep of 5.3 s)
+        let free = run(Cell::Free, LiveMapConfig::default(), true);
+        let occupied_until = free.iter().filter(|(_, c, _)| *c == Cell::Occupied).map(|(t, _, _)| *t).fold(0.0, f64::max);
+        assert_eq!(occupied_until, 5.1, "kept while seen within 5 s, forgotten after: {free:?}");
+        assert_eq!(free.iter().map(|s| s.2).sum::<usize>(), 1, "one cell forgotten, once: {free:?}");
+        assert_eq!(free[3].1, Cell::Free, "what the map says again: {free:?}");
+        // an obstacle there when first seen stays (a crate the map lacks), a world being
+        // discovered keeps what it found, and forgetting can be turned off
+        assert!(run(Cell::Free, LiveMapConfig::default(), false).iter().all(|(_, c, _)| *c == Cell::Occupied));
+        assert!(run(Cell::Unknown, LiveMapConfig::default(), true).iter().all(|(_, c, _)| *c == Cell::Occupied));
+        let never = LiveMapConfig { forget_after: f64::INFINITY, ..LiveMapConfig::default() };
+        assert!(run(Cell::Free, never, true).iter().all(|(_, c, n)| *c == Cell::Occupied && *n == 0));
+        assert!(LiveMapConfig { forget_after: 0.0, ..LiveMapConfig::default() }.validate().unwrap_err().contains("forget_after"));
     }
 
     #[test]

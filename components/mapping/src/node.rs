@@ -53,6 +53,7 @@ pub struct MappingNode {
     differs: bool,
     changed_total: usize,
     cleared_total: usize,
+    forgotten_total: usize,
     last_update_s: Option<f64>,
     /// The last whole-map update (the first update counts as one).
     last_keyframe_s: Option<f64>,
@@ -71,6 +72,7 @@ impl MappingNode {
             differs: false,
             changed_total: 0,
             cleared_total: 0,
+            forgotten_total: 0,
             last_update_s: None,
             last_keyframe_s: None,
             footprint: None,
@@ -111,7 +113,8 @@ impl MappingNode {
             return vec![Action::Status(Report::new(Level::Warn, MappingStatus::NoOdometry, "no pose within 20 ms of a scan: not used"))];
         }
         let (x, y, theta) = (p.pose.x, p.pose.y, p.pose.theta);
-        self.changed_total += self.map.insert(x, y, theta, info, ranges).changed;
+        let done = self.map.insert(x, y, theta, info, ranges);
+        (self.changed_total, self.forgotten_total) = (self.changed_total + done.changed, self.forgotten_total + done.forgotten);
         let cleared = self.footprint.map_or(0, |fp| self.map.clear_footprint(&fp, x, y, theta));
         self.take_changes();
         if cleared == 0 {
@@ -160,8 +163,8 @@ impl MappingNode {
         self.last_update_s = Some(now_s);
         let what = if region == whole { "the whole map".to_string() } else { format!("{} x {} cells", region.width, region.height) };
         let reason = format!(
-            "map updated ({what}): {} cells changed by the range sensor, {} cleared under the robot so far",
-            self.changed_total, self.cleared_total
+            "map updated ({what}): {} cells changed by the range sensor, {} cleared under the robot, {} forgotten out of view so far",
+            self.changed_total, self.cleared_total, self.forgotten_total
         );
         vec![Action::Publish(region), Action::Status(Report::always(Level::Ok, MappingStatus::MapUpdated, reason))]
     }

@@ -61,6 +61,11 @@ struct Args {
     /// Keep found obstacles under the robot's footprint (no footprint clearing).
     #[arg(long)]
     no_footprint_clearing: bool,
+    /// Forget an obstacle seen where the map says free once no scan has hit it for this long [s]
+    /// (out of view: what a person walking past left; `inf`: never). Those found where the map
+    /// says unknown (`--empty-map`) are kept.
+    #[arg(long, default_value_t = LiveMapConfig::default().forget_after)]
+    forget_after: f64,
 }
 
 fn main() -> ExitCode {
@@ -93,7 +98,9 @@ fn run(a: &Args) -> Result<()> {
         MappingStatus::MapPublished,
         &format!("map {} published: {} x {} cells of {resolution} m", a.map.display(), grid.width, grid.height),
     );
-    let live = LiveMap::new(grid, LiveMapConfig { prior_fixed: !a.scans_clear_map, ..LiveMapConfig::default() });
+    let cfg = LiveMapConfig { prior_fixed: !a.scans_clear_map, forget_after: a.forget_after, ..LiveMapConfig::default() };
+    cfg.validate().map_err(|e| anyhow::anyhow!("--forget-after: {e}"))?;
+    let live = LiveMap::new(grid, cfg);
     let mut mapping = MappingNode::new(live, UpdatePolicy { period: a.update_period, keyframe_period: a.keyframe_period });
     if !a.no_footprint_clearing {
         mapping = mapping.clearing(merlin_presets::robot(a.robot.as_deref()).context("--robot")?.footprint);
