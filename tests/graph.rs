@@ -257,7 +257,8 @@ fn killing_tracking_stops_the_robot_within_the_command_timeout() {
     while let Ok(l) = drives.try_recv() {
         last_cmd = last_cmd.max(stamp(&l));
     }
-    // the true speed at the kill (the emulated rover brakes from it at its controller's decel)
+    // the true speed at the kill, and below its peak until the stop (on the last command the
+    // rover may speed up until the watchdog trips; it brakes from there at the controller's decel)
     while let Ok(l) = truths.try_recv() {
         speed = serde_json::from_str::<Value>(&l).unwrap()["v"].as_f64().unwrap().abs();
     }
@@ -280,6 +281,7 @@ fn killing_tracking_stops_the_robot_within_the_command_timeout() {
     let stopped_at = loop {
         let s: Value = serde_json::from_str(&truths.recv_timeout(Duration::from_secs(5)).unwrap()).unwrap();
         let t = s["header"]["stamp_ns"].as_u64().unwrap();
+        speed = speed.max(s["v"].as_f64().unwrap().abs());
         if t > last_cmd && s["v"].as_f64().unwrap() == 0.0 {
             break t;
         }
@@ -287,9 +289,9 @@ fn killing_tracking_stops_the_robot_within_the_command_timeout() {
     let stop_s = (stopped_at - last_cmd) as f64 * 1e-9;
     let braking = speed / CONTROLLER_DECEL;
     println!(
-        "tracking killed at {speed:.2} m/s: robot stopped {stop_s:.3} s after the last command (cmd_timeout 0.2 s, bridge cycle 0.01 s, braking {braking:.3} s)"
+        "tracking killed, at most {speed:.2} m/s after: robot stopped {stop_s:.3} s after the last command (cmd_timeout 0.2 s, bridge cycle 0.01 s, braking {braking:.3} s)"
     );
-    // cmd_timeout + one bridge cycle + the controller's braking from the speed at the kill, and
+    // cmd_timeout + one bridge cycle + the controller's braking from the peak speed, and
     // 50 ms for the scheduler of a loaded 2-core machine, the serial line and the 100 Hz truth
     assert!(stop_s <= 0.2 + 0.01 + braking + 0.05, "stopped {stop_s:.3} s after the last command");
     // the supervisor restarts tracking and the robot still reaches the goal
@@ -627,8 +629,8 @@ fn planning_placed_on_zenoh_by_its_arguments_alone_still_drives_the_robot() {
 
 #[test]
 fn every_node_killed_or_hung_in_turn_the_graph_resumes_and_the_robot_reaches_the_goal() {
-    // one run, five faults: SIGKILL of mapping, planning, the bridge (whose simulated rover a
-    // restarted bridge resumes from its state file) and the Zenoh gateway, then tracking hung
+    // one run, five faults: SIGKILL of mapping, planning, the bridge (the emulated rover brakes by
+    // itself, a restarted bridge takes it over on the serial line) and the Zenoh gateway, then tracking hung
     // (SIGSTOP: alive, silent), which only its missing heartbeat gives away
     let port = free_port();
     let faults = ["--kill", "mapping@1", "--kill", "planning@3", "--kill", "bridge@6", "--kill", "gateway@9", "--hang", "tracking@11"];
@@ -662,10 +664,11 @@ fn every_node_killed_or_hung_in_turn_the_graph_resumes_and_the_robot_reaches_the
     assert!((1.85..5.0).contains(&detected), "found {detected:.2} s after the stop");
     assert!(stderr.contains("node tracking hung: no heartbeat from pid"), "{stderr}");
     // a hung tracker sends nothing: the bridge's watchdog stopped the robot within cmd_timeout
-    // + one cycle (and 20 ms for the scheduler of a loaded 2-core machine)
+    // + one cycle + the controller's braking from the peak speed (and 50 ms for the scheduler of
+    // a loaded 2-core machine, the serial line and the 100 Hz truth)
     assert_eq!(hang["commands_stopped"], true, "{hang}");
     let stop = hang["stop_after_last_command_s"].as_f64().unwrap_or_else(|| panic!("no standstill seen: {hang}"));
-    let braking = hang["speed_at_fault"].as_f64().unwrap().abs() / CONTROLLER_DECEL;
+    let braking = hang["peak_speed_before_stop"].as_f64().unwrap() / CONTROLLER_DECEL;
     assert!(stop <= 0.2 + 0.01 + braking + 0.05, "stopped {stop:.3} s after the last command (braking {braking:.3} s)");
     assert!(hang["moving_again_s"].as_f64().is_some(), "drove on after the restart: {hang}");
     // planning, mapping and the gateway dying never stopped the commands: tracking drove on

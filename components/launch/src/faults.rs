@@ -72,6 +72,9 @@ pub struct FaultReport {
     pub moving_again_s: Option<f64>,
     /// The true speed when it was injected [m/s].
     pub speed_at_fault: Option<f64>,
+    /// The highest true speed from the fault to the stop [m/s] (`stop_after_last_command_s`):
+    /// on the last command the rover may speed up until the bridge's watchdog trips.
+    pub peak_speed_before_stop: Option<f64>,
     /// A fault of the bridge: from the fault to the first true state at rest [s] (on the
     /// emulated rover, `merlin run --rover emulated`, whose world goes on without the bridge:
     /// braking by the controller's own watchdog and physics; the bridge's last frame went at most
@@ -120,6 +123,7 @@ impl Active {
             && let Some(&(t, _)) = self.truths.iter().find(|&&(t, v)| t > last && v == 0.0)
         {
             self.report.stop_after_last_command_s = Some((t - last) as f64 * 1e-9);
+            self.report.peak_speed_before_stop = self.truths.iter().filter(|&&(s, _)| s <= t).map(|&(_, v)| v.abs()).reduce(f64::max);
             self.truths = Vec::new();
         }
     }

@@ -320,7 +320,8 @@ impl LiveMap {
     /// `forget_after` by `now_ns`; drops those whose log-odds fell to 0 or below (seen free since,
     /// or forgotten). Returns the occupied cells forgotten.
     fn forget_unseen(&mut self, now_ns: u64, done: &mut Inserted) -> usize {
-        if self.transient.is_empty() || now_ns < self.swept_at + 100_000_000 {
+        // (stamps that went back, a replay looped: swept at once)
+        if self.transient.is_empty() || (now_ns >= self.swept_at && now_ns - self.swept_at < 100_000_000) {
             return 0;
         }
         self.swept_at = now_ns;
@@ -331,7 +332,9 @@ impl LiveMap {
         for k in std::mem::take(&mut self.transient) {
             if self.odds[k] > 0.0 && now_ns.saturating_sub(self.hit_at[k]) > after_ns {
                 let was = self.out.cells[k];
-                self.odds[k] = 0.0;
+                // just below 0: what the map says (above free_at), and still seen free last, so
+                // what stands there when the robot looks again counts as moved in
+                self.odds[k] = -1e-3;
                 self.refresh(k % w, k / w, done);
                 forgotten += usize::from(was == Cell::Occupied && self.out.cells[k] != Cell::Occupied);
             }
@@ -587,6 +590,20 @@ mod tests {
         let never = LiveMapConfig { forget_after: f64::INFINITY, ..LiveMapConfig::default() };
         assert!(run(Cell::Free, never, true).iter().all(|(_, c, n)| *c == Cell::Occupied && *n == 0));
         assert!(LiveMapConfig { forget_after: 0.0, ..LiveMapConfig::default() }.validate().unwrap_err().contains("forget_after"));
+        // still standing there when the robot looks again: moved in still, and forgotten again
+        let mut m = LiveMap::new(empty(Cell::Free), LiveMapConfig::default());
+        let see = |m: &mut LiveMap, info: &mut ScanHeader, ranges: &[f32], from: f64, n: usize| {
+            for i in 0..n {
+                at_s(info, from + 0.05 * i as f64);
+                m.insert(1.0, 2.52, 0.0, info, ranges);
+            }
+            at(m, 3.02, 2.52)
+        };
+        see(&mut m, &mut clear, &none, -1.0, 3);
+        assert_eq!(see(&mut m, &mut ahead, &hit, 0.0, 4), Cell::Occupied);
+        assert_eq!(see(&mut m, &mut away, &none, 5.3, 1), Cell::Free, "forgotten");
+        assert_eq!(see(&mut m, &mut ahead, &hit, 6.0, 4), Cell::Occupied, "seen again");
+        assert_eq!(see(&mut m, &mut away, &none, 11.3, 1), Cell::Free, "forgotten again");
     }
 
     #[test]

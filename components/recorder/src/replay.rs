@@ -39,10 +39,19 @@ pub fn replaced(r: &Recorded, opts: &ReplayOptions) -> bool {
     if r.topic.producer == "*" {
         return r.message.node().is_some_and(|n| by(&n));
     }
+    // an operator's topic (goals, e-stops, teleop) has many publishers: an e-stop names its
+    // sender, which is replaced when it is a node of the recorded run (the tracker's runaway
+    // stop); the rest is the operators'
+    if r.topic.producer == "operator" {
+        return match r.message.node() {
+            Some(n) if opts.outputs.as_ref().is_some_and(|o| o.contains_key(&n)) => by(&n),
+            _ => by("operator"),
+        };
+    }
     let publishes = |topics: &Vec<String>| topics.iter().any(|t| t == r.topic.name);
     match &opts.outputs {
         Some(outputs) if outputs.values().any(publishes) => outputs.iter().any(|(node, topics)| by(node) && publishes(topics)),
-        // an operator's topic, or a run that did not say
+        // a run that did not say
         _ => by(r.topic.producer),
     }
 }
@@ -105,14 +114,24 @@ impl Replayer {
 mod tests {
     use super::*;
     use merlin_bus::any::AnyMessage;
-    use merlin_interfaces::VehicleState;
+    use merlin_interfaces::{EStop, VehicleState, text};
 
     #[test]
     fn a_replaced_node_leaves_out_what_it_published_in_the_recorded_run() {
         let truth = Recorded { topic: &topics::TRUTH, log_time_ns: 1, message: AnyMessage::VehicleState(VehicleState::default()) };
         let goal = Recorded { topic: &topics::GOAL, log_time_ns: 2, message: AnyMessage::Goal(Default::default()) };
-        let recorded =
-            BTreeMap::from([("rover".to_string(), vec!["truth".to_string(), "scan".to_string()]), ("bridge".into(), vec!["odom".into()])]);
+        let estop = |source: &str| Recorded {
+            topic: &topics::ESTOP,
+            log_time_ns: 3,
+            message: AnyMessage::EStop(EStop { header: Default::default(), engaged: true, source: text(source), reason: text("a drill") }),
+        };
+        let outputs = |v: &[&str]| v.iter().map(|t| t.to_string()).collect::<Vec<_>>();
+        let recorded = BTreeMap::from([
+            ("rover".to_string(), outputs(&["truth", "scan"])),
+            ("bridge".into(), outputs(&["odom"])),
+            ("tracking".into(), outputs(&["drive", "replan", "tracking", "estop"])),
+            ("gateway".into(), outputs(&["goal", "estop", "teleop"])),
+        ]);
         let opts = |replace: &str, outputs: Option<&BTreeMap<String, Vec<String>>>| ReplayOptions {
             speed: 1.0,
             replace: vec![replace.to_string()],
@@ -124,8 +143,13 @@ mod tests {
         // a recording that does not say: the registry
         assert!(replaced(&truth, &opts("bridge", None)));
         assert!(!replaced(&truth, &opts("rover", None)));
-        // an operator's topic is no node's output: the registry
+        // an operator's topic is the operators', whichever nodes may also publish it
         assert!(replaced(&goal, &opts("operator", Some(&recorded))));
-        assert!(!replaced(&goal, &opts("rover", Some(&recorded))));
+        assert!(!replaced(&goal, &opts("gateway", Some(&recorded))), "merlin run's own goal stays for the live gateway");
+        assert!(replaced(&estop("estop"), &opts("operator", Some(&recorded))), "merlin estop's");
+        assert!(!replaced(&estop("run"), &opts("tracking", Some(&recorded))), "the drill's e-stop reaches the live tracker");
+        // an e-stop names its sender: the tracker's runaway stop is the tracker's
+        assert!(replaced(&estop("tracking"), &opts("tracking", Some(&recorded))));
+        assert!(!replaced(&estop("tracking"), &opts("operator", Some(&recorded))));
     }
 }
