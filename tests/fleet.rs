@@ -143,8 +143,12 @@ fn a_fleet_through_a_router_reaches_every_goal_and_every_intruder_is_refused_and
     assert!(!goal(&fleet.join("operator-r1.json5"), "r2", "5.0,3.0,0").status.success(), "operator r1's goal for r2 was acknowledged");
     logged(&router_log, &["denied", "Put (ingress) on merlin/r2/goal"]).unwrap();
     logged(&router_log, &["denied", "Declare Subscriber (ingress) on merlin/r2/state"]).unwrap();
-    // the monitor reads every robot but commands none
-    assert!(echo_state(&fleet.join("monitor.json5"), "r2").status.success(), "the monitor reads r2");
+    // the monitor reads every robot but commands none (r2 may come up a little after r1: its
+    // state flows once its localisation has the first scan; refused, it never would)
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !echo_state(&fleet.join("monitor.json5"), "r2").status.success() {
+        assert!(Instant::now() < deadline, "the monitor never read r2's state");
+    }
     assert!(!goal(&fleet.join("monitor.json5"), "r1", "5.5,3.5,0").status.success(), "the monitor's goal was acknowledged");
     logged(&router_log, &["denied", "Put (ingress) on merlin/r1/goal"]).unwrap();
     // a valid certificate of the fleet's authority whose name has no role: nothing
