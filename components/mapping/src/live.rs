@@ -14,8 +14,11 @@
 //! map are that obstacle seen again from a pose a few centimetres off, and mark nothing.
 //!
 //! Something that moved in is forgotten once out of view: a cell the map says free that the beams
-//! had seen free before it was hit, and that no scan has hit for `forget_after` seconds (by the
-//! scans' stamps), is what the map says again. Cells in view are cleared by the beams through
+//! had seen through before it was hit, and that no scan has hit for `forget_after` seconds (by the
+//! scans' stamps), is what the map says again. Seen through means a beam passed the cell and
+//! ended at least `seen_through` further on: a beam ending a few centimetres beyond is the
+//! surface's own range noise and pose error (at 2.5 cm cells, nearly every cell of a crate's face
+//! is passed by some beam before another ends in it). Cells in view are cleared by the beams through
 //! them; this is for those out of view, what a person walking past left where the robot no longer
 //! looks (as the decay of Nav2's spatio-temporal voxel layer, but only for what moved). An
 //! obstacle that was there when first seen (a crate the map lacks: beams end on it, none passed
@@ -47,9 +50,12 @@ pub struct LiveMapConfig {
     pub known_guard: f64,
     /// The map's obstacles stay whatever the scans see (off: scans clear them too).
     pub prior_fixed: bool,
-    /// An obstacle that moved into a cell the map says free, seen free before, and not hit again
-    /// for this long [s] is forgotten (infinite: never).
+    /// An obstacle that moved into a cell the map says free, seen through before, and not hit
+    /// again for this long [s] is forgotten (infinite: never).
     pub forget_after: f64,
+    /// A beam passing a cell saw through it when it ended at least this much further on [m]
+    /// (or returned nothing): then what is hit there later moved in.
+    pub seen_through: f64,
 }
 
 impl Default for LiveMapConfig {
@@ -64,6 +70,7 @@ impl Default for LiveMapConfig {
             known_guard: 0.15,
             prior_fixed: true,
             forget_after: 5.0,
+            seen_through: 0.2,
         }
     }
 }
@@ -89,6 +96,9 @@ impl LiveMapConfig {
         }
         if self.forget_after.is_nan() || self.forget_after <= 0.0 {
             return Err(format!("mapping.forget_after: must be > 0 [s] (infinite: never), got {}", self.forget_after));
+        }
+        if !(self.seen_through.is_finite() && self.seen_through >= 0.0) {
+            return Err(format!("mapping.seen_through: must be a finite number >= 0 [m], got {}", self.seen_through));
         }
         Ok(())
     }
@@ -148,9 +158,11 @@ pub struct LiveMap {
     /// The scan that last updated each cell (at most once per scan).
     seen_in: Vec<u32>,
     scan_no: u32,
+    /// Each cell a beam has seen through (passed, and ended `seen_through` beyond it).
+    through: Vec<bool>,
     /// The stamp of the last hit on each cell that something moved into (the map says free, the
-    /// beams had seen it free) [ns], and those cells while their log-odds are above 0 (what may
-    /// be forgotten).
+    /// beams had seen it through and free last) [ns], and those cells while their log-odds are
+    /// above 0 (what may be forgotten).
     hit_at: Vec<u64>,
     transient: Vec<usize>,
     /// The newest scan's stamp when the transient cells were last looked at [ns].
@@ -192,6 +204,7 @@ impl LiveMap {
             near_prior,
             seen_in: vec![0; w * h],
             scan_no: 0,
+            through: vec![false; w * h],
             hit_at: vec![0; w * h],
             transient: Vec::new(),
             swept_at: 0,
@@ -241,7 +254,7 @@ impl LiveMap {
                 if self.seen_in[k] != self.scan_no {
                     self.seen_in[k] = self.scan_no;
                     if !self.near_prior[k] {
-                        let seen_free = self.odds[k] < 0.0;
+                        let seen_free = self.odds[k] < 0.0 && self.through[k];
                         self.add(c, row, self.cfg.hit, &mut done);
                         self.hit(k, seen_free, info.header.stamp_ns);
                     }
@@ -303,8 +316,8 @@ impl LiveMap {
 }
 
 impl LiveMap {
-    /// A hit on cell `k` at `stamp_ns`, last `seen_free` before it: something that moved into a
-    /// cell the map says free may be forgotten later.
+    /// A hit on cell `k` at `stamp_ns`, seen through and free last before it (`seen_free`):
+    /// something that moved into a cell the map says free may be forgotten later.
     fn hit(&mut self, k: usize, seen_free: bool, stamp_ns: u64) {
         let moved_in = self.hit_at[k] != 0 || seen_free;
         if self.prior.cells[k] != Cell::Free || !self.cfg.forget_after.is_finite() || !moved_in {
@@ -409,6 +422,9 @@ impl LiveMap {
             }
         };
         let (mut tx, mut ty) = (first(gx0, c, dx), first(gy0, r, dy));
+        // the cells left before this fraction of the beam ended `seen_through` before its end
+        let length = (to.0 - from.0).hypot(to.1 - from.1);
+        let through_until = if returned && length > 0.0 { 1.0 - self.cfg.seen_through / length } else { f64::INFINITY };
         let cells = (ce - c).abs() + (re - r).abs();
         for _ in 0..=cells {
             let at_end = c == ce && r == re;
@@ -422,6 +438,9 @@ impl LiveMap {
             if self.seen_in[k] != self.scan_no {
                 self.seen_in[k] = self.scan_no;
                 self.add(c as usize, r as usize, self.cfg.miss, done);
+            }
+            if tx.min(ty) <= through_until {
+                self.through[k] = true;
             }
             if at_end {
                 break;
@@ -604,6 +623,18 @@ mod tests {
         assert_eq!(see(&mut m, &mut away, &none, 5.3, 1), Cell::Free, "forgotten");
         assert_eq!(see(&mut m, &mut ahead, &hit, 6.0, 4), Cell::Occupied, "seen again");
         assert_eq!(see(&mut m, &mut away, &none, 11.3, 1), Cell::Free, "forgotten again");
+        // a face passed only by beams that ended just beyond it (its range noise) was there: kept
+        let mut m = LiveMap::new(empty(Cell::Free), LiveMapConfig::default());
+        let (mut grazing, beyond) = fan(1, 0.0, 2.06);
+        see(&mut m, &mut grazing, &beyond, -1.0, 3);
+        assert_eq!(see(&mut m, &mut ahead, &hit, 0.0, 4), Cell::Occupied);
+        assert_eq!(see(&mut m, &mut away, &none, 5.3, 1), Cell::Occupied, "not seen through: kept");
+        let short = LiveMapConfig { seen_through: 0.02, ..LiveMapConfig::default() };
+        let mut m = LiveMap::new(empty(Cell::Free), short);
+        see(&mut m, &mut grazing, &beyond, -1.0, 3);
+        see(&mut m, &mut ahead, &hit, 0.0, 4);
+        assert_eq!(see(&mut m, &mut away, &none, 5.3, 1), Cell::Free, "seen through at 0.02 m: forgotten");
+        assert!(LiveMapConfig { seen_through: -1.0, ..LiveMapConfig::default() }.validate().unwrap_err().contains("seen_through"));
     }
 
     #[test]

@@ -170,6 +170,8 @@ pub struct PlanningNode {
     job: Option<Job>,
     /// The next recovery step (an index into the settings' steps).
     step: usize,
+    /// Where the robot stood at the failure that began the sequence (x, y) [m].
+    sequence_at: Option<(f64, f64)>,
     /// Recoveries this goal has used.
     used: usize,
     recovering: Option<Recovering>,
@@ -211,6 +213,7 @@ impl PlanningNode {
             retry_from: None,
             job: None,
             step: 0,
+            sequence_at: None,
             used: 0,
             recovering: None,
             failure: String::new(),
@@ -518,8 +521,6 @@ impl PlanningNode {
                 self.at = 0;
                 self.current = Some(msg.clone());
                 self.current_checker = Some(j.checker);
-                // a way to the goal: the next failure starts the recoveries from the first again
-                self.step = 0;
                 vec![Action::Publish(msg), status(Level::Ok, PlanningStatus::Published, reason, true)]
             }
             Err(f) if f.is_bad_input() => self.give_up(format!("no solution: {f}")),

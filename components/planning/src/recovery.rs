@@ -66,8 +66,10 @@ pub struct RecoveryConfig {
     /// A manoeuvre (`back_up`, `turn`) that has not ended this long [s] after its planned
     /// duration is over: the search starts anyway.
     pub manoeuvre_timeout: f64,
-    /// Recoveries one goal may use in all (the sequence starts again after each trajectory
-    /// published); then it is given up.
+    /// A failure farther than this [m] from where the robot stood at the one that began the
+    /// sequence starts it again from the first step (the robot got on and met something else).
+    pub restart_distance: f64,
+    /// Recoveries one goal may use in all; then it is given up.
     pub max_per_goal: usize,
 }
 
@@ -83,6 +85,7 @@ impl RecoveryConfig {
             ("turn_time_limit", self.turn_time_limit),
             ("squeeze_speed", self.squeeze_speed),
             ("manoeuvre_timeout", self.manoeuvre_timeout),
+            ("restart_distance", self.restart_distance),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {

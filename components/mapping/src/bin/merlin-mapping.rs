@@ -61,11 +61,15 @@ struct Args {
     /// Keep found obstacles under the robot's footprint (no footprint clearing).
     #[arg(long)]
     no_footprint_clearing: bool,
-    /// Forget an obstacle seen where the map says free once no scan has hit it for this long [s]
-    /// (out of view: what a person walking past left; `inf`: never). Those found where the map
-    /// says unknown (`--empty-map`) are kept.
+    /// Forget an obstacle that moved in where the map says free once no scan has hit it for this
+    /// long [s] (out of view: what a person walking past left; `inf`: never). Those found where
+    /// the map says unknown (`--empty-map`) are kept.
     #[arg(long, default_value_t = LiveMapConfig::default().forget_after)]
     forget_after: f64,
+    /// A cell moved in when a beam had passed it and ended at least this much further on [m]
+    /// before it was hit (nearer: the surface's own noise, an obstacle that was there).
+    #[arg(long, default_value_t = LiveMapConfig::default().seen_through)]
+    seen_through: f64,
 }
 
 fn main() -> ExitCode {
@@ -98,7 +102,12 @@ fn run(a: &Args) -> Result<()> {
         MappingStatus::MapPublished,
         &format!("map {} published: {} x {} cells of {resolution} m", a.map.display(), grid.width, grid.height),
     );
-    let cfg = LiveMapConfig { prior_fixed: !a.scans_clear_map, forget_after: a.forget_after, ..LiveMapConfig::default() };
+    let cfg = LiveMapConfig {
+        prior_fixed: !a.scans_clear_map,
+        forget_after: a.forget_after,
+        seen_through: a.seen_through,
+        ..LiveMapConfig::default()
+    };
     cfg.validate().map_err(|e| anyhow::anyhow!("--forget-after: {e}"))?;
     let live = LiveMap::new(grid, cfg);
     let mut mapping = MappingNode::new(live, UpdatePolicy { period: a.update_period, keyframe_period: a.keyframe_period });

@@ -55,6 +55,17 @@ impl PlanningNode {
             self.plan_id += 1;
             out.push(Action::Publish(self.hold()));
         }
+        // a failure away from where the sequence began (the robot got on and met something
+        // else) starts it from the first step again; one at the same place goes on with it
+        // (a plan through what the clear step forgot, found blocked again)
+        let here = self.states.back().map(|s| (s.pose.x, s.pose.y));
+        let away = |at: (f64, f64), here: (f64, f64)| (here.0 - at.0).hypot(here.1 - at.1) > self.s.recovery.restart_distance;
+        if self.step > 0 && self.sequence_at.zip(here).is_some_and(|(at, here)| away(at, here)) {
+            self.step = 0;
+        }
+        if self.step == 0 {
+            self.sequence_at = here;
+        }
         let steps = self.s.recovery.steps.clone();
         while let Some(&step) = steps.get(self.step) {
             if self.used >= self.s.recovery.max_per_goal {
@@ -64,7 +75,8 @@ impl PlanningNode {
             }
             self.step += 1;
             self.wanted = Some((j.why, j.trigger_ns));
-            let head = format!("no solution ({}); recovery {} of {}", self.failure, self.step, steps.len());
+            let (x, y) = here.unwrap_or_default();
+            let head = format!("no solution ({}) at ({x:.2}, {y:.2}); recovery {} of {}", self.failure, self.step, steps.len());
             match self.run_step(step, j, &head) {
                 Ok(actions) => {
                     self.used += 1;

@@ -235,6 +235,40 @@ fn a_failed_search_runs_every_recovery_in_turn_then_gives_up() {
 }
 
 #[test]
+fn a_failure_where_the_sequence_began_goes_on_with_it_and_one_elsewhere_starts_it_again() {
+    let mut n = ready();
+    n.on_map(&map(250, 0.0));
+    n.on_goal(goal(300, 8.0, 3.0));
+    n.on_state(state(310, 1.0, 3.0, 0.0));
+    let s = search(n.on_tick()).expect("the first search");
+    assert_eq!(codes(&fail(&mut n, s)), [PlanningStatus::RecoverUnguided]);
+    let s = search(n.on_tick()).expect("the unguided search");
+    assert_eq!(codes(&fail(&mut n, s)), [PlanningStatus::RecoverClear]);
+    // the wall forgotten: the search on the cleared map finds a way through
+    n.on_state(state(S, 1.0, 3.0, 0.0));
+    n.on_map(&map(S + 10, 9.0));
+    let s = search(n.on_tick()).expect("the search on the cleared map");
+    assert!(published(&n.on_search_done(run(&s), 0.1)).is_some());
+    // found again a little further on: the sequence goes on with its next step
+    n.on_state(state(2 * S, 1.6, 3.0, 0.5));
+    assert_eq!(codes(&n.on_map(&map(2 * S + 10, 0.0))), [PlanningStatus::ReplanMapChanged]);
+    n.on_state(state(2 * S + 20, 1.6, 3.0, 0.0));
+    let s = search(n.on_tick()).expect("the replan");
+    assert_eq!(codes(&fail(&mut n, s)), [PlanningStatus::RecoverWait], "not the first step again");
+    // the way open after the wait: driven 3.1 m on and blocked there (more than the 3 m of
+    // restart_distance from where the sequence began), something else: it starts again
+    n.on_map(&map(3 * S, 9.0));
+    n.on_state(state(6 * S, 1.6, 3.0, 0.0));
+    let s = search(n.on_tick()).expect("the search after the wait");
+    assert!(published(&n.on_search_done(run(&s), 0.1)).is_some());
+    n.on_state(state(7 * S, 4.1, 3.0, 0.5));
+    assert_eq!(codes(&n.on_map(&map(7 * S + 10, 0.0))), [PlanningStatus::ReplanMapChanged]);
+    n.on_state(state(7 * S + 20, 4.1, 3.0, 0.0));
+    let s = search(n.on_tick()).expect("the replan");
+    assert_eq!(codes(&fail(&mut n, s)), [PlanningStatus::RecoverUnguided]);
+}
+
+#[test]
 fn a_back_up_retraces_the_path_driven_past_an_obstacle_within_the_safety_margin() {
     // the robot drove along y = 3 from x = 1 to 3, past a cell beside its way that its real
     // footprint clears and its safety margin does not (a tight door, a corner the tracker cut)
