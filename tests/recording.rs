@@ -79,7 +79,9 @@ fn rrd_entities(rrd: &Path, dir: &Path) -> Vec<String> {
     text.lines().filter_map(|l| l.trim().strip_prefix('/')).map(|l| format!("/{}", l.split(':').next().unwrap_or(""))).collect()
 }
 
-fn verify_rrd(rrd: &Path, dir: &Path) {
+/// Rerun's own check of `rrd`, and the entities every run draws (and, `localised`, those of a
+/// graph with the localisation: the correction as map → odom, the particles, the odometry).
+fn verify_rrd(rrd: &Path, dir: &Path, localised: bool) {
     let out = scratch_env(rerun().args(["rrd", "verify"]).arg(rrd), dir).output().unwrap();
     assert!(
         out.status.success(),
@@ -89,6 +91,7 @@ fn verify_rrd(rrd: &Path, dir: &Path) {
         String::from_utf8_lossy(&out.stderr)
     );
     let entities = rrd_entities(rrd, dir);
+    let of_localisation = ["/world/map/odom", "/world/map/odom/odometry", "/world/map/particles", "/world/map/estimate"];
     for e in [
         "/world/map",
         "/world/map/tree/edges/0000",
@@ -102,7 +105,10 @@ fn verify_rrd(rrd: &Path, dir: &Path) {
         "/plots/speed/command",
         "/plots/error/cross_track",
         "/log/planning",
-    ] {
+    ]
+    .iter()
+    .chain(of_localisation.iter().filter(|_| localised))
+    {
         assert!(entities.iter().any(|x| x == e), "{}: no entity {e} among {entities:?}", rrd.display());
     }
 }
@@ -179,11 +185,11 @@ fn a_run_is_recorded_drawn_and_replayed_with_a_live_planner_bit_for_bit() {
     assert_eq!(config["planner"]["name"], "default");
 
     // the Rerun file, read by Rerun's own tools; and the same picture made offline from the MCAP
-    verify_rrd(&rrd, dir.path());
+    verify_rrd(&rrd, dir.path(), true);
     let offline = dir.path().join("offline.rrd");
     let out = common::merlin(&["viz", mcap.to_str().unwrap(), "--save", offline.to_str().unwrap()]);
     assert!(out.status.success(), "merlin viz: {}", String::from_utf8_lossy(&out.stderr));
-    verify_rrd(&offline, dir.path());
+    verify_rrd(&offline, dir.path(), true);
 
     // replay with planning replaced by a live planner with the recorded arguments (same seed and preset)
     let recorded = trajectories(&r);
@@ -344,7 +350,8 @@ fn the_shipped_recording_reads_back_and_draws() {
     let rrd = dir.path().join("office.rrd");
     let out = common::merlin(&["viz", file.to_str().unwrap(), "--save", rrd.to_str().unwrap()]);
     assert!(out.status.success(), "merlin viz: {}", String::from_utf8_lossy(&out.stderr));
-    verify_rrd(&rrd, dir.path());
+    // recorded before the localisation node: the simulator's pose on `state`
+    verify_rrd(&rrd, dir.path(), false);
 }
 
 #[test]

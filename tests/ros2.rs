@@ -152,6 +152,12 @@ fn a_ros2_user_sees_the_map_plan_odometry_and_scan_and_sends_the_goal_rviz_style
     let a = &first["amcl_pose"];
     assert_eq!(a["frame"], "map");
     assert!((a["x"].as_f64().unwrap() - 1.5).abs() < 0.3 && (a["y"].as_f64().unwrap() - 2.2).abs() < 0.3, "estimate at the start: {a}");
+    // the particles, as RViz's PoseArray display takes them: about the start, at most 500
+    let p = &first["particle_cloud"];
+    assert_eq!(p["frame"], "map");
+    let n = p["n"].as_u64().unwrap();
+    assert!(n > 0 && n <= 500 && p["unit_quaternions"] == true, "{p}");
+    assert!((p["x"].as_f64().unwrap() - 1.5).abs() < 0.3 && (p["y"].as_f64().unwrap() - 2.2).abs() < 0.3, "particles at the start: {p}");
     // what the graph advertises to ROS: the transforms and map updates too
     let topics = &first["topics"]["topics"];
     for (t, ty) in [
@@ -221,7 +227,19 @@ fn a_ros2_user_sees_the_map_plan_odometry_and_scan_and_sends_the_goal_rviz_style
         ros_side(&d, dir.path(), &["--phase", "bag", "--bag", bag.to_str().unwrap(), "--map-out", bag_map.to_str().unwrap()]);
     let b = &events_until(&rx, "bag", Duration::from_secs(60))["bag"];
     assert_eq!(b["counts"], report["messages"], "rosbags read every message written");
-    for t in ["/map", "/map_updates", "/odom", "/tf", "/tf_static", "/scan", "/plan", "/amcl_pose", "/diagnostics", "/goal_pose"] {
+    for t in [
+        "/map",
+        "/map_updates",
+        "/odom",
+        "/tf",
+        "/tf_static",
+        "/scan",
+        "/plan",
+        "/amcl_pose",
+        "/particle_cloud",
+        "/diagnostics",
+        "/goal_pose",
+    ] {
         assert!(b["counts"][t].as_u64().unwrap_or(0) > 0, "{t} in the bag: {b}");
     }
     assert_eq!(b["types"]["/map"], "nav_msgs/msg/OccupancyGrid");

@@ -9,8 +9,8 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::messages::{
-    ClearRequest, DriveCommand, EStop, Goal, Grid, Heartbeat, PlanTree, PoseEstimate, ReplanRequest, Scan, Status, TrackingState,
-    Trajectory, VehicleState,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, Heartbeat, ParticleCloud, PlanTree, PoseEstimate, ReplanRequest, Scan, Status,
+    TrackingState, Trajectory, VehicleState,
 };
 
 fn cbor<T: Serialize>(m: &T) -> Vec<u8> {
@@ -50,6 +50,9 @@ pub fn cbor_message(data: &[u8]) {
         let _ = m.info.validate();
     });
     one::<PlanTree>(data, |m| {
+        let _ = m.validate();
+    });
+    one::<ParticleCloud>(data, |m| {
         let _ = m.validate();
     });
     one::<Trajectory>(data, |m| {

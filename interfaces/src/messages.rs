@@ -81,6 +81,40 @@ pub struct PoseEstimate {
     pub particles: u32,
 }
 
+/// The fixed part of a sample of the localisation's particles; its [`Particle`]s follow as a
+/// slice.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend, Default)]
+pub struct ParticlesHeader {
+    /// Stamp (of the scan of the update), sequence, frame (`map`).
+    pub header: Header,
+    /// Particles the filter holds; more than the slice lists when it was thinned.
+    pub total: u32,
+}
+
+/// One particle: a pose of `base_link` in `map` and its weight.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend, Default)]
+pub struct Particle {
+    /// Position [m].
+    pub x: f32,
+    /// Position [m].
+    pub y: f32,
+    /// Heading [rad].
+    pub theta: f32,
+    /// Weight, the listed particles' summing to 1.
+    pub weight: f32,
+}
+
+/// A sample of the localisation's particles, for the network and recordings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ParticleCloud {
+    /// The fixed part.
+    pub info: ParticlesHeader,
+    /// The particles.
+    pub particles: Vec<Particle>,
+}
+
 /// A goal: a pose and the tolerances of the goal region.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ZeroCopySend, Default)]
@@ -446,6 +480,15 @@ pub struct ScanRef<'a> {
     pub ranges: &'a [f32],
 }
 
+/// A [`ParticleCloud`] read in place, encoded as the owned one.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ParticleCloudRef<'a> {
+    /// The fixed part.
+    pub info: &'a ParticlesHeader,
+    /// The particles.
+    pub particles: &'a [Particle],
+}
+
 /// A [`PlanTree`] read in place, encoded as the owned one.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct PlanTreeRef<'a> {
@@ -519,6 +562,8 @@ mod tests {
         zero_copy::<ScanHeader>();
         zero_copy::<PlanTreeHeader>();
         zero_copy::<TreeEdge>();
+        zero_copy::<ParticlesHeader>();
+        zero_copy::<Particle>();
         zero_copy::<i8>();
         zero_copy::<f32>();
     }

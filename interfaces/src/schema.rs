@@ -104,6 +104,15 @@ pub fn json_schema(payload: &str) -> Option<Value> {
             })),
             "ranges": { "type": "array", "items": { "type": ["number", "null"] }, "description": "[m]; null: no return" },
         })),
+        "ParticleCloud" => object(json!({
+            "info": object(json!({
+                "header": header(), "total": integer("particles the filter holds, more than listed when thinned"),
+            })),
+            "particles": { "type": "array", "items": object(json!({
+                "x": number("[m]"), "y": number("[m]"), "theta": number("heading [rad]"),
+                "weight": number("the listed particles' weights sum to 1"),
+            })) },
+        })),
         "PlanTree" => object(json!({
             "info": object(json!({
                 "header": header(), "plan_id": integer("the plan"), "iterations": integer("search iterations"),
@@ -199,6 +208,7 @@ mod tests {
         );
         check("Scan", &Scan { info: ScanHeader::default(), ranges: vec![1.0, f32::INFINITY] });
         check("PlanTree", &PlanTree { info: PlanTreeHeader::default(), edges: vec![TreeEdge::default()] });
+        check("ParticleCloud", &ParticleCloud { info: ParticlesHeader::default(), particles: vec![Particle::default()] });
         assert!(conforms(&json_schema("Goal").unwrap(), &serde_json::json!({"header": 1}), "Goal").is_err(), "the check can fail");
     }
 }

@@ -173,6 +173,15 @@ pub const POSE: Topic = Topic {
     initial_slice_len: 0,
     qos: qos(1, 64, Reliability::BestEffort, Priority::Data),
 };
+/// A sample of the localisation's particles (`ParticlesHeader` + `[Particle]`), a few times a
+/// second, for the viewers (Nav2's `particle_cloud`).
+pub const PARTICLES: Topic = Topic {
+    name: "particles",
+    producer: "localisation",
+    payload: "ParticleCloud",
+    initial_slice_len: 1024,
+    qos: qos(1, 4, Reliability::BestEffort, Priority::Bulk),
+};
 /// An operator's initial pose for the localisation (`merlin initial-pose`); the last one is kept,
 /// so a localisation that starts later still gets it.
 pub const INITIAL_POSE: Topic = Topic {
@@ -281,6 +290,7 @@ pub const ALL: &[Topic] = &[
     TRUTH,
     SCAN,
     POSE,
+    PARTICLES,
     INITIAL_POSE,
     GOAL,
     TRAJECTORY,

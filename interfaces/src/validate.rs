@@ -256,6 +256,21 @@ impl crate::messages::PlanTree {
     }
 }
 
+impl crate::messages::ParticleCloud {
+    /// Finite poses, weights finite and >= 0.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        for (i, p) in self.particles.iter().enumerate() {
+            if ![p.x, p.y, p.theta, p.weight].iter().all(|v| v.is_finite()) {
+                return Err(Invalid::new("ParticleCloud", format!("particles[{i}]"), "x, y, theta and weight must be finite"));
+            }
+            if p.weight < 0.0 {
+                return Err(Invalid::new("ParticleCloud", format!("particles[{i}].weight"), format!("must be >= 0, got {}", p.weight)));
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -276,5 +291,12 @@ mod tests {
         let q = TrajectoryPoint { t: -1.0, ..p };
         assert!(trajectory(&[p, q], 1.0, 0.5).unwrap_err().to_string().contains("points[1].t"));
         assert!(trajectory(&[TrajectoryPoint { phi: 0.9, ..p }], 1.0, 0.5).unwrap_err().to_string().contains("points[0].phi"));
+        let mut cloud =
+            ParticleCloud { info: ParticlesHeader::default(), particles: vec![Particle { weight: 1.0, ..Default::default() }; 2] };
+        cloud.validate().unwrap();
+        cloud.particles[1].weight = -0.5;
+        assert!(cloud.validate().unwrap_err().to_string().contains("ParticleCloud.particles[1].weight"));
+        cloud.particles[1] = Particle { x: f32::NAN, ..Default::default() };
+        assert!(cloud.validate().unwrap_err().to_string().contains("particles[1]"));
     }
 }

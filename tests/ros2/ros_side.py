@@ -2,7 +2,7 @@
 as an RViz user would, and prints what it saw as one JSON object per line on stdout.
 
 Phases (--phase):
-  drive    /map, /odom, /scan, /amcl_pose, /tf's advertisement; /cmd_vel refused; malformed goals
+  drive    /map, /odom, /scan, /amcl_pose, /particle_cloud, /tf's advertisement; /cmd_vel refused; malformed goals
            refused; the goal sent on /goal_pose, its acknowledgement timed; /plan.
   teleop   /initialpose moves the estimate; /cmd_vel drives (merlin-ros2 --allow-teleop); a yaw
            rate at standstill refused.
@@ -95,14 +95,14 @@ def live(args):
     from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data
     from nav_msgs.msg import OccupancyGrid, Path, Odometry
     from sensor_msgs.msg import LaserScan
-    from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
+    from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped, Twist
     from diagnostic_msgs.msg import DiagnosticArray
 
     rclpy.init()
     node = Node("merlin_test_" + args.phase)
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST)
-    seen = {"map": None, "odom": [], "scan": None, "amcl": [], "plan": None, "diag": []}
+    seen = {"map": None, "odom": [], "scan": None, "amcl": [], "particles": None, "plan": None, "diag": []}
 
     def on_map(m):
         seen["map"] = m
@@ -115,6 +115,9 @@ def live(args):
 
     def on_amcl(m):
         seen["amcl"].append((time.monotonic(), m))
+
+    def on_particles(m):
+        seen["particles"] = m
 
     def on_plan(m):
         if m.poses:
@@ -130,6 +133,7 @@ def live(args):
     node.create_subscription(Odometry, "/odom", on_odom, 10)
     node.create_subscription(LaserScan, "/scan", on_scan, qos_profile_sensor_data)
     node.create_subscription(PoseWithCovarianceStamped, "/amcl_pose", on_amcl, latched)
+    node.create_subscription(PoseArray, "/particle_cloud", on_particles, qos_profile_sensor_data)
     node.create_subscription(Path, "/plan", on_plan, 10)
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 500)
     goal_pub = node.create_publisher(PoseStamped, "/goal_pose", 10)
@@ -177,8 +181,8 @@ def live(args):
         spin_for(seconds, every=lambda: cmd_pub.publish(t))
 
     # everything merlin publishes, heard
-    spin_until(lambda: seen["map"] is not None and seen["odom"] and seen["scan"] is not None and seen["amcl"], 60,
-               "map, odom, scan and amcl_pose")
+    spin_until(lambda: seen["map"] is not None and seen["odom"] and seen["scan"] is not None and seen["amcl"]
+               and seen["particles"] is not None, 60, "map, odom, scan, amcl_pose and particle_cloud")
     m = seen["map"]
     with open(args.map_out, "wb") as f:
         f.write(bytes(bytearray((v + 256) % 256 for v in m.data)))
@@ -193,6 +197,10 @@ def live(args):
         range_max=s.range_max)
     say(event="amcl_pose", frame=a.header.frame_id, x=a.pose.pose.position.x, y=a.pose.pose.position.y,
         var_x=a.pose.covariance[0])
+    p = seen["particles"]
+    say(event="particle_cloud", frame=p.header.frame_id, n=len(p.poses),
+        x=sum(q.position.x for q in p.poses) / max(len(p.poses), 1), y=sum(q.position.y for q in p.poses) / max(len(p.poses), 1),
+        unit_quaternions=all(abs(q.orientation.z ** 2 + q.orientation.w ** 2 - 1.0) < 1e-6 for q in p.poses))
     say(event="topics", topics={n: t for n, t in node.get_topic_names_and_types()})
     # /diagnostics' publisher discovered (and matched a moment later) before anything is sent whose
     # answer comes there: statuses are volatile, and a quiet graph may send none for a while

@@ -3,8 +3,8 @@
 //! and the viewer bridge handle every topic this way without a match per message type.
 
 use merlin_interfaces::{
-    ClearRequest, DriveCommand, EStop, Goal, Grid, Header, Heartbeat, PlanTree, PoseEstimate, ReplanRequest, Scan, Status, Topic,
-    TrackingState, Trajectory, VehicleState,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, Header, Heartbeat, ParticleCloud, PlanTree, PoseEstimate, ReplanRequest, Scan, Status,
+    Topic, TrackingState, Trajectory, VehicleState,
 };
 
 use crate::{Bus, BusError, Message, Pub, Sub};
@@ -125,7 +125,8 @@ any_messages!(
     Grid,
     Trajectory,
     Scan,
-    PlanTree
+    PlanTree,
+    ParticleCloud
 );
 
 fn unknown(topic: &Topic, payload: &str) -> BusError {

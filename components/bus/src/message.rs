@@ -8,8 +8,9 @@
 use std::fmt::Debug;
 
 use merlin_interfaces::{
-    ClearRequest, DriveCommand, EStop, Goal, Grid, GridHeader, Header, Heartbeat, PlanTree, PlanTreeHeader, PoseEstimate, ReplanRequest,
-    Scan, ScanHeader, Status, Topic, TrackingState, Trajectory, TrajectoryHeader, TrajectoryPoint, TreeEdge, VehicleState,
+    ClearRequest, DriveCommand, EStop, Goal, Grid, GridHeader, Header, Heartbeat, Particle, ParticleCloud, ParticlesHeader, PlanTree,
+    PlanTreeHeader, PoseEstimate, ReplanRequest, Scan, ScanHeader, Status, Topic, TrackingState, Trajectory, TrajectoryHeader,
+    TrajectoryPoint, TreeEdge, VehicleState,
 };
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -194,7 +195,14 @@ impl FromParts<PlanTreeHeader, TreeEdge> for PlanTree {
     }
 }
 
+impl FromParts<ParticlesHeader, Particle> for ParticleCloud {
+    fn from_parts(info: ParticlesHeader, particles: Vec<Particle>) -> Self {
+        ParticleCloud { info, particles }
+    }
+}
+
 slice_message!(Grid, GridRef, GridHeader, i8, info, cells);
+slice_message!(ParticleCloud, ParticleCloudRef, ParticlesHeader, Particle, info, particles);
 slice_message!(PlanTree, PlanTreeRef, PlanTreeHeader, TreeEdge, info, edges);
 slice_message!(Trajectory, TrajectoryRef, TrajectoryHeader, TrajectoryPoint, info, points);
 slice_message!(Scan, ScanRef, ScanHeader, f32, info, ranges);
@@ -218,6 +226,10 @@ mod tests {
             points: vec![TrajectoryPoint { x: 1.0, ..Default::default() }; 3],
         });
         same(PlanTree { info: PlanTreeHeader { header, ..Default::default() }, edges: vec![TreeEdge::default(); 2] });
+        same(ParticleCloud {
+            info: ParticlesHeader { header, total: 9 },
+            particles: vec![Particle { weight: 0.5, ..Default::default() }; 2],
+        });
         same(VehicleState { header, v: 0.5, ..Default::default() });
     }
 }

@@ -22,8 +22,8 @@ use clap::Parser;
 use merlin_bus::remote::{ZenohPublisher, ZenohSubscriber};
 use merlin_bus::{Bus, BusError, LocalBus, Message, Node, NodeArgs, Pub, Sub, ZenohBus};
 use merlin_interfaces::{
-    ClearRequest, DriveCommand, EStop, GatewayStatus, Goal, Grid, Heartbeat, Level, ReplanRequest, Scan, Status, Topic, Trajectory,
-    VehicleState, topics,
+    ClearRequest, DriveCommand, EStop, GatewayStatus, Goal, Grid, Heartbeat, Level, ParticleCloud, PoseEstimate, ReplanRequest, Scan,
+    Status, Topic, Trajectory, VehicleState, topics,
 };
 
 /// Forward local topics to Zenoh; take goals from it.
@@ -111,7 +111,8 @@ fn mover(local: &Bus, zenoh: &ZenohBus, t: &Topic, import: bool, period_ns: u64)
         };
     }
     by_type!("Grid" => Grid, "VehicleState" => VehicleState, "Scan" => Scan, "Goal" => Goal, "Trajectory" => Trajectory,
-        "Status" => Status, "Heartbeat" => Heartbeat, "DriveCommand" => DriveCommand, "ReplanRequest" => ReplanRequest, "ClearRequest" => ClearRequest, "EStop" => EStop)
+        "Status" => Status, "Heartbeat" => Heartbeat, "DriveCommand" => DriveCommand, "ReplanRequest" => ReplanRequest, "ClearRequest" => ClearRequest, "EStop" => EStop,
+        "PoseEstimate" => PoseEstimate, "ParticleCloud" => ParticleCloud)
 }
 
 struct Forwarder<M: Message> {

@@ -5,11 +5,15 @@
 //! `map`; refused otherwise, naming both); each scan used at the odometry stamped nearest to it
 //! (within 20 ms); the filter updated only after `update_min_d` or `update_min_a` of motion (a
 //! standing robot's filter does not collapse on repeated scans); global localisation over the
-//! free space when no initial pose was given; the state published only while localised.
+//! free space when no initial pose was given; the state published only while localised; a sample
+//! of the weighed particles at most every 0.2 s (every second while standing), for the viewers.
 
 use std::collections::VecDeque;
 
-use merlin_interfaces::{Frame, Header, Level, LocalisationStatus, Pose2, PoseEstimate, Report, ScanHeader, VehicleState};
+use merlin_interfaces::{
+    Frame, Header, Level, LocalisationStatus, Particle, ParticleCloud, ParticlesHeader, Pose2, PoseEstimate, Report, ScanHeader,
+    VehicleState,
+};
 use merlin_world::OccupancyGrid;
 
 use crate::field::Surfaces;
@@ -27,6 +31,13 @@ const LOCALISED: (f64, f64) = (0.2, 0.2);
 const LOST: (f64, f64) = (0.5, 0.5);
 /// ... or when the scans fit less than this share as well as they did where the filter was right.
 const LOST_FIT: f64 = 0.3;
+/// The particles are published at most this often [ns] of scan time...
+const PARTICLES_PERIOD_NS: u64 = 200_000_000;
+/// ... and, while a standing robot's filter is not updated, this often (a viewer that joined
+/// since gets them: a best-effort topic keeps nothing for it).
+const PARTICLES_IDLE_NS: u64 = 1_000_000_000;
+/// ... at most this many of them (every k-th when there are more).
+pub const PARTICLES_SHOWN: usize = 500;
 /// Odometry that moves more than this between two readings [m, rad] jumped (a reset).
 const ODOM_JUMP: (f64, f64) = (0.5, 0.5);
 /// Updates in a row that must be tight before a global localisation counts as localised.
@@ -39,6 +50,8 @@ pub enum Action {
     State(VehicleState),
     /// Publish the estimate on `pose`.
     Pose(PoseEstimate),
+    /// Publish a sample of the particles on `particles`.
+    Particles(ParticleCloud),
     /// Report a status.
     Status(Report<LocalisationStatus>),
 }
@@ -62,6 +75,8 @@ pub struct LocalisationNode {
     /// An initial pose waiting for the map: pose, sigma_xy, sigma_theta.
     pending: Option<(Se2, f64, f64)>,
     global: bool,
+    /// The stamp of the scan whose particles were published last [ns].
+    particles_at: Option<u64>,
     /// The last estimate.
     pub estimate: Option<Estimate>,
 }
@@ -82,6 +97,7 @@ impl LocalisationNode {
             localised: false,
             pending: None,
             global,
+            particles_at: None,
             estimate: None,
         }
     }
@@ -267,6 +283,8 @@ impl LocalisationNode {
             // while localised, a standing robot's repeated scans would only collapse the
             // particles; while not, every scan helps find the robot
             if self.localised && d < cfg.update_min_d && a < cfg.update_min_a {
+                // the same particles again now and then, for a viewer that joined since
+                out.extend(particles_due(&mut self.particles_at, &self.filter, info, PARTICLES_IDLE_NS));
                 return out;
             }
             self.filter.predict(&delta);
@@ -275,6 +293,7 @@ impl LocalisationNode {
         let corrected = self.filter.correct(field, fine, &beams).is_some();
         // the estimate from the weighed particles, before resampling evens the weights out
         let estimate = self.filter.estimate();
+        out.extend(particles_due(&mut self.particles_at, &self.filter, info, PARTICLES_PERIOD_NS));
         if corrected && self.filter.resample_due() {
             self.filter.resample(field);
         }
@@ -315,6 +334,34 @@ impl LocalisationNode {
         }));
         out
     }
+}
+
+/// `filter`'s particles at the scan `info`, when `period` [ns] has passed since those of
+/// `last` (or the stamps went back: a replay looped).
+fn particles_due(last: &mut Option<u64>, filter: &ParticleFilter, info: &ScanHeader, period: u64) -> Option<Action> {
+    let stamp = info.header.stamp_ns;
+    if last.is_some_and(|at| stamp >= at && stamp - at < period) {
+        return None;
+    }
+    *last = Some(stamp);
+    Some(Action::Particles(particle_sample(filter, Header { frame: Frame::Map, ..info.header })))
+}
+
+/// At most [`PARTICLES_SHOWN`] of `filter`'s particles, evenly through them, their weights
+/// summing to 1.
+fn particle_sample(filter: &ParticleFilter, header: Header) -> ParticleCloud {
+    let total = filter.len();
+    let every = total.div_ceil(PARTICLES_SHOWN).max(1);
+    let mut particles: Vec<Particle> = filter
+        .particles()
+        .step_by(every)
+        .map(|(p, w)| Particle { x: p.x as f32, y: p.y as f32, theta: p.theta as f32, weight: w as f32 })
+        .collect();
+    let sum: f32 = particles.iter().map(|p| p.weight).sum();
+    if sum > 0.0 && sum.is_finite() {
+        particles.iter_mut().for_each(|p| p.weight /= sum);
+    }
+    ParticleCloud { info: ParticlesHeader { header, total: total as u32 }, particles }
 }
 
 /// The refusal of a message in the wrong frame, naming both.

@@ -175,3 +175,41 @@ fn an_odometry_reset_re_anchors_the_correction_and_the_estimate_stays() {
     });
     assert!(node.is_localised() && worst_after < 0.1, "after the odometry jumped back to zero: worst {worst_after} m");
 }
+
+#[test]
+fn a_sample_of_the_particles_goes_out_at_most_every_fifth_of_a_second() {
+    // localising globally (thousands of particles), driving 0.1 m per scan for 1 s: every scan
+    // updates the filter; then standing 2 s, localised: no update, the particles once a second
+    let mut node = LocalisationNode::new(LocalisationConfig::default(), true);
+    node.on_map(room());
+    let g = room();
+    let mut clouds = Vec::new();
+    for step in 0..60u64 {
+        let stamp = step * 50_000_000;
+        let driven = 0.1 * step.min(19) as f64;
+        let truth = Se2::new(3.4 + driven, 1.6, 0.0);
+        let header = Header { stamp_ns: stamp, seq: step, frame: Frame::Odom };
+        let odom = Pose2 { x: driven, y: 0.0, theta: 0.0 };
+        node.on_odom(&VehicleState { header, pose: odom, v: 2.0, phi: 0.0 });
+        let (mut info, ranges) = scan(&g, truth);
+        info.header.stamp_ns = stamp;
+        clouds.extend(node.on_scan(&info, &ranges).into_iter().filter_map(|a| match a {
+            Action::Particles(c) => Some(c),
+            _ => None,
+        }));
+    }
+    let stamps: Vec<u64> = clouds.iter().map(|c| c.info.header.stamp_ns / 1_000_000).collect();
+    assert!(node.is_localised());
+    assert_eq!(stamps, [0, 200, 400, 600, 800, 1800, 2800], "every fourth of 20 scans in 1 s, then every second [ms]");
+    let shown = crate::node::PARTICLES_SHOWN;
+    assert!(clouds[0].info.total as usize > shown, "thousands at the global start: {}", clouds[0].info.total);
+    for c in &clouds {
+        assert_eq!(c.info.header.frame, Frame::Map);
+        let (n, total) = (c.particles.len(), c.info.total as usize);
+        // every one of a few hundred; of thousands, every k-th, at most 500 and more than half
+        assert!(if total <= shown { n == total } else { n <= shown && n * 2 > shown }, "{n} of {total}");
+        let sum: f32 = c.particles.iter().map(|p| p.weight).sum();
+        assert!((sum - 1.0).abs() < 1e-3, "weights sum to {sum}");
+        c.validate().unwrap();
+    }
+}

@@ -30,6 +30,7 @@ fn size_of(m: &AnyMessage) -> usize {
         AnyMessage::Trajectory(t) => t.points.len() * std::mem::size_of::<merlin_interfaces::TrajectoryPoint>(),
         AnyMessage::PlanTree(t) => t.edges.len() * std::mem::size_of::<merlin_interfaces::TreeEdge>(),
         AnyMessage::Scan(s) => s.ranges.len() * 4,
+        AnyMessage::ParticleCloud(c) => c.particles.len() * std::mem::size_of::<merlin_interfaces::Particle>(),
         _ => 0,
     }
 }

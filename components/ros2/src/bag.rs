@@ -48,6 +48,7 @@ fn translate(tr: &mut Translator, topic: &str, m: &AnyMessage) -> Option<Result<
         AnyMessage::VehicleState(s) if topic == t::ODOM.name => tr.odom(s).to_vec(),
         AnyMessage::PoseEstimate(e) if topic == t::POSE.name => tr.pose(e).to_vec(),
         AnyMessage::Scan(s) => vec![tr.scan(&merlin_interfaces::ScanRef { info: &s.info, ranges: &s.ranges })],
+        AnyMessage::ParticleCloud(c) => vec![tr.particles(&merlin_interfaces::ParticleCloudRef { info: &c.info, particles: &c.particles })],
         AnyMessage::Status(s) => vec![tr.statuses(std::slice::from_ref(s))],
         AnyMessage::Goal(g) => vec![tr.goal(g)],
         _ => return None,

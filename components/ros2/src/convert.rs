@@ -7,16 +7,16 @@
 //! a goal outside the map, a twist a car cannot drive: each is an error saying which field.
 
 use merlin_interfaces::{
-    DriveCommand, Frame, Goal, GridHeader, Header as MerlinHeader, Invalid, Pose2, PoseEstimate, ScanRef, Status, TrajectoryRef,
-    VehicleState,
+    DriveCommand, Frame, Goal, GridHeader, Header as MerlinHeader, Invalid, ParticleCloudRef, Pose2, PoseEstimate, ScanRef, Status,
+    TrajectoryRef, VehicleState,
 };
 
 use merlin_interfaces::validate::finite;
 
 use crate::msg::{
     DiagnosticArray, DiagnosticStatus, Header, KeyValue, LaserScan, MapMetaData, OccupancyGrid, OccupancyGridUpdate, Odometry, Path, Point,
-    Pose, PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, TFMessage, Time, Transform, TransformStamped, Twist,
-    TwistWithCovariance, Vector3,
+    Pose, PoseArray, PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, TFMessage, Time, Transform, TransformStamped,
+    Twist, TwistWithCovariance, Vector3,
 };
 
 /// A stamp of merlin's clock (ns since the Unix epoch) as ROS's `builtin_interfaces/Time`.
@@ -225,6 +225,13 @@ pub fn pose_with_covariance(e: &PoseEstimate) -> PoseWithCovarianceStamped {
         header: header(&e.header),
         pose: PoseWithCovariance { pose: pose(&e.pose), covariance: covariance6(&e.covariance) },
     }
+}
+
+/// The localisation's particles as `geometry_msgs/PoseArray` (`/particle_cloud`; the weights
+/// have no place in it, as in nav2_amcl's PoseArray before its own ParticleCloud type).
+pub fn particle_cloud(c: &ParticleCloudRef) -> PoseArray {
+    let poses = c.particles.iter().map(|p| pose(&Pose2 { x: p.x as f64, y: p.y as f64, theta: p.theta as f64 })).collect();
+    PoseArray { header: header(&c.info.header), poses }
 }
 
 /// Nodes' statuses as one `diagnostic_msgs/DiagnosticArray` (as diagnostic_aggregator sends

@@ -89,6 +89,14 @@ pub struct PoseWithCovarianceStamped {
     pub pose: PoseWithCovariance,
 }
 
+/// `geometry_msgs/PoseArray` (`/particle_cloud`: AMCL's particles, as RViz's PoseArray display
+/// draws them).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PoseArray {
+    pub header: Header,
+    pub poses: Vec<Pose>,
+}
+
 /// `geometry_msgs/Twist` (`/cmd_vel`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Twist {
@@ -288,6 +296,7 @@ ros_type!(
     [HEADER, TIME, POSE_COV, POSE, POINT, QUATERNION]
 );
 ros_type!(Twist, "geometry_msgs", "Twist", TWIST.1, [VECTOR3]);
+ros_type!(PoseArray, "geometry_msgs", "PoseArray", "std_msgs/Header header\nPose[] poses\n", [HEADER, TIME, POSE, POINT, QUATERNION]);
 ros_type!(
     TFMessage,
     "tf2_msgs",
@@ -360,6 +369,7 @@ mod tests {
         // 4 + 4 + 4 + "map\0" = 16, then 7 f64 of the pose and 36 of the covariance
         assert_eq!(round_trip(PoseWithCovarianceStamped { header: header.clone(), pose }), 16 + 56 + 288);
         round_trip(PoseStamped { header: header.clone(), pose: Pose::default() });
+        round_trip(PoseArray { header: header.clone(), poses: vec![Pose::default(); 3] });
         round_trip(Twist { linear: Vector3 { x: 1.0, y: 0.0, z: 0.0 }, angular: Vector3::default() });
         round_trip(OccupancyGrid { header: header.clone(), info: MapMetaData::default(), data: vec![-1, 0, 100] });
         round_trip(Odometry { header: header.clone(), child_frame_id: "base_link".into(), ..Default::default() });

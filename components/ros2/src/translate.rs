@@ -10,17 +10,18 @@
 //! | trajectory  | `/plan` nav_msgs/Path                   |
 //! | odom        | `/odom` nav_msgs/Odometry, `/tf` odom → base_link |
 //! | pose        | `/amcl_pose` geometry_msgs/PoseWithCovarianceStamped (latched), `/tf` map → odom |
+//! | particles   | `/particle_cloud` geometry_msgs/PoseArray (best effort, as AMCL's) |
 //! | scan        | `/scan` sensor_msgs/LaserScan           |
 //! | status      | `/diagnostics` diagnostic_msgs/DiagnosticArray (the statuses of one cycle in one) |
 //! | goal        | `/goal_pose` geometry_msgs/PoseStamped (recordings only: the node takes it in) |
 //! | (static)    | `/tf_static` base_link → base_footprint (merlin is planar: the identity) |
 
-use merlin_interfaces::{Goal, GridHeader, PoseEstimate, ScanRef, Status, TrajectoryRef, VehicleState};
+use merlin_interfaces::{Goal, GridHeader, ParticleCloudRef, PoseEstimate, ScanRef, Status, TrajectoryRef, VehicleState};
 
 use crate::convert;
 use crate::msg::{
-    DiagnosticArray, LaserScan, OccupancyGrid, OccupancyGridUpdate, Odometry, Path, PoseStamped, PoseWithCovarianceStamped, RosType,
-    TFMessage,
+    DiagnosticArray, LaserScan, OccupancyGrid, OccupancyGridUpdate, Odometry, Path, PoseArray, PoseStamped, PoseWithCovarianceStamped,
+    RosType, TFMessage,
 };
 
 /// One ROS 2 message, for the topic it goes on.
@@ -34,6 +35,7 @@ pub enum RosOut {
     TfStatic(TFMessage),
     Scan(LaserScan),
     AmclPose(Box<PoseWithCovarianceStamped>),
+    ParticleCloud(PoseArray),
     Diagnostics(DiagnosticArray),
     GoalPose(PoseStamped),
 }
@@ -56,7 +58,7 @@ pub fn qos_of(topic: &str) -> TopicQos {
         "/plan" => q(true, false, 1),
         "/tf" | "/diagnostics" => q(true, false, 100),
         // sensor data; /cmd_vel best effort so that either kind of publisher matches
-        "/scan" | "/cmd_vel" => q(false, false, 5),
+        "/scan" | "/cmd_vel" | "/particle_cloud" => q(false, false, 5),
         _ => q(true, false, 10),
     }
 }
@@ -75,6 +77,7 @@ pub fn ros_topics() -> Vec<(&'static str, String, String)> {
         t::<TFMessage>("/tf_static"),
         t::<LaserScan>("/scan"),
         t::<PoseWithCovarianceStamped>("/amcl_pose"),
+        t::<PoseArray>("/particle_cloud"),
         t::<DiagnosticArray>("/diagnostics"),
         t::<PoseStamped>("/goal_pose"),
     ]
@@ -92,6 +95,7 @@ impl RosOut {
             RosOut::TfStatic(_) => "/tf_static",
             RosOut::Scan(_) => "/scan",
             RosOut::AmclPose(_) => "/amcl_pose",
+            RosOut::ParticleCloud(_) => "/particle_cloud",
             RosOut::Diagnostics(_) => "/diagnostics",
             RosOut::GoalPose(_) => "/goal_pose",
         }
@@ -113,6 +117,7 @@ impl RosOut {
             RosOut::Tf(m) | RosOut::TfStatic(m) => enc(m),
             RosOut::Scan(m) => enc(m),
             RosOut::AmclPose(m) => enc(m),
+            RosOut::ParticleCloud(m) => enc(m),
             RosOut::Diagnostics(m) => enc(m),
             RosOut::GoalPose(m) => enc(m),
         }
@@ -177,6 +182,11 @@ impl Translator {
     /// The localisation's estimate: `/amcl_pose` and map → odom.
     pub fn pose(&self, e: &PoseEstimate) -> [RosOut; 2] {
         [RosOut::AmclPose(Box::new(convert::pose_with_covariance(e))), RosOut::Tf(convert::map_to_odom(e, self.tf_tolerance_ns))]
+    }
+
+    /// The localisation's particles.
+    pub fn particles(&self, c: &ParticleCloudRef) -> RosOut {
+        RosOut::ParticleCloud(convert::particle_cloud(c))
     }
 
     /// A range scan.

@@ -1,11 +1,18 @@
 //! [`Painter`]: bus messages in, Rerun entities out. It keeps what a picture needs across
 //! messages (the first map, to show what was discovered; the current trajectory, to compute the
-//! tracking error; the driven path) and nothing else.
+//! tracking error; the driven path, the odometry's path and the latest map → odom correction) and
+//! nothing else.
+//!
+//! The frames are REP-105's, as a transform tree: `world/map/odom` is the localisation's
+//! map → odom correction (identity until an estimate says otherwise), `world/map/odom/base_link`
+//! the robot's pose in `odom` (the state in `map` taken back through the correction), so the
+//! robot is drawn where the state says and the odometry's own path, under `odom`, shows how far
+//! dead reckoning has drifted from it.
 
 use merlin_bus::any::AnyMessage;
 use merlin_interfaces::{
-    ClearRequest, DriveCommand, Goal, Grid, Level, PlanTree, ReplanRequest, Scan, Status, Topic, TrackingState, Trajectory, VehicleState,
-    topics,
+    ClearRequest, DriveCommand, Frame, Goal, Grid, Level, ParticleCloud, PlanTree, Pose2, ReplanRequest, Scan, Status, Topic,
+    TrackingState, Trajectory, VehicleState, topics,
 };
 use merlin_mapping::MapCopy;
 use merlin_world::Footprint;
@@ -35,6 +42,10 @@ const SAMPLE: [u8; 3] = [255, 220, 0];
 const NEW: [u8; 3] = [230, 20, 20];
 const GOAL: [u8; 3] = [20, 120, 255];
 const RECOVERY: [u8; 3] = [255, 60, 160];
+const ODOMETRY: [u8; 3] = [160, 160, 160];
+const PARTICLE: [u8; 3] = [255, 170, 60];
+/// A particle's heading arrow [m].
+const PARTICLE_ARROW: f64 = 0.12;
 
 /// What was drawn, and what was refused.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -57,14 +68,26 @@ pub struct Painter {
     trajectory: Option<Trajectory>,
     path: Vec<[f32; 3]>,
     truth_path: Vec<[f32; 3]>,
+    /// The odometry's path, in `odom`.
+    odom_path: Vec<[f32; 3]>,
     path_logged_ns: u64,
     truth_logged_ns: u64,
+    odom_logged_ns: u64,
+    /// The newest map → odom correction (identity before any estimate).
+    map_to_odom: Pose2,
     /// Counters.
     pub stats: PainterStats,
 }
 
 fn rgb(c: [u8; 3]) -> Color {
     Color::from_rgb(c[0], c[1], c[2])
+}
+
+/// Pose `p` (in `map`) in `odom`, given the map → odom correction `m`: m⁻¹ ∘ p.
+fn in_odom(m: &Pose2, p: &Pose2) -> (f64, f64, f64) {
+    let (s, c) = m.theta.sin_cos();
+    let (dx, dy) = (p.x - m.x, p.y - m.y);
+    (c * dx + s * dy, -s * dx + c * dy, p.theta - m.theta)
 }
 
 fn pose_transform(x: f64, y: f64, theta: f64) -> Transform3D {
@@ -94,8 +117,8 @@ fn push_path(path: &mut Vec<[f32; 3]>, p: [f32; 3]) {
 
 impl Painter {
     /// A painter on `rec`, drawing the robot with `footprint`. Logs the static parts: axes
-    /// (z up), the `map` → `odom` transform (identity: merlin has no localisation node; the sim's
-    /// state is already in `map`), the footprint, and the blueprint.
+    /// (z up), the footprint, and the blueprint (`map` → `odom` is the localisation's, not
+    /// static: identity until the first estimate).
     pub fn new(rec: RecordingStream, footprint: Footprint) -> re_sdk::RecordingStreamResult<Self> {
         Self::under(rec, footprint, "")
     }
@@ -107,7 +130,6 @@ impl Painter {
         let root = if root.is_empty() { String::new() } else { format!("{}/", root.trim_matches('/')) };
         let at = |p: &str| format!("{root}{p}");
         rec.log_static(at("world"), &ViewCoordinates::RIGHT_HAND_Z_UP())?;
-        rec.log_static(at("world/map/odom"), &Transform3D::from_translation([0.0, 0.0, 0.0]))?;
         let outline: Vec<[f32; 3]> = match footprint {
             Footprint::Rectangle { length, width, rear_overhang } => {
                 let (r, f, w) = (-rear_overhang as f32, (length - rear_overhang) as f32, (width / 2.0) as f32);
@@ -140,8 +162,11 @@ impl Painter {
             trajectory: None,
             path: Vec::new(),
             truth_path: Vec::new(),
+            odom_path: Vec::new(),
             path_logged_ns: 0,
             truth_logged_ns: 0,
+            odom_logged_ns: 0,
+            map_to_odom: Pose2::default(),
             stats: PainterStats::default(),
         })
     }
@@ -186,12 +211,17 @@ impl Painter {
             AnyMessage::VehicleState(s) => match s.validate() {
                 Ok(()) if topic.name == topics::TRUTH.name => self.truth(s),
                 Ok(()) if topic.name == topics::STATE.name => self.state(s),
+                Ok(()) if topic.name == topics::ODOM.name => self.odometry(s),
                 Ok(()) => Ok(()),
                 Err(e) => return self.reject(topic, &e.to_string()),
             },
             AnyMessage::Trajectory(t) => self.trajectory(t),
             AnyMessage::PlanTree(t) => match t.validate() {
                 Ok(()) => self.tree(t),
+                Err(e) => return self.reject(topic, &e.to_string()),
+            },
+            AnyMessage::ParticleCloud(c) => match c.validate() {
+                Ok(()) => self.particles(c),
                 Err(e) => return self.reject(topic, &e.to_string()),
             },
             AnyMessage::Scan(s) => match s.info.validate() {
@@ -270,7 +300,12 @@ impl Painter {
 
     fn state(&mut self, s: &VehicleState) -> re_sdk::RecordingStreamResult<()> {
         let p = s.pose;
-        self.rec.log(self.at("world/map/odom/base_link"), &pose_transform(p.x, p.y, p.theta))?;
+        // base_link under odom: a state in `map` taken back through the correction
+        let (x, y, theta) = match s.header.frame {
+            Frame::Odom => (p.x, p.y, p.theta),
+            _ => in_odom(&self.map_to_odom, &p),
+        };
+        self.rec.log(self.at("world/map/odom/base_link"), &pose_transform(x, y, theta))?;
         self.rec.log(self.at("plots/speed/measured"), &Scalars::single(s.v))?;
         self.rec.log(self.at("plots/steer/measured"), &Scalars::single(s.phi))?;
         if let Some(t) = &self.trajectory
@@ -288,8 +323,34 @@ impl Painter {
         Ok(())
     }
 
+    /// Wheel odometry: its path in `odom` (drawn through the current correction, so its drift
+    /// from the estimate shows).
+    fn odometry(&mut self, s: &VehicleState) -> re_sdk::RecordingStreamResult<()> {
+        push_path(&mut self.odom_path, [s.pose.x as f32, s.pose.y as f32, 0.012]);
+        if s.header.stamp_ns >= self.odom_logged_ns + PATH_PERIOD_NS {
+            self.odom_logged_ns = s.header.stamp_ns;
+            let strip = LineStrips3D::new([self.odom_path.clone()]).with_colors([rgb(ODOMETRY)]).with_radii([0.008]);
+            self.rec.log(self.at("world/map/odom/odometry"), &strip)?;
+        }
+        Ok(())
+    }
+
+    /// The localisation's particles, each an arrow along its heading.
+    fn particles(&mut self, c: &ParticleCloud) -> re_sdk::RecordingStreamResult<()> {
+        // low, under the robot's outline and the paths (a cloud tight about the robot hid its outline)
+        let origins: Vec<[f32; 3]> = c.particles.iter().map(|p| [p.x, p.y, 0.004]).collect();
+        let vectors: Vec<[f32; 3]> = c
+            .particles
+            .iter()
+            .map(|p| [(PARTICLE_ARROW * (p.theta as f64).cos()) as f32, (PARTICLE_ARROW * (p.theta as f64).sin()) as f32, 0.0])
+            .collect();
+        let arrows = Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([rgb(PARTICLE)]).with_radii([0.003]);
+        self.rec.log(self.at("world/map/particles"), &arrows)?;
+        self.rec.log(self.at("plots/localisation/particles_shown"), &Scalars::single(c.particles.len() as f64))
+    }
+
     /// The localisation's estimate: its 2σ position ellipse (or an initial pose's marker), the
-    /// spreads and the map → odom correction as plots.
+    /// spreads and the map → odom correction, as the `map` → `odom` transform and as plots.
     fn pose_estimate(&mut self, topic: &Topic, e: &merlin_interfaces::PoseEstimate) -> re_sdk::RecordingStreamResult<()> {
         let (p, c) = (e.pose, e.covariance);
         if topic.name == topics::INITIAL_POSE.name {
@@ -318,6 +379,8 @@ impl Painter {
         self.rec.log(self.at("plots/localisation/sigma_theta"), &Scalars::single(c[8].max(0.0).sqrt()))?;
         self.rec.log(self.at("plots/localisation/particles"), &Scalars::single(e.particles as f64))?;
         let m = e.map_to_odom;
+        self.map_to_odom = m;
+        self.rec.log(self.at("world/map/odom"), &pose_transform(m.x, m.y, m.theta))?;
         self.rec.log(self.at("plots/localisation/map_to_odom/x"), &Scalars::single(m.x))?;
         self.rec.log(self.at("plots/localisation/map_to_odom/y"), &Scalars::single(m.y))?;
         self.rec.log(self.at("plots/localisation/map_to_odom/theta"), &Scalars::single(m.theta))
@@ -502,6 +565,18 @@ pub fn paint_recording(painter: &mut Painter, recording: &merlin_recorder::file:
 mod tests {
     use super::*;
     use merlin_interfaces::{Pose2, TrajectoryHeader, TrajectoryPoint};
+
+    #[test]
+    fn a_state_in_map_is_taken_back_into_odom_through_the_correction() {
+        // odom is map turned by 90 degrees and shifted by (1, 2): the robot at (1, 3) in map,
+        // facing +x, stands at (1, 0) in odom facing -y
+        let m = Pose2 { x: 1.0, y: 2.0, theta: std::f64::consts::FRAC_PI_2 };
+        let (x, y, theta) = in_odom(&m, &Pose2 { x: 1.0, y: 3.0, theta: 0.0 });
+        assert!((x - 1.0).abs() < 1e-12 && y.abs() < 1e-12 && (theta + std::f64::consts::FRAC_PI_2).abs() < 1e-12, "{x} {y} {theta}");
+        // and composing the correction with it gives the state again
+        let (s, c) = m.theta.sin_cos();
+        assert!((m.x + c * x - s * y - 1.0).abs() < 1e-12 && (m.y + s * x + c * y - 3.0).abs() < 1e-12);
+    }
 
     #[test]
     fn tracking_error_is_signed() {

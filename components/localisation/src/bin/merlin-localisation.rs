@@ -18,7 +18,10 @@ use anyhow::{Result, anyhow};
 use clap::Parser;
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs};
-use merlin_interfaces::{BusStatus, Frame, Grid, Header, Level, LocalisationStatus, Pose2, PoseEstimate, Scan, VehicleState, topics};
+use merlin_interfaces::{
+    BusStatus, Frame, Grid, Header, Level, LocalisationStatus, ParticleCloud, ParticlesHeader, Pose2, PoseEstimate, Scan, VehicleState,
+    topics,
+};
 use merlin_localisation::{Action, LocalisationConfig, LocalisationNode};
 
 /// Estimate the pose from odometry and scans against the map.
@@ -66,6 +69,7 @@ fn run(a: &Args) -> Result<()> {
     let mut node = Node::start("localisation", &a.node)?;
     let state_pub = node.bus.publisher::<VehicleState>(&topics::STATE)?;
     let pose_pub = node.bus.publisher::<PoseEstimate>(&topics::POSE)?;
+    let particles_pub = node.bus.publisher::<ParticleCloud>(&topics::PARTICLES)?;
     let mut odom = node.bus.subscriber::<VehicleState>(&topics::ODOM)?;
     let mut scans = node.bus.subscriber::<Scan>(&topics::SCAN)?;
     let mut maps = node.bus.subscriber::<Grid>(&topics::MAP)?;
@@ -77,6 +81,7 @@ fn run(a: &Args) -> Result<()> {
     }
     node.status(Level::Warn, LocalisationStatus::WaitingForMap, "waiting for the map");
     let mut pose_stamp = Stamper::default();
+    let mut particles_stamp = Stamper::default();
     while node.running() {
         node.tick();
         node.check(state_pub.serve());
@@ -121,6 +126,10 @@ fn run(a: &Args) -> Result<()> {
             match action {
                 Action::State(state) => node.check(state_pub.publish(&state)),
                 Action::Status(r) => node.say(&r),
+                Action::Particles(c) => {
+                    let header = Header { seq: particles_stamp.next(Frame::Map).seq, ..c.info.header };
+                    node.check(particles_pub.publish(&ParticleCloud { info: ParticlesHeader { header, ..c.info }, ..c }))
+                }
                 Action::Pose(p) => {
                     node.check(
                         pose_pub.publish(&PoseEstimate { header: Header { seq: pose_stamp.next(Frame::Map).seq, ..p.header }, ..p }),

@@ -20,8 +20,8 @@ use clap::Parser;
 use merlin_bus::node::{Stamper, now_ns};
 use merlin_bus::{Node, NodeArgs, Pub, Sub};
 use merlin_interfaces::{
-    DriveCommand, Frame, Goal, Grid, Invalid, Level, PoseEstimate, Ros2Status, Scan, ScanRef, Status, Trajectory, TrajectoryRef,
-    VehicleState, topics,
+    DriveCommand, Frame, Goal, Grid, Invalid, Level, ParticleCloud, ParticleCloudRef, PoseEstimate, Ros2Status, Scan, ScanRef, Status,
+    Trajectory, TrajectoryRef, VehicleState, topics,
 };
 use merlin_ros2::convert::{self, GoalTolerance};
 use merlin_ros2::dds::{self, Discovery};
@@ -74,6 +74,7 @@ struct Out {
     tf_static: Publisher<merlin_ros2::msg::TFMessage>,
     scan: Publisher<merlin_ros2::msg::LaserScan>,
     amcl_pose: Publisher<PoseWithCovarianceStamped>,
+    particle_cloud: Publisher<merlin_ros2::msg::PoseArray>,
     diagnostics: Publisher<merlin_ros2::msg::DiagnosticArray>,
 }
 
@@ -88,6 +89,7 @@ impl Out {
             tf_static: dds::publisher(n, "tf_static")?,
             scan: dds::publisher(n, "scan")?,
             amcl_pose: dds::publisher(n, "amcl_pose")?,
+            particle_cloud: dds::publisher(n, "particle_cloud")?,
             diagnostics: dds::publisher(n, "diagnostics")?,
         })
     }
@@ -107,6 +109,7 @@ impl Out {
             RosOut::TfStatic(m) => put(&self.tf_static, m),
             RosOut::Scan(m) => put(&self.scan, m),
             RosOut::AmclPose(m) => put(&self.amcl_pose, *m),
+            RosOut::ParticleCloud(m) => put(&self.particle_cloud, m),
             RosOut::Diagnostics(m) => put(&self.diagnostics, m),
             RosOut::GoalPose(_) => Ok(()),
         };
@@ -121,6 +124,7 @@ struct In {
     trajectory: Sub<Trajectory>,
     odom: Sub<VehicleState>,
     pose: Sub<PoseEstimate>,
+    particles: Sub<ParticleCloud>,
     scan: Sub<Scan>,
     status: Sub<Status>,
 }
@@ -215,6 +219,7 @@ fn run(a: &Args) -> Result<()> {
         trajectory: bus.subscriber(&topics::TRAJECTORY)?,
         odom: bus.subscriber(&topics::ODOM)?,
         pose: bus.subscriber(&topics::POSE)?,
+        particles: bus.subscriber(&topics::PARTICLES)?,
         scan: bus.subscriber(&topics::SCAN)?,
         status: bus.subscriber(&topics::STATUS)?,
     };
@@ -261,6 +266,8 @@ fn run(a: &Args) -> Result<()> {
         let errors = inp.pose.drain_view(|p| sent.extend(tr.pose(p)));
         errors.iter().for_each(|e| node.report(e));
         let errors = inp.scan.drain_view(|(info, ranges)| sent.push(tr.scan(&ScanRef { info, ranges })));
+        errors.iter().for_each(|e| node.report(e));
+        let errors = inp.particles.drain_view(|(info, particles)| sent.push(tr.particles(&ParticleCloudRef { info, particles })));
         errors.iter().for_each(|e| node.report(e));
         let mut statuses = Vec::new();
         let errors = inp.status.drain_view(|s| statuses.push(*s));
