@@ -139,7 +139,8 @@ impl Region {
 /// What one scan did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Inserted {
-    /// Cells whose published value changed.
+    /// Cells whose published value the beams changed (those forgotten are counted in
+    /// `forgotten` only).
     pub changed: usize,
     /// Beams that ended on something (within range).
     pub hits: usize,
@@ -265,7 +266,7 @@ impl LiveMap {
         for (end, returned) in ends {
             self.trace((x, y), end, returned, &mut done);
         }
-        done.forgotten = self.forget_unseen(info.header.stamp_ns, &mut done);
+        done.forgotten = self.forget_unseen(info.header.stamp_ns);
         done
     }
 
@@ -332,7 +333,7 @@ impl LiveMap {
     /// Forgets, at most every 0.1 s of scan time, the transient cells not hit for
     /// `forget_after` by `now_ns`; drops those whose log-odds fell to 0 or below (seen free since,
     /// or forgotten). Returns the occupied cells forgotten.
-    fn forget_unseen(&mut self, now_ns: u64, done: &mut Inserted) -> usize {
+    fn forget_unseen(&mut self, now_ns: u64) -> usize {
         // (stamps that went back, a replay looped: swept at once)
         if self.transient.is_empty() || (now_ns >= self.swept_at && now_ns - self.swept_at < 100_000_000) {
             return 0;
@@ -344,12 +345,9 @@ impl LiveMap {
         let mut kept = Vec::with_capacity(self.transient.len());
         for k in std::mem::take(&mut self.transient) {
             if self.odds[k] > 0.0 && now_ns.saturating_sub(self.hit_at[k]) > after_ns {
-                let was = self.out.cells[k];
                 // just below 0: what the map says (above free_at), and still seen free last, so
                 // what stands there when the robot looks again counts as moved in
-                self.odds[k] = -1e-3;
-                self.refresh(k % w, k / w, done);
-                forgotten += usize::from(was == Cell::Occupied && self.out.cells[k] != Cell::Occupied);
+                forgotten += usize::from(self.set(k % w, k / w, -1e-3));
             }
             if self.odds[k] > 0.0 {
                 kept.push(k);

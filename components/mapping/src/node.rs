@@ -114,9 +114,7 @@ impl MappingNode {
         }
         let (x, y, theta) = (p.pose.x, p.pose.y, p.pose.theta);
         let done = self.map.insert(x, y, theta, info, ranges);
-        // (a forgotten cell changed too: counted once, as forgotten)
-        (self.changed_total, self.forgotten_total) =
-            (self.changed_total + done.changed - done.forgotten, self.forgotten_total + done.forgotten);
+        (self.changed_total, self.forgotten_total) = (self.changed_total + done.changed, self.forgotten_total + done.forgotten);
         let cleared = self.footprint.map_or(0, |fp| self.map.clear_footprint(&fp, x, y, theta));
         self.take_changes();
         if cleared == 0 {

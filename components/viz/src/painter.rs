@@ -14,6 +14,7 @@ use merlin_interfaces::{
     ClearRequest, DriveCommand, Frame, Goal, Grid, Level, ParticleCloud, PlanTree, Pose2, ReplanRequest, Scan, Status, Topic,
     TrackingState, Trajectory, VehicleState, topics,
 };
+use merlin_localisation::pose::Se2;
 use merlin_mapping::MapCopy;
 use merlin_world::Footprint;
 use re_sdk::RecordingStream;
@@ -66,13 +67,10 @@ pub struct Painter {
     /// The map with every update written over it.
     live: MapCopy,
     trajectory: Option<Trajectory>,
-    path: Vec<[f32; 3]>,
-    truth_path: Vec<[f32; 3]>,
-    /// The odometry's path, in `odom`.
-    odom_path: Vec<[f32; 3]>,
-    path_logged_ns: u64,
-    truth_logged_ns: u64,
-    odom_logged_ns: u64,
+    /// The driven path (the state's), the true one, and the odometry's (in `odom`).
+    driven: DrawnPath,
+    truth_path: DrawnPath,
+    odom_path: DrawnPath,
     /// The newest map → odom correction (identity before any estimate).
     map_to_odom: Pose2,
     /// Counters.
@@ -85,9 +83,8 @@ fn rgb(c: [u8; 3]) -> Color {
 
 /// Pose `p` (in `map`) in `odom`, given the map → odom correction `m`: m⁻¹ ∘ p.
 fn in_odom(m: &Pose2, p: &Pose2) -> (f64, f64, f64) {
-    let (s, c) = m.theta.sin_cos();
-    let (dx, dy) = (p.x - m.x, p.y - m.y);
-    (c * dx + s * dy, -s * dx + c * dy, p.theta - m.theta)
+    let q = Se2::from(*m).inverse().compose(&Se2::from(*p));
+    (q.x, q.y, q.theta)
 }
 
 fn pose_transform(x: f64, y: f64, theta: f64) -> Transform3D {
@@ -105,13 +102,37 @@ fn level(l: Level) -> TextLogLevel {
     })
 }
 
-fn push_path(path: &mut Vec<[f32; 3]>, p: [f32; 3]) {
-    if path.last().is_some_and(|q| (q[0] - p[0]).hypot(q[1] - p[1]) < 0.01) {
-        return;
+/// A path drawn as one line strip: points 1 cm apart at least (the oldest thinned to every
+/// other past [`PATH_POINTS`]), the strip logged again at most every [`PATH_PERIOD_NS`].
+struct DrawnPath {
+    entity: &'static str,
+    color: [u8; 3],
+    /// Height [m] and line radius [m] (which path lies above which).
+    z: f32,
+    radius: f32,
+    points: Vec<[f32; 3]>,
+    logged_ns: u64,
+}
+
+impl DrawnPath {
+    fn new(entity: &'static str, color: [u8; 3], z: f32, radius: f32) -> Self {
+        Self { entity, color, z, radius, points: Vec::new(), logged_ns: 0 }
     }
-    path.push(p);
-    if path.len() > PATH_POINTS {
-        *path = path.iter().step_by(2).copied().collect();
+
+    /// Adds (x, y) at `stamp_ns`; the entity and its strip when it is due to be logged again.
+    fn add(&mut self, x: f64, y: f64, stamp_ns: u64) -> Option<(&'static str, LineStrips3D)> {
+        let p = [x as f32, y as f32, self.z];
+        if !self.points.last().is_some_and(|q| (q[0] - p[0]).hypot(q[1] - p[1]) < 0.01) {
+            self.points.push(p);
+            if self.points.len() > PATH_POINTS {
+                self.points = self.points.iter().step_by(2).copied().collect();
+            }
+        }
+        if stamp_ns < self.logged_ns + PATH_PERIOD_NS {
+            return None;
+        }
+        self.logged_ns = stamp_ns;
+        Some((self.entity, LineStrips3D::new([self.points.clone()]).with_colors([rgb(self.color)]).with_radii([self.radius])))
     }
 }
 
@@ -160,12 +181,9 @@ impl Painter {
             first_map: None,
             live: MapCopy::default(),
             trajectory: None,
-            path: Vec::new(),
-            truth_path: Vec::new(),
-            odom_path: Vec::new(),
-            path_logged_ns: 0,
-            truth_logged_ns: 0,
-            odom_logged_ns: 0,
+            driven: DrawnPath::new("world/map/driven", ROBOT, 0.02, 0.01),
+            truth_path: DrawnPath::new("world/map/truth", TRUTH, 0.015, 0.008),
+            odom_path: DrawnPath::new("world/map/odom/odometry", ODOMETRY, 0.012, 0.008),
             map_to_odom: Pose2::default(),
             stats: PainterStats::default(),
         })
@@ -314,25 +332,19 @@ impl Painter {
             self.rec.log(self.at("plots/error/cross_track"), &Scalars::single(cte))?;
             self.rec.log(self.at("plots/error/heading"), &Scalars::single(he))?;
         }
-        push_path(&mut self.path, [p.x as f32, p.y as f32, 0.02]);
-        if s.header.stamp_ns >= self.path_logged_ns + PATH_PERIOD_NS {
-            self.path_logged_ns = s.header.stamp_ns;
-            self.rec
-                .log(self.at("world/map/driven"), &LineStrips3D::new([self.path.clone()]).with_colors([rgb(ROBOT)]).with_radii([0.01]))?;
+        match self.driven.add(p.x, p.y, s.header.stamp_ns) {
+            Some((entity, strip)) => self.rec.log(self.at(entity), &strip),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// Wheel odometry: its path in `odom` (drawn through the current correction, so its drift
     /// from the estimate shows).
     fn odometry(&mut self, s: &VehicleState) -> re_sdk::RecordingStreamResult<()> {
-        push_path(&mut self.odom_path, [s.pose.x as f32, s.pose.y as f32, 0.012]);
-        if s.header.stamp_ns >= self.odom_logged_ns + PATH_PERIOD_NS {
-            self.odom_logged_ns = s.header.stamp_ns;
-            let strip = LineStrips3D::new([self.odom_path.clone()]).with_colors([rgb(ODOMETRY)]).with_radii([0.008]);
-            self.rec.log(self.at("world/map/odom/odometry"), &strip)?;
+        match self.odom_path.add(s.pose.x, s.pose.y, s.header.stamp_ns) {
+            Some((entity, strip)) => self.rec.log(self.at(entity), &strip),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// The localisation's particles, each an arrow along its heading.
@@ -387,15 +399,10 @@ impl Painter {
     }
 
     fn truth(&mut self, s: &VehicleState) -> re_sdk::RecordingStreamResult<()> {
-        push_path(&mut self.truth_path, [s.pose.x as f32, s.pose.y as f32, 0.015]);
-        if s.header.stamp_ns >= self.truth_logged_ns + PATH_PERIOD_NS {
-            self.truth_logged_ns = s.header.stamp_ns;
-            self.rec.log(
-                self.at("world/map/truth"),
-                &LineStrips3D::new([self.truth_path.clone()]).with_colors([rgb(TRUTH)]).with_radii([0.008]),
-            )?;
+        match self.truth_path.add(s.pose.x, s.pose.y, s.header.stamp_ns) {
+            Some((entity, strip)) => self.rec.log(self.at(entity), &strip),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     fn trajectory(&mut self, t: &Trajectory) -> re_sdk::RecordingStreamResult<()> {

@@ -108,7 +108,7 @@ fn run(a: &Args) -> Result<()> {
         seen_through: a.seen_through,
         ..LiveMapConfig::default()
     };
-    cfg.validate().map_err(|e| anyhow::anyhow!("--forget-after: {e}"))?;
+    cfg.validate().map_err(|e| anyhow::anyhow!("--forget-after or --seen-through: {e}"))?;
     let live = LiveMap::new(grid, cfg);
     let mut mapping = MappingNode::new(live, UpdatePolicy { period: a.update_period, keyframe_period: a.keyframe_period });
     if !a.no_footprint_clearing {

@@ -59,8 +59,8 @@ impl PlanningNode {
         // else) starts it from the first step again; one at the same place goes on with it
         // (a plan through what the clear step forgot, found blocked again)
         let here = self.states.back().map(|s| (s.pose.x, s.pose.y));
-        let away = |at: (f64, f64), here: (f64, f64)| (here.0 - at.0).hypot(here.1 - at.1) > self.s.recovery.restart_distance;
-        if self.step > 0 && self.sequence_at.zip(here).is_some_and(|(at, here)| away(at, here)) {
+        let restart = self.s.recovery.restart_distance;
+        if self.step > 0 && self.sequence_at.zip(here).is_some_and(|(at, h)| (h.0 - at.0).hypot(h.1 - at.1) > restart) {
             self.step = 0;
         }
         if self.step == 0 {
