@@ -475,24 +475,36 @@ fn merlin_estop_brakes_the_motor_controller_and_teleop_overrides_the_tracker_unt
 
 #[test]
 fn the_emulated_rover_brakes_by_its_own_physics_when_the_bridge_dies_or_hangs_and_obeys_an_estop() {
-    // the rover as a process of its own behind the serial line; the bridge killed at 3 s and hung
-    // at 10 s, an e-stop at 17 s held for a second
-    let (code, v, stderr) = run("emulated", &["--rover", "emulated", "--kill", "bridge@3", "--hang", "bridge@10", "--estop", "17,1"]);
+    // the rover as a process of its own behind the serial line; the bridge hung at 3 s (at full
+    // speed on the office's first straight), killed at 10 s, an e-stop at 17 s held for a second
+    // (the standalone serial test kills the bridge at full speed too), and the bridge killed again
+    // while the e-stop holds: its successor starts after the release and must release the
+    // controller, which still holds the e-stop, or the robot never drives again
+    let args = ["--rover", "emulated", "--hang", "bridge@3", "--kill", "bridge@10", "--estop", "17,1", "--kill", "bridge@17.3"];
+    let (code, v, stderr) = run("emulated", &args);
     assert_reached("the emulated rover", code, &v, &stderr);
     let faults = v["faults"].as_array().unwrap();
-    for f in faults {
+    assert_eq!(faults.len(), 3);
+    let at = |t: f64| faults.iter().find(|f| f["at_s"].as_f64() == Some(t)).unwrap_or_else(|| panic!("no fault at {t} s: {faults:?}"));
+    let (hang, kill, held) = (at(3.0), at(10.0), at(17.3));
+    println!("emulated rover: the bridge killed during the e-stop: driving again {} s after it", held["moving_again_s"]);
+    assert!(held["moving_again_s"].as_f64().is_some(), "the successor released the latched controller: {held}");
+    assert!(stderr.contains("e-stopped: drive"), "the successor found the controller latched");
+    for f in [hang, kill] {
         let (speed, stopped) = (f["speed_at_fault"].as_f64().unwrap(), f["rover_stopped_after_s"].as_f64());
         println!(
             "emulated rover: {} of the bridge at {speed:.2} m/s: at rest {stopped:?} s after it; driving again {} s after it",
             f["kind"], f["moving_again_s"]
         );
-        assert!(speed > 0.3, "the fault hit a moving rover: {f}");
+        let fastest = if f["kind"] == "hang" { 0.8 } else { 0.3 };
+        assert!(speed > fastest, "the fault hit a rover moving faster than {fastest} m/s: {f}");
         let stopped = stopped.unwrap_or_else(|| panic!("the rover came to rest by itself: {f}"));
-        // from the fault; the bridge's last frame went at most one 10 ms cycle before it
-        assert!(stopped <= 0.5, "at rest {stopped:.3} s after the bridge's {} (at most 0.5 s)", f["kind"]);
+        // from the fault; the bridge's last frame went at most one 10 ms cycle before it, so this
+        // is within 0.5 s of the last frame the controller received
+        assert!(stopped <= 0.49, "at rest {stopped:.3} s after the bridge's {} (at most 0.49 s)", f["kind"]);
         assert!(f["moving_again_s"].as_f64().is_some(), "driving again after the restart: {f}");
     }
-    assert_eq!(faults.len(), 2);
+    assert!(hang["kind"] == "hang" && kill["kind"] == "kill", "{faults:?}");
     let e = &v["estop"];
     println!("emulated rover: e-stop drill {e}");
     assert!(e["stopped_after_s"].as_f64().is_some_and(|t| t <= 0.3), "at rest within 0.3 s of the e-stop: {e}");

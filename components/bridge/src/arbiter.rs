@@ -44,6 +44,10 @@ pub struct Arbiter {
     latch: Option<Latch>,
     /// Whose commands the actuators got at the last output outside an e-stop.
     driver: Driver,
+    /// The last valid e-stop message read was a release: an operator's last word. A restarted
+    /// bridge that finds the motor controller still latched may release it then, and only then
+    /// (one that has read nothing yet may not have read an e-stop that holds).
+    release_seen: bool,
 }
 
 impl Arbiter {
@@ -54,7 +58,13 @@ impl Arbiter {
             teleop: CommandGate::new(limits, dead_man),
             latch: None,
             driver: Driver::Tracker,
+            release_seen: false,
         }
+    }
+
+    /// Whether the last valid e-stop message read was a release (see the field).
+    pub fn release_seen(&self) -> bool {
+        self.release_seen
     }
 
     /// Who drives now.
@@ -85,6 +95,9 @@ impl Arbiter {
         if let Some(why) = &invalid {
             let what = if e.engaged { "e-stop accepted anyway (a stop is never ignored)" } else { "release refused: the e-stop holds" };
             out.push(Report::always(Level::Warn, BridgeStatus::EStopRejected, format!("{why}: {what}")));
+        }
+        if e.engaged || invalid.is_none() {
+            self.release_seen = !e.engaged;
         }
         match (e.engaged, &self.latch) {
             (true, None) => {
@@ -212,9 +225,11 @@ mod tests {
         let r = a.on_estop(&estop(false, " "));
         assert_eq!(codes(&r), [BridgeStatus::EStopRejected]);
         assert!(r[0].reason.contains("EStop.reason") && a.estopped(), "{}", r[0].reason);
+        assert!(!a.release_seen(), "a refused release is no release");
         let r = a.on_estop(&estop(false, "cleared"));
         assert_eq!(codes(&r), [BridgeStatus::EStopReleased]);
         assert!(r[0].reason.contains("198 command(s) dropped"), "{}", r[0].reason);
+        assert!(a.release_seen(), "a controller found latched may be released now");
         // the commands from before the release do not drive; a fresh one does
         assert_eq!(a.output(1_000 * MS).0.speed, 0.0);
         a.on_drive(1_010 * MS, WALL, &cmd(0.3));
@@ -224,6 +239,7 @@ mod tests {
     #[test]
     fn an_estop_without_a_reason_still_stops() {
         let mut a = arbiter();
+        assert!(!a.release_seen(), "a bridge that has read nothing releases nothing");
         a.on_drive(0, WALL, &cmd(0.8));
         let r = a.on_estop(&estop(true, ""));
         assert_eq!(codes(&r), [BridgeStatus::EStopRejected, BridgeStatus::EStopped]);

@@ -14,7 +14,7 @@
 //! - **E-stop** (`X`): brake at `emergency_decel`, latched; drive commands are refused (`E,4`)
 //!   until a release (`R`); the watchdog cannot release it.
 
-use crate::serial::{FromController, ToController};
+use crate::serial::{CONTROLLER_ESTOPPED, FromController, ToController};
 
 /// The controller's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -131,7 +131,10 @@ impl MotorController {
         match frame {
             ToController::Drive { cmd, .. } if self.estopped => {
                 self.target_servo = cmd.steer;
-                return FromController::Error { code: 4, text: format!("e-stopped: drive {seq} refused until a release") };
+                return FromController::Error {
+                    code: CONTROLLER_ESTOPPED,
+                    text: format!("e-stopped: drive {seq} refused until a release"),
+                };
             }
             ToController::Drive { cmd, .. } => (self.target_speed, self.target_servo) = (cmd.speed, cmd.steer),
             ToController::Stop(_) => self.target_speed = 0.0,

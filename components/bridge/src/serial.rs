@@ -12,7 +12,7 @@
 //! | bridge → controller | `R,<seq>*hh` | release the e-stop |
 //! | controller → bridge | `O,<t ms>,<speed mm/s>,<servo mrad>,<distance mm>*hh` | odometry: wheel speed, servo angle, distance driven since start (signed) |
 //! | controller → bridge | `A,<seq>*hh` | command `seq` accepted |
-//! | controller → bridge | `E,<code>,<text>*hh` | error reported by the controller: 1 bad line, 2 link lost (no valid frame for the link timeout: braking), 3 sequence not rising, 4 drive refused while e-stopped |
+//! | controller → bridge | `E,<code>,<text>*hh` | error reported by the controller: 1 bad line, 2 link lost (no valid frame for the link timeout: braking), 3 sequence not rising, 4 drive refused while e-stopped (a restarted bridge that read a release on `estop` as the last word sends `R` then) |
 //!
 //! Sequence numbers rise with every frame; the bridge sends one frame every cycle (50 Hz: a
 //! drive command, or a stop while it stands), so every frame is also the keep-alive. The
@@ -30,6 +30,9 @@ pub struct LineError {
     /// What is wrong.
     pub reason: String,
 }
+
+/// The controller's error code for a drive refused while it holds an e-stop (`E,4`).
+pub const CONTROLLER_ESTOPPED: u32 = 4;
 
 /// What the controller reports.
 #[derive(Debug, Clone, PartialEq)]

@@ -579,6 +579,10 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
         if let Err(e) = goal_pub.serve() {
             eprintln!("run: goal: {e}");
         }
+        // and the drill's last word (a bridge restarted after its release reads the release)
+        if let Err(e) = estop_pub.serve() {
+            eprintln!("run: estop: {e}");
+        }
         let gave_up = sup.gave_up();
         if !gave_up.is_empty() {
             break format!("node {} failed and is not restarted", gave_up.join(", "));

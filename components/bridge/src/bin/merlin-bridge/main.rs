@@ -25,7 +25,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
-use merlin_bridge::serial::{DeadReckoning, FromController, ToController};
+use merlin_bridge::serial::{CONTROLLER_ESTOPPED, DeadReckoning, FromController, ToController};
 use merlin_bridge::{Actuation, Arbiter, DEAD_MAN, Limits, SimSnapshot, SimVehicle};
 use merlin_bus::node::Stamper;
 use merlin_bus::{Node, NodeArgs, Pub};
@@ -262,7 +262,16 @@ fn run_serial(a: &Args) -> Result<()> {
                 }
                 Ok(FromController::Accepted(_)) => {}
                 Ok(FromController::Error { code, text }) => {
-                    node.status_always(Level::Error, BridgeStatus::ControllerError, &format!("controller error {code}: {text}"))
+                    // the controller holds an e-stop this bridge does not (one engaged before a
+                    // restart): released once the last word read on `estop` is a release
+                    let latched_here = code == CONTROLLER_ESTOPPED && !commands.arbiter.estopped();
+                    let hint = match latched_here {
+                        true if commands.arbiter.release_seen() => " (a release was read: releasing the controller)",
+                        true => " (it holds an e-stop from before this bridge started: `merlin estop --release` releases it)",
+                        false => "",
+                    };
+                    node.status_always(Level::Error, BridgeStatus::ControllerError, &format!("controller error {code}: {text}{hint}"));
+                    controller_estopped |= latched_here && commands.arbiter.release_seen();
                 }
                 Err(e) => node.status_always(Level::Warn, BusStatus::BadMessage, &e.to_string()),
             }
