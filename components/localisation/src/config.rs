@@ -68,6 +68,15 @@ pub struct LocalisationConfig {
     pub initial_sigma_theta: f64,
     /// Random particles are drawn where the map leaves at least this much room [m].
     pub free_clearance: f64,
+    /// Global scan matching (a global start, a lost filter): its lattice's positions lie this far
+    /// apart over the free space [m] (0: no search, the particles spread at random as AMCL does).
+    pub search_step: f64,
+    /// Its headings lie this far apart [rad].
+    pub search_step_theta: f64,
+    /// Beams of the scan it scores each lattice pose with, spread evenly.
+    pub search_beams: usize,
+    /// Distinct best poses it keeps, each seeding particles.
+    pub search_hypotheses: usize,
     /// Seed of the filter's generator.
     pub seed: u64,
 }
@@ -103,6 +112,10 @@ impl Default for LocalisationConfig {
             initial_sigma_xy: 0.25,
             initial_sigma_theta: 0.25,
             free_clearance: 0.15,
+            search_step: 0.2,
+            search_step_theta: 5f64.to_radians(),
+            search_beams: 36,
+            search_hypotheses: 40,
             seed: 1,
         }
     }
@@ -120,6 +133,15 @@ impl LocalisationConfig {
         }
         if self.beams == 0 {
             return err("beams", "must be at least 1".into());
+        }
+        if self.search_step > 0.0 && self.search_beams == 0 {
+            return err("search_beams", "must be at least 1 where search_step > 0".into());
+        }
+        if self.search_step > 0.0 && self.search_hypotheses == 0 {
+            return err("search_hypotheses", "must be at least 1 where search_step > 0".into());
+        }
+        if !(self.search_step_theta.is_finite() && self.search_step_theta > 0.0 && self.search_step_theta <= std::f64::consts::PI) {
+            return err("search_step_theta", format!("must be in (0, pi] [rad], got {}", self.search_step_theta));
         }
         if self.resample_interval == 0 {
             return err("resample_interval", "must be at least 1".into());
@@ -149,6 +171,7 @@ impl LocalisationConfig {
             ("initial_sigma_xy", self.initial_sigma_xy),
             ("initial_sigma_theta", self.initial_sigma_theta),
             ("free_clearance", self.free_clearance),
+            ("search_step", self.search_step),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return err(f, format!("must be a finite number >= 0, got {v}"));

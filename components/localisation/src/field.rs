@@ -110,6 +110,23 @@ impl LikelihoodField {
         low + (high - low) * fv
     }
 
+    /// ln p of a beam ending at (x, y), the value of the cell it lies in (no interpolation): what
+    /// the global search's coarse pass reads, there by whole-cell offsets
+    /// ([`Self::log_likelihood_cell`]).
+    #[inline]
+    pub fn log_likelihood_nearest(&self, x: f64, y: f64) -> f32 {
+        let u = (x - self.origin[0]) / self.resolution;
+        let v = (y - self.origin[1]) / self.resolution;
+        if !(u >= 0.0 && v >= 0.0) {
+            return self.log_off;
+        }
+        let (c, r) = (u as usize, v as usize);
+        if c >= self.width || r >= self.height {
+            return self.log_off;
+        }
+        self.log_p[r * self.width + c]
+    }
+
     /// Whether (x, y) is a cell with room for the robot.
     pub fn is_free(&self, x: f64, y: f64) -> bool {
         let c = ((x - self.origin[0]) / self.resolution).floor();
@@ -119,6 +136,43 @@ impl LikelihoodField {
         }
         let i = (r as usize * self.width + c as usize) as u32;
         self.free.binary_search(&i).is_ok()
+    }
+
+    /// The cells (column, row) with room for the robot whose column and row are multiples of
+    /// `every`: a lattice over the free space, `every` cells apart.
+    pub fn free_lattice_cells(&self, every: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let every = every.max(1);
+        self.free.iter().map(|&i| (i as usize % self.width, i as usize / self.width)).filter(move |(c, r)| c % every == 0 && r % every == 0)
+    }
+
+    /// The centres of [`Self::free_lattice_cells`].
+    pub fn free_lattice(&self, every: usize) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.free_lattice_cells(every).map(|(c, r)| self.cell_centre(c, r))
+    }
+
+    /// The centre of cell (column, row) [m].
+    pub fn cell_centre(&self, col: usize, row: usize) -> (f64, f64) {
+        (self.origin[0] + (col as f64 + 0.5) * self.resolution, self.origin[1] + (row as f64 + 0.5) * self.resolution)
+    }
+
+    /// ln p of a beam ending in cell (column, row), off the map the uniform part alone: the
+    /// global search's coarse pass, which works in whole cells.
+    #[inline]
+    pub fn log_likelihood_cell(&self, col: i64, row: i64) -> f32 {
+        if col < 0 || row < 0 || col as usize >= self.width || row as usize >= self.height {
+            return self.log_off;
+        }
+        self.log_p[row as usize * self.width + col as usize]
+    }
+
+    /// The cell size [m].
+    pub fn resolution(&self) -> f64 {
+        self.resolution
+    }
+
+    /// The largest ln p of any beam end (one on an obstacle's surface).
+    pub fn best_log_likelihood(&self) -> f32 {
+        self.log_p.iter().copied().fold(self.log_off, f32::max)
     }
 
     /// Cells with room for the robot.

@@ -11,12 +11,17 @@ use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
 use crate::pose::{Se2, wrap};
+use crate::search::Hypothesis;
 use crate::{LikelihoodField, LocalisationConfig, OdomDelta};
 
 /// Recovery particles drawn around the estimate: this share of them...
 const LOCAL_SHARE: f64 = 0.7;
-/// ... with this spread [m, rad]; the others over the whole free space.
+/// ... with this spread [m, rad]; the others over the whole free space (around the global
+/// search's hypotheses where there are any).
 const LOCAL_SIGMA: (f64, f64) = (0.6, 0.7);
+/// Of a global start seeded by hypotheses, this share of the particles still goes anywhere in the
+/// free space (the scan may fit a look-alike better than the truth's lattice pose).
+const ANYWHERE_SHARE: f64 = 0.1;
 
 /// The filter's estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,6 +71,9 @@ pub struct ParticleFilter {
     since_init: usize,
     /// Random particles put in at the last resampling.
     pub injected: usize,
+    /// The global search's hypotheses, moved with the odometry since: where the recovery's
+    /// particles for the whole free space go.
+    hypotheses: Vec<Se2>,
 }
 
 impl ParticleFilter {
@@ -82,6 +90,7 @@ impl ParticleFilter {
             updates: 0,
             since_init: 0,
             injected: 0,
+            hypotheses: Vec::new(),
         }
     }
 
@@ -142,11 +151,45 @@ impl ParticleFilter {
         !self.particles.is_empty()
     }
 
-    /// Moves every particle by the odometry motion `delta`, each with its own noise.
+    /// `max_particles` particles around the global search's `hypotheses` (as many around each,
+    /// spread over half a lattice step), [`ANYWHERE_SHARE`] of them anywhere in the free space of
+    /// `field`; as [`Self::init_global`] where there are no hypotheses.
+    pub fn init_hypotheses(&mut self, hypotheses: &[Hypothesis], field: &LikelihoodField) -> bool {
+        if hypotheses.is_empty() {
+            return self.init_global(field);
+        }
+        let n = self.cfg.max_particles;
+        let anywhere = (ANYWHERE_SHARE * n as f64) as usize;
+        let mut particles: Vec<Se2> = (0..anywhere).map_while(|_| field.random_pose(&mut self.rng)).collect();
+        let around = n - particles.len();
+        particles.extend((0..around).map(|k| self.near(hypotheses[k % hypotheses.len()].pose)));
+        self.particles = particles;
+        self.hypotheses = hypotheses.iter().map(|h| h.pose).collect();
+        self.reset_weights();
+        true
+    }
+
+    /// A pose drawn about a hypothesis `h`: half a lattice step's spread.
+    fn near(&mut self, h: Se2) -> Se2 {
+        let (sxy, sth) = ((self.cfg.search_step / 2.0).max(1e-3), (self.cfg.search_step_theta / 2.0).max(1e-3));
+        let (nxy, nth) = (Normal::new(0.0, sxy).expect("finite"), Normal::new(0.0, sth).expect("finite"));
+        Se2::new(h.x + nxy.sample(&mut self.rng), h.y + nxy.sample(&mut self.rng), h.theta + nth.sample(&mut self.rng))
+    }
+
+    /// The global search's latest hypotheses (empty: none, the recovery draws at random).
+    pub fn set_hypotheses(&mut self, hypotheses: &[Hypothesis]) {
+        self.hypotheses = hypotheses.iter().map(|h| h.pose).collect();
+    }
+
+    /// Moves every particle by the odometry motion `delta`, each with its own noise, and the
+    /// search's hypotheses with it exactly.
     pub fn predict(&mut self, delta: &OdomDelta) {
         let (cfg, rng) = (&self.cfg, &mut self.rng);
         for p in &mut self.particles {
             *p = delta.sample(*p, cfg, rng);
+        }
+        for h in &mut self.hypotheses {
+            *h = delta.apply(*h);
         }
     }
 
@@ -302,10 +345,20 @@ impl ParticleFilter {
                 if self.rng.random::<f64>() >= share {
                     continue;
                 }
-                let local = near.filter(|_| self.rng.random::<f64>() < LOCAL_SHARE).map(|c| {
-                    Se2::new(c.x + nxy.sample(&mut self.rng), c.y + nxy.sample(&mut self.rng), c.theta + nth.sample(&mut self.rng))
-                });
-                if let Some(r) = local.filter(|r| field.is_free(r.x, r.y)).or_else(|| field.random_pose(&mut self.rng)) {
+                let drawn = match near {
+                    Some(c) if self.rng.random::<f64>() < LOCAL_SHARE => Some(Se2::new(
+                        c.x + nxy.sample(&mut self.rng),
+                        c.y + nxy.sample(&mut self.rng),
+                        c.theta + nth.sample(&mut self.rng),
+                    )),
+                    _ if !self.hypotheses.is_empty() => {
+                        let h = self.hypotheses[self.rng.random_range(0..self.hypotheses.len())];
+                        Some(self.near(h))
+                    }
+                    _ => None,
+                };
+                let local = drawn.filter(|r| field.is_free(r.x, r.y));
+                if let Some(r) = local.or_else(|| field.random_pose(&mut self.rng)) {
                     *p = r;
                     self.injected += 1;
                 }

@@ -4,7 +4,8 @@
 //!
 //! Split by concern: [`pose`] (SE(2) algebra, the map → odom correction), [`config`] (the
 //! parameters, checked), [`field`] (the likelihood field of a map), [`motion`] (the odometry
-//! motion model), [`filter`] (particles: predict, weigh, KLD-adaptive low-variance resampling,
+//! motion model), [`search`] (global scan matching over the free space: what seeds a global start
+//! and a lost filter's recovery), [`filter`] (particles: predict, weigh, KLD-adaptive low-variance resampling,
 //! recovery particles, the estimate) and [`node`] (the process's decisions, an event handler).
 
 #![warn(missing_docs)]
@@ -15,6 +16,7 @@ pub mod filter;
 pub mod motion;
 pub mod node;
 pub mod pose;
+pub mod search;
 
 pub use config::LocalisationConfig;
 pub use field::LikelihoodField;
@@ -22,6 +24,7 @@ pub use filter::{Estimate, ParticleFilter};
 pub use motion::OdomDelta;
 pub use node::{Action, LocalisationNode};
 pub use pose::Se2;
+pub use search::{Hypothesis, search};
 
 #[cfg(test)]
 mod tests;

@@ -40,6 +40,12 @@ impl OdomDelta {
         (self.trans.abs(), wrap(self.rot1 + self.rot2).abs())
     }
 
+    /// `p` moved by this motion exactly.
+    pub fn apply(&self, p: Se2) -> Se2 {
+        let heading = p.theta + self.rot1;
+        Se2::new(p.x + self.trans * heading.cos(), p.y + self.trans * heading.sin(), heading + self.rot2)
+    }
+
     /// `p` moved by this motion with noise drawn from `rng`.
     pub fn sample(&self, p: Se2, cfg: &LocalisationConfig, rng: &mut impl rand::Rng) -> Se2 {
         let t = self.trans.abs();

@@ -18,7 +18,8 @@ use merlin_world::OccupancyGrid;
 
 use crate::field::Surfaces;
 use crate::filter::Beam;
-use crate::pose::Se2;
+use crate::pose::{Se2, wrap};
+use crate::search;
 use crate::{Estimate, LikelihoodField, LocalisationConfig, OdomDelta, ParticleFilter};
 
 /// Odometry readings kept to match scans against (1 s at 100 Hz).
@@ -42,6 +43,13 @@ pub const PARTICLES_SHOWN: usize = 500;
 const ODOM_JUMP: (f64, f64) = (0.5, 0.5);
 /// Updates in a row that must be tight before a global localisation counts as localised.
 const TIGHT_UPDATES: usize = 10;
+/// While not localised or while the scans fit poorly, the global search runs at most this often
+/// [ns] of scan time (its hypotheses move with the odometry in between).
+const SEARCH_PERIOD_NS: u64 = 1_000_000_000;
+/// A hypothesis of the search gets recovery particles only when it fits the scan better than the
+/// estimate does by this much: mean ln p per beam on the wide field (a perfect beam scores about
+/// −0.05, one 0.1 m off about −0.17).
+const SEARCH_MARGIN: f64 = 0.05;
 
 /// What the process must do.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,6 +85,10 @@ pub struct LocalisationNode {
     global: bool,
     /// The stamp of the scan whose particles were published last [ns].
     particles_at: Option<u64>,
+    /// A global start waits for its first scan to seed the particles from the search.
+    seed_pending: bool,
+    /// The stamp of the scan the global search last ran on [ns].
+    searched_at: Option<u64>,
     /// The last estimate.
     pub estimate: Option<Estimate>,
 }
@@ -98,6 +110,8 @@ impl LocalisationNode {
             pending: None,
             global,
             particles_at: None,
+            seed_pending: false,
+            searched_at: None,
             estimate: None,
         }
     }
@@ -157,6 +171,7 @@ impl LocalisationNode {
         let Some([field, _]) = &self.fields else { return Vec::new() };
         self.filter.init_global(field);
         (self.updated_at, self.localised, self.map_to_odom, self.tight) = (None, false, None, 0);
+        (self.seed_pending, self.searched_at) = (true, None);
         vec![Self::status(
             Level::Warn,
             LocalisationStatus::Localising,
@@ -164,8 +179,56 @@ impl LocalisationNode {
         )]
     }
 
+    /// The global search on this scan's `beams` where it is due: a global start's first scan
+    /// seeds the particles from it; a filter that is not localised, or whose scans fit poorly,
+    /// gets fresh hypotheses for its recovery particles once every [`SEARCH_PERIOD_NS`].
+    fn search(&mut self, info: &ScanHeader, beams: &[Beam]) -> Option<Action> {
+        let Some([_, wide]) = &self.fields else { return None };
+        let stamp = info.header.stamp_ns;
+        let due = self.searched_at.is_none_or(|t| stamp < t || stamp - t >= SEARCH_PERIOD_NS);
+        let wanted = self.seed_pending || !self.localised;
+        if !(due && wanted) {
+            if self.localised && self.filter.recovery_share() == 0.0 {
+                self.filter.set_hypotheses(&[]);
+            }
+            return None;
+        }
+        let hypotheses = search::search(wide, beams, self.filter.config());
+        if hypotheses.is_empty() {
+            return None;
+        }
+        self.searched_at = Some(stamp);
+        if std::mem::take(&mut self.seed_pending) {
+            self.filter.init_hypotheses(&hypotheses, wide);
+            let best = hypotheses[0].pose;
+            return Some(Self::status(
+                Level::Warn,
+                LocalisationStatus::Localising,
+                format!(
+                    "global search: {} hypotheses, the best at {:.2}, {:.2}, {:.2}; {} particles",
+                    hypotheses.len(),
+                    best.x,
+                    best.y,
+                    best.theta,
+                    self.filter.len()
+                ),
+            ));
+        }
+        // only poses that fit clearly better than where the filter believes the robot is get
+        // particles: a scan that fits poorly in a place that fits poorly anyway (long beams,
+        // few features) must not pull the filter to a look-alike room
+        let at = self.estimate.zip(self.updated_at).zip(self.odom_at(stamp)).map(|((e, then), now)| e.pose.compose(&then.between(&now)));
+        let bar =
+            at.and_then(|p| search::score_near(wide, beams, self.filter.config(), &p)).map_or(f64::NEG_INFINITY, |s| s + SEARCH_MARGIN);
+        let better: Vec<_> = hypotheses.into_iter().filter(|h| h.score > bar).collect();
+        self.filter.set_hypotheses(&better);
+        None
+    }
+
     fn start_at(&mut self, pose: Se2, sxy: f64, sth: f64) -> Vec<Action> {
         self.filter.init_pose(pose, sxy, sth);
+        (self.seed_pending, self.searched_at) = (false, None);
+        self.filter.set_hypotheses(&[]);
         self.updated_at = None;
         // drive on it at once, as the operator said (the next scan corrects it)
         if let Some(&(_, odom)) = self.odom.back() {
@@ -274,8 +337,6 @@ impl LocalisationNode {
             out.push(Self::status(Level::Warn, LocalisationStatus::NoOdometry, "a scan without odometry within 20 ms: not used".into()));
             return out;
         };
-        let [fine, wide] = self.fields.as_ref().expect("checked above");
-        let field = if self.localised { fine } else { wide };
         if let Some(last) = self.updated_at {
             let delta = OdomDelta::between(last, odom);
             let (d, a) = delta.size();
@@ -290,6 +351,9 @@ impl LocalisationNode {
             self.filter.predict(&delta);
         }
         let beams = beams_of(info, ranges, self.filter.config().beams);
+        out.extend(self.search(info, &beams));
+        let [fine, wide] = self.fields.as_ref().expect("checked above");
+        let field = if self.localised { fine } else { wide };
         let corrected = self.filter.correct(field, fine, &beams).is_some();
         // the estimate from the weighed particles, before resampling evens the weights out
         let estimate = self.filter.estimate();
@@ -297,9 +361,14 @@ impl LocalisationNode {
         if corrected && self.filter.resample_due() {
             self.filter.resample(field);
         }
+        // where the last estimate would be now by the odometry: a localised filter whose best
+        // cluster lands far from it has switched to another hypothesis, which is a lost robot's
+        // estimate, not a state to drive on
+        let expected = self.estimate.zip(self.updated_at).map(|(e, at)| e.pose.compose(&at.between(&odom)));
         self.updated_at = Some(odom);
         let Some(est) = estimate else { return out };
         self.estimate = Some(est);
+        let jump = expected.map_or((0.0, 0.0), |x| ((est.pose.x - x.x).hypot(est.pose.y - x.y), wrap(est.pose.theta - x.theta).abs()));
         let m2o = est.pose.compose(&odom.inverse());
         self.map_to_odom = Some(m2o);
         let (sxy, sth) = (est.sigma_xy(), est.sigma_theta());
@@ -313,15 +382,19 @@ impl LocalisationNode {
                 LocalisationStatus::Localised,
                 format!("localised at {:.2}, {:.2}, {:.2} (sigma {sxy:.3} m, {sth:.3} rad)", est.pose.x, est.pose.y, est.pose.theta),
             ));
-        } else if self.localised && (sxy > LOST.0 || sth > LOST.1 || est.share < 0.3 || fit < LOST_FIT) {
+        } else if self.localised
+            && (sxy > LOST.0 || sth > LOST.1 || est.share < 0.3 || fit < LOST_FIT || jump.0 > LOST.0 || jump.1 > LOST.1)
+        {
             (self.localised, self.tight) = (false, 0);
             out.push(Self::status(
                 Level::Error,
                 LocalisationStatus::Lost,
                 format!(
-                    "lost: sigma {sxy:.2} m, {sth:.2} rad, {:.0} % of the weight in the best cluster, scans fit {:.0} % as well as usual",
+                    "lost: sigma {sxy:.2} m, {sth:.2} rad, {:.0} % of the weight in the best cluster, scans fit {:.0} % as well as usual, the estimate moved {:.2} m, {:.2} rad more than the odometry",
                     est.share * 100.0,
-                    fit * 100.0
+                    fit * 100.0,
+                    jump.0,
+                    jump.1
                 ),
             ));
         }

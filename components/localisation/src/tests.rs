@@ -213,3 +213,90 @@ fn a_sample_of_the_particles_goes_out_at_most_every_fifth_of_a_second() {
         c.validate().unwrap();
     }
 }
+
+/// The office scene's floor plan at 5 cm (three rooms either side of a corridor, desks, pillars).
+fn office() -> OccupancyGrid {
+    let file = merlin_maps::scene::parse(std::path::Path::new("office.json"), merlin_presets::OFFICE_SCENE.as_bytes()).unwrap();
+    merlin_world::World::from_scene(&file.scene(), None).unwrap().to_grid(0.05).unwrap()
+}
+
+/// Seconds until a robot standing at `truth` on `map` is localised there (within 0.2 m and
+/// 0.2 rad) from nowhere, scanning at 10 Hz; None if not within `seconds`.
+fn found_standing(cfg: LocalisationConfig, map: &OccupancyGrid, truth: Se2, seconds: f64) -> Option<f64> {
+    let mut node = LocalisationNode::new(cfg, true);
+    node.on_map(map.clone());
+    for k in 0..(seconds * 10.0) as u64 {
+        let header = Header { stamp_ns: k * 100_000_000, seq: k, frame: Frame::Odom };
+        node.on_odom(&VehicleState { header, pose: Pose2::default(), v: 0.0, phi: 0.0 });
+        let (mut info, ranges) = scan(map, truth);
+        info.header.stamp_ns = header.stamp_ns;
+        node.on_scan(&info, &ranges);
+        if node.is_localised() && error(&node, truth).0 < 0.2 && error(&node, truth).1 < 0.2 {
+            return Some(k as f64 / 10.0);
+        }
+    }
+    None
+}
+
+#[test]
+fn on_the_office_a_standing_robot_finds_itself_by_the_global_search_where_random_particles_do_not() {
+    let map = office();
+    // in four rooms: the start's, the goal's, one across the corridor, one beside the start's
+    let rooms = [Se2::new(1.5, 2.2, 0.0), Se2::new(11.2, 15.2, 0.0), Se2::new(6.3, 13.1, -1.2), Se2::new(12.0, 3.0, 2.0)];
+    for seed in [1, 2] {
+        for truth in rooms {
+            let found = found_standing(LocalisationConfig { seed, ..Default::default() }, &map, truth, 3.0);
+            assert!(found.is_some_and(|t| t <= 2.0), "seed {seed}, {truth:?}: found after {found:?} s");
+        }
+        // the same with the particles spread at random over the free space, as AMCL does: a
+        // standing robot's filter seldom holds a particle near enough to its pose
+        let random = LocalisationConfig { seed, search_step: 0.0, ..Default::default() };
+        let found = rooms.iter().filter(|&&t| found_standing(random, &map, t, 3.0).is_some()).count();
+        assert!(found <= 1, "seed {seed}: random particles found {found} of {}", rooms.len());
+    }
+}
+
+#[test]
+fn kidnapped_to_another_room_the_state_goes_silent_until_found_there_and_never_lands_between() {
+    let map = office();
+    let (from, to) = (Se2::new(1.5, 2.2, 0.0), Se2::new(11.2, 15.2, std::f64::consts::PI));
+    let mut node = LocalisationNode::new(LocalisationConfig::default(), false);
+    node.on_map(map.clone());
+    node.on_initial_pose(&merlin_interfaces::PoseEstimate { pose: Pose2::from(from), ..Default::default() });
+    let (mut lost, mut states, mut found_at, mut truths) = (false, Vec::new(), None, Vec::new());
+    for k in 0..80u64 {
+        // creeping ahead at 0.2 m/s (a standing robot's filter is not updated); carried off to
+        // the goal's room at 2 s, turned round, the odometry unaware
+        let ahead = Se2::new(0.02 * k as f64, 0.0, 0.0);
+        let truth = if k < 20 { from.compose(&ahead) } else { to.compose(&Se2::new(0.02 * (k - 20) as f64, 0.0, 0.0)) };
+        let header = Header { stamp_ns: k * 100_000_000, seq: k, frame: Frame::Odom };
+        for a in node.on_odom(&VehicleState { header, pose: Pose2::from(ahead), v: 0.2, phi: 0.0 }) {
+            if let Action::State(s) = a {
+                states.push((k, Se2::from(s.pose)));
+            }
+        }
+        let (mut info, ranges) = scan(&map, truth);
+        info.header.stamp_ns = header.stamp_ns;
+        let said = format!("{:?}", node.on_scan(&info, &ranges));
+        lost |= k >= 20 && said.contains("Lost");
+        if k >= 20 && found_at.is_none() && node.is_localised() && error(&node, truth).0 < 0.2 {
+            found_at = Some(k);
+        }
+        truths.push(truth);
+    }
+    assert!(lost, "the kidnap was noticed");
+    let found = found_at.expect("found again in the goal's room");
+    assert!(found <= 50, "found again {:.1} s after the kidnap", (found - 20) as f64 / 10.0);
+    // every state published is where the robot was before the kidnap (the odometry's view of it)
+    // or where it truly is after it: none on the way from one hypothesis to the other
+    let near = |p: &Se2, q: &Se2| (p.x - q.x).hypot(p.y - q.y) < 0.3 && wrap(p.theta - q.theta).abs() < 0.3;
+    let before = |k: u64| from.compose(&Se2::new(0.02 * k as f64, 0.0, 0.0));
+    for &(k, s) in &states {
+        assert!(
+            near(&s, &before(k)) || near(&s, &truths[k as usize]),
+            "a state published at {:.1} s lies at neither place: {s:?}",
+            k as f64 / 10.0
+        );
+    }
+    assert!(states.last().is_some_and(|&(k, s)| near(&s, &truths[k as usize])), "driving on the true place at the end");
+}

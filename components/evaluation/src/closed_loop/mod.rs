@@ -10,8 +10,10 @@
 //!
 //! With [`Episode::localise`], the controller drives on `merlin-localisation`'s estimate instead:
 //! the filter gets the rover's wheel odometry at the rover's rate and its range scans every 0.1 s
-//! (as the sim publishes them), starts from the start pose as an initial pose (or globally), and
-//! the estimate is measured against the truth at every scan, beside odometry alone.
+//! (as the sim publishes them), starts from the start pose as an initial pose (or globally: until
+//! the filter is localised, the controller drives on the simulator's pose, as an operator who sees
+//! the robot would), and the estimate is measured against the truth at every scan, beside odometry
+//! alone.
 
 pub use merlin_bridge::Push;
 use merlin_bridge::{Actuation, Limits, SimConfig, SimVehicle};
@@ -115,7 +117,10 @@ pub struct LocStats {
 /// The filter in the loop and its bookkeeping.
 struct InLoop {
     node: LocalisationNode,
+    /// The state in `map` while the filter is localised (None: not localised now).
     state: Option<VehicleState>,
+    /// The filter has been localised at some time (a later `None` is a lost robot's).
+    was_localised: bool,
     odom_start: Se2,
     start: Se2,
     sums: [f64; 3],
@@ -133,7 +138,17 @@ impl InLoop {
         if !l.global {
             node.on_initial_pose(&PoseEstimate { pose: Pose2::from(s), ..Default::default() });
         }
-        Self { node, state: None, odom_start: s, start: s, sums: [0.0; 3], n: 0, stats: LocStats::default(), kidnapped_at: None }
+        Self {
+            node,
+            state: None,
+            was_localised: false,
+            odom_start: s,
+            start: s,
+            sums: [0.0; 3],
+            n: 0,
+            stats: LocStats::default(),
+            kidnapped_at: None,
+        }
     }
 
     /// The rover was pushed at `t`.
@@ -149,9 +164,11 @@ impl InLoop {
         let (o, v) = sim.odometry();
         let header = Header { stamp_ns: (t * 1e9) as u64, seq: 0, frame: Frame::Odom };
         let msg = VehicleState { header, pose: Pose2 { x: o.x, y: o.y, theta: o.theta }, v, phi: o.phi };
+        // the node publishes the state only while localised: a lost robot's tracker gets none
+        self.state = None;
         for a in self.node.on_odom(&msg) {
             if let merlin_localisation::Action::State(s) = a {
-                self.state = Some(s);
+                (self.state, self.was_localised) = (Some(s), true);
             }
         }
     }
@@ -272,7 +289,12 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
         let s = match &filter {
             Some(f) => match f.state {
                 Some(st) => State::new(st.pose.x, st.pose.y, st.pose.theta, st.phi),
-                // not localised yet: stand and wait
+                // a global start, not localised yet: an operator who sees the robot drives it
+                // along the path (the simulator's pose) until the filter has found itself, so the
+                // filter's time to converge is one of driving, as a robot's first minute would be
+                None if !f.was_localised => sim.localised(),
+                // lost: no state, so the tracker commands nothing and the robot stands until the
+                // filter has found itself again (the graph's tracker stops on a stale state)
                 None => {
                     for _ in 0..steps {
                         sim.step(Actuation { speed: 0.0, steer: 0.0 });
