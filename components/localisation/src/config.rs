@@ -3,6 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The global search's finest heading step [rad] (0.5°: 720 headings).
+const MIN_SEARCH_STEP_THETA: f64 = 0.5 * std::f64::consts::PI / 180.0;
+
 /// The parameters of [`crate::ParticleFilter`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -69,13 +72,14 @@ pub struct LocalisationConfig {
     /// Random particles are drawn where the map leaves at least this much room [m].
     pub free_clearance: f64,
     /// Global scan matching (a global start, a lost filter): its lattice's positions lie this far
-    /// apart over the free space [m] (0: no search, the particles spread at random as AMCL does).
+    /// apart over the free space [m], rounded to whole cells of the map and at least one (0: no
+    /// search, the particles spread at random as AMCL does).
     pub search_step: f64,
-    /// Its headings lie this far apart [rad].
+    /// Its headings lie this far apart [rad] (0.5° to π).
     pub search_step_theta: f64,
-    /// Beams of the scan it scores each lattice pose with, spread evenly.
+    /// Beams of the scan it scores each lattice pose with, spread evenly (at least 8).
     pub search_beams: usize,
-    /// Distinct best poses it keeps, each seeding particles.
+    /// Distinct best poses it keeps, each seeding particles (1 to `max_particles`).
     pub search_hypotheses: usize,
     /// Seed of the filter's generator.
     pub seed: u64,
@@ -134,14 +138,20 @@ impl LocalisationConfig {
         if self.beams == 0 {
             return err("beams", "must be at least 1".into());
         }
-        if self.search_step > 0.0 && self.search_beams == 0 {
-            return err("search_beams", "must be at least 1 where search_step > 0".into());
+        if self.search_step > 0.0 && self.search_beams < crate::search::MIN_BEAMS {
+            return err(
+                "search_beams",
+                format!("must be at least {} where search_step > 0, got {}", crate::search::MIN_BEAMS, self.search_beams),
+            );
         }
-        if self.search_step > 0.0 && self.search_hypotheses == 0 {
-            return err("search_hypotheses", "must be at least 1 where search_step > 0".into());
+        if self.search_step > 0.0 && !(1..=self.max_particles).contains(&self.search_hypotheses) {
+            return err(
+                "search_hypotheses",
+                format!("must be 1 to max_particles ({}), got {}", self.max_particles, self.search_hypotheses),
+            );
         }
-        if !(self.search_step_theta.is_finite() && self.search_step_theta > 0.0 && self.search_step_theta <= std::f64::consts::PI) {
-            return err("search_step_theta", format!("must be in (0, pi] [rad], got {}", self.search_step_theta));
+        if !(self.search_step_theta.is_finite() && (MIN_SEARCH_STEP_THETA..=std::f64::consts::PI).contains(&self.search_step_theta)) {
+            return err("search_step_theta", format!("must be in [0.5 deg, pi] [rad], got {}", self.search_step_theta));
         }
         if self.resample_interval == 0 {
             return err("resample_interval", "must be at least 1".into());
@@ -210,6 +220,20 @@ mod tests {
         assert!(bad.validate().unwrap_err().starts_with("localisation.sigma_hit"));
         let bad = LocalisationConfig { recovery_alpha_fast: 0.0005, ..Default::default() };
         assert!(bad.validate().unwrap_err().starts_with("localisation.recovery_alpha_fast"));
+        for (bad, field) in [
+            (LocalisationConfig { search_step: -0.1, ..Default::default() }, "search_step"),
+            (LocalisationConfig { search_step: f64::NAN, ..Default::default() }, "search_step"),
+            (LocalisationConfig { search_step_theta: 1e-9, ..Default::default() }, "search_step_theta"),
+            (LocalisationConfig { search_step_theta: f64::NAN, ..Default::default() }, "search_step_theta"),
+            (LocalisationConfig { search_beams: 3, ..Default::default() }, "search_beams"),
+            (LocalisationConfig { search_hypotheses: 0, ..Default::default() }, "search_hypotheses"),
+            (LocalisationConfig { search_hypotheses: usize::MAX, ..Default::default() }, "search_hypotheses"),
+        ] {
+            let e = bad.validate().unwrap_err();
+            assert!(e.starts_with(&format!("localisation.{field}:")), "{e}");
+        }
+        // with the search off, its counts are not asked for
+        assert_eq!(LocalisationConfig { search_step: 0.0, search_beams: 0, search_hypotheses: 0, ..Default::default() }.validate(), Ok(()));
     }
 
     #[test]

@@ -55,6 +55,25 @@ pub struct Beam {
     pub range: f64,
 }
 
+/// A Gaussian spread about a pose: one standard deviation in x and y, one in heading.
+struct Spread {
+    xy: Normal<f64>,
+    theta: Normal<f64>,
+}
+
+impl Spread {
+    /// Standard deviations [m, rad]; one that is not a finite positive number counts as 1e-6.
+    fn new(sigma_xy: f64, sigma_theta: f64) -> Self {
+        let sd = |s: f64| Normal::new(0.0, if s.is_finite() { s.max(1e-6) } else { 1e-6 }).expect("a finite positive sigma");
+        Self { xy: sd(sigma_xy), theta: sd(sigma_theta) }
+    }
+
+    /// A pose drawn about `c`.
+    fn draw(&self, c: Se2, rng: &mut ChaCha8Rng) -> Se2 {
+        Se2::new(c.x + self.xy.sample(rng), c.y + self.xy.sample(rng), c.theta + self.theta.sample(rng))
+    }
+}
+
 /// The particles and what the filter keeps between updates.
 #[derive(Debug)]
 pub struct ParticleFilter {
@@ -131,14 +150,9 @@ impl ParticleFilter {
 
     /// Particles around `pose`, Gaussian with the standard deviations given.
     pub fn init_pose(&mut self, pose: Se2, sigma_xy: f64, sigma_theta: f64) {
-        let nxy = Normal::new(0.0, sigma_xy.max(1e-6)).expect("finite sigma");
-        let nth = Normal::new(0.0, sigma_theta.max(1e-6)).expect("finite sigma");
+        let spread = Spread::new(sigma_xy, sigma_theta);
         let n = self.cfg.max_particles.min(self.cfg.min_particles.max(1000));
-        self.particles = (0..n)
-            .map(|_| {
-                Se2::new(pose.x + nxy.sample(&mut self.rng), pose.y + nxy.sample(&mut self.rng), pose.theta + nth.sample(&mut self.rng))
-            })
-            .collect();
+        self.particles = (0..n).map(|_| spread.draw(pose, &mut self.rng)).collect();
         self.reset_weights();
     }
 
@@ -162,18 +176,17 @@ impl ParticleFilter {
         let anywhere = (ANYWHERE_SHARE * n as f64) as usize;
         let mut particles: Vec<Se2> = (0..anywhere).map_while(|_| field.random_pose(&mut self.rng)).collect();
         let around = n - particles.len();
-        particles.extend((0..around).map(|k| self.near(hypotheses[k % hypotheses.len()].pose)));
+        let spread = self.hypothesis_spread();
+        particles.extend((0..around).map(|k| spread.draw(hypotheses[k % hypotheses.len()].pose, &mut self.rng)));
         self.particles = particles;
         self.hypotheses = hypotheses.iter().map(|h| h.pose).collect();
         self.reset_weights();
         true
     }
 
-    /// A pose drawn about a hypothesis `h`: half a lattice step's spread.
-    fn near(&mut self, h: Se2) -> Se2 {
-        let (sxy, sth) = ((self.cfg.search_step / 2.0).max(1e-3), (self.cfg.search_step_theta / 2.0).max(1e-3));
-        let (nxy, nth) = (Normal::new(0.0, sxy).expect("finite"), Normal::new(0.0, sth).expect("finite"));
-        Se2::new(h.x + nxy.sample(&mut self.rng), h.y + nxy.sample(&mut self.rng), h.theta + nth.sample(&mut self.rng))
+    /// The spread of the particles drawn about a hypothesis: half a lattice step.
+    fn hypothesis_spread(&self) -> Spread {
+        Spread::new(self.cfg.search_step / 2.0, self.cfg.search_step_theta / 2.0)
     }
 
     /// The global search's latest hypotheses (empty: none, the recovery draws at random).
@@ -340,20 +353,16 @@ impl ParticleFilter {
         let mut next: Vec<Se2> = picked.iter().map(|&i| self.particles[i]).collect();
         self.injected = 0;
         if share > 0.0 {
-            let (nxy, nth) = (Normal::new(0.0, LOCAL_SIGMA.0).expect("finite"), Normal::new(0.0, LOCAL_SIGMA.1).expect("finite"));
+            let (local, around) = (Spread::new(LOCAL_SIGMA.0, LOCAL_SIGMA.1), self.hypothesis_spread());
             for p in &mut next {
                 if self.rng.random::<f64>() >= share {
                     continue;
                 }
                 let drawn = match near {
-                    Some(c) if self.rng.random::<f64>() < LOCAL_SHARE => Some(Se2::new(
-                        c.x + nxy.sample(&mut self.rng),
-                        c.y + nxy.sample(&mut self.rng),
-                        c.theta + nth.sample(&mut self.rng),
-                    )),
+                    Some(c) if self.rng.random::<f64>() < LOCAL_SHARE => Some(local.draw(c, &mut self.rng)),
                     _ if !self.hypotheses.is_empty() => {
                         let h = self.hypotheses[self.rng.random_range(0..self.hypotheses.len())];
-                        Some(self.near(h))
+                        Some(around.draw(h, &mut self.rng))
                     }
                     _ => None,
                 };

@@ -43,13 +43,17 @@ pub const PARTICLES_SHOWN: usize = 500;
 const ODOM_JUMP: (f64, f64) = (0.5, 0.5);
 /// Updates in a row that must be tight before a global localisation counts as localised.
 const TIGHT_UPDATES: usize = 10;
-/// While not localised or while the scans fit poorly, the global search runs at most this often
-/// [ns] of scan time (its hypotheses move with the odometry in between).
+/// While not localised, the global search runs at most this often [ns] of scan time (its
+/// hypotheses move with the odometry in between).
 const SEARCH_PERIOD_NS: u64 = 1_000_000_000;
 /// A hypothesis of the search gets recovery particles only when it fits the scan better than the
 /// estimate does by this much: mean ln p per beam on the wide field (a perfect beam scores about
 /// −0.05, one 0.1 m off about −0.17).
 const SEARCH_MARGIN: f64 = 0.05;
+/// Two hypotheses of a search fit about alike when their scores are within this (mean ln p per
+/// beam; with 180 beams weighed, under two nats a scan): a standing robot's repeated scans would
+/// compound such an edge, true or not.
+const AMBIGUOUS_WITHIN: f64 = 0.01;
 
 /// What the process must do.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,6 +93,9 @@ pub struct LocalisationNode {
     seed_pending: bool,
     /// The stamp of the scan the global search last ran on [ns].
     searched_at: Option<u64>,
+    /// The last search found a second place fitting about as well as the best: tight updates
+    /// count towards localised only while the robot moves.
+    ambiguous: bool,
     /// The last estimate.
     pub estimate: Option<Estimate>,
 }
@@ -112,6 +119,7 @@ impl LocalisationNode {
             particles_at: None,
             seed_pending: false,
             searched_at: None,
+            ambiguous: false,
             estimate: None,
         }
     }
@@ -171,7 +179,7 @@ impl LocalisationNode {
         let Some([field, _]) = &self.fields else { return Vec::new() };
         self.filter.init_global(field);
         (self.updated_at, self.localised, self.map_to_odom, self.tight) = (None, false, None, 0);
-        (self.seed_pending, self.searched_at) = (true, None);
+        (self.seed_pending, self.searched_at, self.ambiguous) = (true, None, false);
         vec![Self::status(
             Level::Warn,
             LocalisationStatus::Localising,
@@ -180,54 +188,66 @@ impl LocalisationNode {
     }
 
     /// The global search on this scan's `beams` where it is due: a global start's first scan
-    /// seeds the particles from it; a filter that is not localised, or whose scans fit poorly,
-    /// gets fresh hypotheses for its recovery particles once every [`SEARCH_PERIOD_NS`].
+    /// seeds the particles from it ([`Self::seed`]); a filter that is not localised gets fresh
+    /// hypotheses for its recovery particles once every [`SEARCH_PERIOD_NS`] ([`Self::refresh`]).
+    /// A localised filter keeps none.
     fn search(&mut self, info: &ScanHeader, beams: &[Beam]) -> Option<Action> {
-        let Some([_, wide]) = &self.fields else { return None };
+        if self.localised {
+            self.filter.set_hypotheses(&[]);
+            return None;
+        }
         let stamp = info.header.stamp_ns;
-        let due = self.searched_at.is_none_or(|t| stamp < t || stamp - t >= SEARCH_PERIOD_NS);
-        let wanted = self.seed_pending || !self.localised;
-        if !(due && wanted) {
-            if self.localised && self.filter.recovery_share() == 0.0 {
-                self.filter.set_hypotheses(&[]);
-            }
+        if self.searched_at.is_some_and(|t| stamp >= t && stamp - t < SEARCH_PERIOD_NS) {
             return None;
         }
-        let hypotheses = search::search(wide, beams, self.filter.config());
-        if hypotheses.is_empty() {
-            return None;
-        }
+        let hypotheses = search::search(&self.fields.as_ref()?[1], beams, self.filter.config());
+        let best = hypotheses.first()?;
         self.searched_at = Some(stamp);
+        // two places that fit about alike: standing still cannot tell them apart
+        self.ambiguous = hypotheses.get(1).is_some_and(|h| best.score - h.score < AMBIGUOUS_WITHIN);
         if std::mem::take(&mut self.seed_pending) {
-            self.filter.init_hypotheses(&hypotheses, wide);
-            let best = hypotheses[0].pose;
-            return Some(Self::status(
-                Level::Warn,
-                LocalisationStatus::Localising,
-                format!(
-                    "global search: {} hypotheses, the best at {:.2}, {:.2}, {:.2}; {} particles",
-                    hypotheses.len(),
-                    best.x,
-                    best.y,
-                    best.theta,
-                    self.filter.len()
-                ),
-            ));
+            return self.seed(&hypotheses);
         }
-        // only poses that fit clearly better than where the filter believes the robot is get
-        // particles: a scan that fits poorly in a place that fits poorly anyway (long beams,
-        // few features) must not pull the filter to a look-alike room
+        self.refresh(stamp, beams, hypotheses);
+        None
+    }
+
+    /// A global start's particles around the search's `hypotheses`.
+    fn seed(&mut self, hypotheses: &[search::Hypothesis]) -> Option<Action> {
+        let [_, wide] = self.fields.as_ref()?;
+        self.filter.init_hypotheses(hypotheses, wide);
+        let best = hypotheses.first()?.pose;
+        Some(Self::status(
+            Level::Warn,
+            LocalisationStatus::Localising,
+            format!(
+                "global search: {} hypotheses, the best at {:.2}, {:.2}, {:.2}{}; {} particles",
+                hypotheses.len(),
+                best.x,
+                best.y,
+                best.theta,
+                if self.ambiguous { " (another fits about as well: found only once it moves)" } else { "" },
+                self.filter.len()
+            ),
+        ))
+    }
+
+    /// The recovery's hypotheses from a search at `stamp`: only poses that fit clearly better than
+    /// where the filter believes the robot is (its estimate carried by the odometry, climbed to its
+    /// best fit) get particles, so a place that fits poorly anyway (long beams, few features)
+    /// does not pull the filter into a look-alike room.
+    fn refresh(&mut self, stamp: u64, beams: &[Beam], hypotheses: Vec<search::Hypothesis>) {
+        let Some([_, wide]) = &self.fields else { return };
         let at = self.estimate.zip(self.updated_at).zip(self.odom_at(stamp)).map(|((e, then), now)| e.pose.compose(&then.between(&now)));
         let bar =
             at.and_then(|p| search::score_near(wide, beams, self.filter.config(), &p)).map_or(f64::NEG_INFINITY, |s| s + SEARCH_MARGIN);
         let better: Vec<_> = hypotheses.into_iter().filter(|h| h.score > bar).collect();
         self.filter.set_hypotheses(&better);
-        None
     }
 
     fn start_at(&mut self, pose: Se2, sxy: f64, sth: f64) -> Vec<Action> {
         self.filter.init_pose(pose, sxy, sth);
-        (self.seed_pending, self.searched_at) = (false, None);
+        (self.seed_pending, self.searched_at, self.ambiguous) = (false, None, false);
         self.filter.set_hypotheses(&[]);
         self.updated_at = None;
         // drive on it at once, as the operator said (the next scan corrects it)
@@ -337,10 +357,12 @@ impl LocalisationNode {
             out.push(Self::status(Level::Warn, LocalisationStatus::NoOdometry, "a scan without odometry within 20 ms: not used".into()));
             return out;
         };
+        let mut moved = false;
         if let Some(last) = self.updated_at {
             let delta = OdomDelta::between(last, odom);
             let (d, a) = delta.size();
             let cfg = self.filter.config();
+            moved = d >= cfg.update_min_d || a >= cfg.update_min_a;
             // while localised, a standing robot's repeated scans would only collapse the
             // particles; while not, every scan helps find the robot
             if self.localised && d < cfg.update_min_d && a < cfg.update_min_a {
@@ -374,7 +396,13 @@ impl LocalisationNode {
         let (sxy, sth) = (est.sigma_xy(), est.sigma_theta());
         let fit = self.filter.fit();
         let tight = sxy < LOCALISED.0 && sth < LOCALISED.1 && est.share > 0.7 && fit > 0.7;
-        self.tight = if tight { self.tight + 1 } else { 0 };
+        // where two places fit alike, a standing robot's repeated scans only compound a small
+        // edge of one of them: those updates neither count nor break the run
+        self.tight = match (tight, moved || !self.ambiguous) {
+            (true, true) => self.tight + 1,
+            (true, false) => self.tight,
+            (false, _) => 0,
+        };
         if !self.localised && self.tight >= TIGHT_UPDATES {
             self.localised = true;
             out.push(Self::status(

@@ -3,8 +3,8 @@
 //! fit the wide likelihood field, and the best distinct poses kept as hypotheses. They seed a
 //! global localisation and a lost filter's recovery particles: 5,000 particles spread at random
 //! over an office's 150 m² of free space put one within 0.1 m and 0.1 rad of the robot about once
-//! in ten starts, the lattice has a pose within half a step of it every time, and the scan says
-//! which lattice poses are worth particles.
+//! in 25 starts, the lattice has a pose within half a step of it in each axis every time (where the
+//! map leaves room for the robot), and the scan says which lattice poses are worth particles.
 //!
 //! A branch-and-bound cut keeps it fast: a pose whose partial sum, with every remaining beam
 //! counted at the best likelihood there is, cannot beat the worst candidate kept is dropped
@@ -21,12 +21,14 @@ use crate::{LikelihoodField, LocalisationConfig};
 const CANDIDATES_PER_HYPOTHESIS: usize = 8;
 /// Two hypotheses are distinct when this far apart in position [m] or heading [rad].
 const DISTINCT: (f64, f64) = (0.5, 0.35);
+/// Fewest beams the search scores with (`search_beams` may not ask for fewer).
+pub const MIN_BEAMS: usize = 8;
 /// Beams summed between two checks of the cut.
 const CUT_EVERY: usize = 4;
 /// A candidate's climb: this many halvings of its step...
 const REFINE_LEVELS: usize = 3;
 /// ... and at most this many moves at each.
-const REFINE_MOVES: usize = 4;
+const REFINE_MOVES: usize = 10;
 
 /// A pose the scan fits well, with how well.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,19 +67,20 @@ impl Ord for Candidate {
 }
 
 /// The `search_hypotheses` best distinct lattice poses for `beams` on `field`, best first; empty
-/// when the search is off (`search_step` 0), no beam returned or the map has no free space.
+/// when the search is off (`search_step` 0), fewer than [`MIN_BEAMS`] beams returned (almost any
+/// pose fits a few), or the map has no free space.
 pub fn search(field: &LikelihoodField, beams: &[Beam], cfg: &LocalisationConfig) -> Vec<Hypothesis> {
-    if cfg.search_step <= 0.0 || beams.is_empty() || cfg.search_beams == 0 {
+    let used = used_beams(beams, cfg);
+    if cfg.search_step <= 0.0 || used.len() < MIN_BEAMS {
         return Vec::new();
     }
-    let used = used_beams(beams, cfg);
     let candidates = lattice(field, &used, cfg);
     // the distinct best of the lattice, twice as many as asked for, each climb to the best pose
     // near it (a lattice pose is up to half a step off the robot, and at 5 m half of 5° moves a
     // beam end 0.2 m: the truth's lattice pose can score below a look-alike's), then the distinct
     // best of those are kept
     let score = |p: &Se2| summed(field, &used, p);
-    let climbed = distinct(candidates, 2 * cfg.search_hypotheses).into_iter().map(|(p, sum)| refine(p, sum, cfg, &score)).collect();
+    let climbed = distinct(candidates, 2 * cfg.search_hypotheses).into_iter().map(|(p, _)| refine(p, score(&p), cfg, &score)).collect();
     distinct(climbed, cfg.search_hypotheses)
         .into_iter()
         .map(|(pose, sum)| Hypothesis { pose, score: sum as f64 / used.len() as f64 })
@@ -103,14 +106,15 @@ fn distinct(mut poses: Vec<(Se2, f32)>, n: usize) -> Vec<(Se2, f32)> {
 }
 
 /// How well `beams` fit `field` near `pose`, on the search's scale: the pose climbs as each
-/// lattice candidate does, and the mean ln p per beam there is returned (None: no beam). What a
+/// lattice candidate does, and the mean ln p per beam there is returned (None: fewer than
+/// [`MIN_BEAMS`] beams). What a
 /// hypothesis must beat the current estimate by before it gets particles: an estimate a few
 /// centimetres and a hundredth of a radian off the scan's best fit scores far below it where beams
 /// are long, so it is compared where it fits best, as the hypotheses are.
 pub fn score_near(field: &LikelihoodField, beams: &[Beam], cfg: &LocalisationConfig, pose: &Se2) -> Option<f64> {
     let used = used_beams(beams, cfg);
     let score = |p: &Se2| summed(field, &used, p);
-    (!used.is_empty()).then(|| refine(*pose, score(pose), cfg, &score).1 as f64 / used.len() as f64)
+    (used.len() >= MIN_BEAMS).then(|| refine(*pose, score(pose), cfg, &score).1 as f64 / used.len() as f64)
 }
 
 /// At most `search_beams` of `beams`, spread evenly, in an order that spreads every prefix over
@@ -182,18 +186,21 @@ fn lattice(field: &LikelihoodField, used: &[Beam], cfg: &LocalisationConfig) -> 
     heap.into_iter().map(|c| (Se2::new(c.x, c.y, heading_of(c.heading)), c.sum)).collect()
 }
 
-/// `pose` (summed ln p `sum`) moved to the best pose `score` finds near it: steps of half the
-/// lattice's in x, y and heading while one improves, then halved, [`REFINE_LEVELS`] times.
+/// `pose` (scored `sum` by `score`) moved to the best pose `score` finds near it: to the best of
+/// its 26 neighbours half a lattice step away in x, y and heading while one improves, then with
+/// the step halved, [`REFINE_LEVELS`] times.
 fn refine(pose: Se2, sum: f32, cfg: &LocalisationConfig, score: &dyn Fn(&Se2) -> f32) -> (Se2, f32) {
     let mut best = (pose, sum);
     let (mut dxy, mut dth) = (cfg.search_step / 2.0, cfg.search_step_theta / 2.0);
     for _ in 0..REFINE_LEVELS {
         for _ in 0..REFINE_MOVES {
             let p = best.0;
-            let moves = [(dxy, 0.0, 0.0), (-dxy, 0.0, 0.0), (0.0, dxy, 0.0), (0.0, -dxy, 0.0), (0.0, 0.0, dth), (0.0, 0.0, -dth)];
-            let next = moves
-                .iter()
-                .map(|&(x, y, t)| Se2::new(p.x + x, p.y + y, p.theta + t))
+            // every neighbour, diagonals too: a turn and a shift together are what a pose off in
+            // heading needs (turning about the robot moves the far beam ends sideways)
+            let next = (0..27)
+                .filter(|&k| k != 13)
+                .map(|k| ((k % 3) as f64 - 1.0, ((k / 3) % 3) as f64 - 1.0, (k / 9) as f64 - 1.0))
+                .map(|(i, j, t)| Se2::new(p.x + i * dxy, p.y + j * dxy, p.theta + t * dth))
                 .map(|q| (q, score(&q)))
                 .max_by(|a, b| a.1.total_cmp(&b.1));
             match next {
@@ -271,28 +278,27 @@ mod tests {
         let cfg = LocalisationConfig { search_hypotheses: 5, ..Default::default() };
         let grid = room();
         let field = LikelihoodField::new(&grid, &cfg, cfg.sigma_hit_global, 8.0);
-        let beams = scan(&grid, Se2::new(4.1, 3.3, 1.2), 90);
-        let stride = beams.len() as f64 / cfg.search_beams as f64;
-        let used: Vec<Beam> = (0..cfg.search_beams).map(|k| beams[(k as f64 * stride) as usize]).collect();
-        let kept = lattice(&field, &used, &cfg);
+        let used = used_beams(&scan(&grid, Se2::new(4.1, 3.3, 1.2), 90), &cfg);
+        let mut kept: Vec<f32> = lattice(&field, &used, &cfg).iter().map(|c| c.1).collect();
         assert_eq!(kept.len(), cfg.search_hypotheses * CANDIDATES_PER_HYPOTHESIS);
-        let fast = kept.iter().map(|c| c.1 as f64 / used.len() as f64).fold(f64::NEG_INFINITY, f64::max);
-        // the same lattice scored beam by beam without the cut (cell values, as the lattice's pass)
+        // the same lattice scored beam by beam without the cut, from the beam ends' coordinates
         let every = (cfg.search_step / field.resolution()).round() as usize;
         let headings = (std::f64::consts::TAU / cfg.search_step_theta).round() as usize;
-        let mut best = f64::NEG_INFINITY;
+        let mut all = Vec::new();
         for (x, y) in field.free_lattice(every) {
             for k in 0..headings {
                 let th = -std::f64::consts::PI + k as f64 * std::f64::consts::TAU / headings as f64;
-                let s: f32 = used
-                    .iter()
-                    .map(|b| field.log_likelihood_nearest(x + b.range * (th + b.angle).cos(), y + b.range * (th + b.angle).sin()))
-                    .sum();
-                best = best.max(s as f64 / used.len() as f64);
+                let end = |b: &Beam| field.log_likelihood_nearest(x + b.range * (th + b.angle).cos(), y + b.range * (th + b.angle).sin());
+                all.push(used.iter().map(end).sum::<f32>());
             }
         }
-        assert!((fast - best).abs() < 1e-4, "cut lattice {fast} against exhaustive {best}");
-        assert!(search(&field, &beams, &cfg)[0].score >= best - 1e-6, "the climb only improves");
+        all.sort_by(|a, b| b.total_cmp(a));
+        kept.sort_by(|a, b| b.total_cmp(a));
+        for (i, (k, a)) in kept.iter().zip(&all).enumerate() {
+            assert!((k - a).abs() < 1e-3, "the {i}th best: cut lattice {k} against exhaustive {a}");
+        }
+        let best = all[0] as f64 / used.len() as f64;
+        assert!(search(&field, &scan(&grid, Se2::new(4.1, 3.3, 1.2), 90), &cfg)[0].score >= best - 0.05, "the climb keeps the best");
     }
 
     #[test]

@@ -1,5 +1,6 @@
-//! The filter on a drive through a synthetic room, against an independent ray caster: it tracks
-//! a drifting odometry, finds itself from nowhere, and recovers from a kidnap.
+//! The filter on a drive through a synthetic room and on the office scene's floor plan, against an
+//! independent ray caster: it tracks a drifting odometry, finds itself from nowhere (by the global
+//! search where random particles do not), recovers from a kidnap, and publishes no state while lost.
 
 use merlin_interfaces::{Frame, Header, Pose2, ScanHeader, VehicleState};
 use merlin_world::{Cell, OccupancyGrid};
@@ -241,13 +242,18 @@ fn found_standing(cfg: LocalisationConfig, map: &OccupancyGrid, truth: Se2, seco
 #[test]
 fn on_the_office_a_standing_robot_finds_itself_by_the_global_search_where_random_particles_do_not() {
     let map = office();
-    // in four rooms: the start's, the goal's, one across the corridor, one beside the start's
-    let rooms = [Se2::new(1.5, 2.2, 0.0), Se2::new(11.2, 15.2, 0.0), Se2::new(6.3, 13.1, -1.2), Se2::new(12.0, 3.0, 2.0)];
+    // in three rooms: the start's, the goal's, one beside the start's
+    let rooms = [Se2::new(1.5, 2.2, 0.0), Se2::new(11.2, 15.2, 0.0), Se2::new(12.0, 3.0, 2.0)];
+    // in the room across the corridor from the goal's, facing its door, a place turned round in
+    // the middle room fits within 0.01 per beam: standing still, the filter may not choose
+    let alike = Se2::new(6.3, 13.1, -1.2);
     for seed in [1, 2] {
         for truth in rooms {
             let found = found_standing(LocalisationConfig { seed, ..Default::default() }, &map, truth, 3.0);
             assert!(found.is_some_and(|t| t <= 2.0), "seed {seed}, {truth:?}: found after {found:?} s");
         }
+        let found = found_standing(LocalisationConfig { seed, ..Default::default() }, &map, alike, 3.0);
+        assert_eq!(found, None, "seed {seed}: standing where another place fits about as well");
         // the same with the particles spread at random over the free space, as AMCL does: a
         // standing robot's filter seldom holds a particle near enough to its pose
         let random = LocalisationConfig { seed, search_step: 0.0, ..Default::default() };
@@ -263,7 +269,7 @@ fn kidnapped_to_another_room_the_state_goes_silent_until_found_there_and_never_l
     let mut node = LocalisationNode::new(LocalisationConfig::default(), false);
     node.on_map(map.clone());
     node.on_initial_pose(&merlin_interfaces::PoseEstimate { pose: Pose2::from(from), ..Default::default() });
-    let (mut lost, mut states, mut found_at, mut truths) = (false, Vec::new(), None, Vec::new());
+    let (mut lost_at, mut states, mut found_at, mut truths) = (None, Vec::new(), None, Vec::new());
     for k in 0..80u64 {
         // creeping ahead at 0.2 m/s (a standing robot's filter is not updated); carried off to
         // the goal's room at 2 s, turned round, the odometry unaware
@@ -278,15 +284,21 @@ fn kidnapped_to_another_room_the_state_goes_silent_until_found_there_and_never_l
         let (mut info, ranges) = scan(&map, truth);
         info.header.stamp_ns = header.stamp_ns;
         let said = format!("{:?}", node.on_scan(&info, &ranges));
-        lost |= k >= 20 && said.contains("Lost");
+        if k >= 20 && lost_at.is_none() && said.contains("Lost") {
+            lost_at = Some(k);
+        }
         if k >= 20 && found_at.is_none() && node.is_localised() && error(&node, truth).0 < 0.2 {
             found_at = Some(k);
         }
         truths.push(truth);
     }
-    assert!(lost, "the kidnap was noticed");
+    let lost = lost_at.expect("the kidnap was noticed");
+    assert!(lost <= 30, "found lost {:.1} s after the kidnap", (lost - 20) as f64 / 10.0);
     let found = found_at.expect("found again in the goal's room");
     assert!(found <= 50, "found again {:.1} s after the kidnap", (found - 20) as f64 / 10.0);
+    // silent from the loss until found again
+    let between: Vec<_> = states.iter().filter(|(k, _)| *k > lost && *k < found).collect();
+    assert!(between.is_empty(), "states while lost: {between:?}");
     // every state published is where the robot was before the kidnap (the odometry's view of it)
     // or where it truly is after it: none on the way from one hypothesis to the other
     let near = |p: &Se2, q: &Se2| (p.x - q.x).hypot(p.y - q.y) < 0.3 && wrap(p.theta - q.theta).abs() < 0.3;

@@ -121,6 +121,8 @@ struct InLoop {
     state: Option<VehicleState>,
     /// The filter has been localised at some time (a later `None` is a lost robot's).
     was_localised: bool,
+    /// Started without an initial pose.
+    global: bool,
     odom_start: Se2,
     start: Se2,
     sums: [f64; 3],
@@ -142,6 +144,7 @@ impl InLoop {
             node,
             state: None,
             was_localised: false,
+            global: l.global,
             odom_start: s,
             start: s,
             sums: [0.0; 3],
@@ -292,7 +295,7 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
                 // a global start, not localised yet: an operator who sees the robot drives it
                 // along the path (the simulator's pose) until the filter has found itself, so the
                 // filter's time to converge is one of driving, as a robot's first minute would be
-                None if !f.was_localised => sim.localised(),
+                None if f.global && !f.was_localised => sim.localised(),
                 // lost: no state, so the tracker commands nothing and the robot stands until the
                 // filter has found itself again (the graph's tracker stops on a stale state)
                 None => {
