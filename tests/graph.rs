@@ -960,7 +960,9 @@ fn the_local_bus_is_private_to_the_user_that_runs_the_graph_and_only_the_judge_r
             .spawn()
             .unwrap(),
     ));
-    let mut pids = heartbeat_pids(&p, 5);
+    // every node of the graph, and the supervisor's own
+    let mut pids = heartbeat_pids(&p, 7);
+    assert_eq!(pids.keys().cloned().collect::<Vec<_>>(), ["bridge", "localisation", "mapping", "planning", "rover", "run", "tracking"]);
     pids.remove("run");
     // SAFETY: getuid(2) cannot fail.
     let me = unsafe { libc::getuid() };
