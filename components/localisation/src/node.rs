@@ -54,6 +54,10 @@ const SEARCH_MARGIN: f64 = 0.05;
 /// beam; with 180 beams weighed, under two nats a scan): a standing robot's repeated scans would
 /// compound such an edge, true or not.
 const AMBIGUOUS_WITHIN: f64 = 0.01;
+/// ... but only for this many tight updates of a standing robot (5 s of scans at 10 Hz): a lost
+/// robot stands, and one that never took the best fit would stand for good where two places look
+/// alike; after them it takes the best, as a filter without the rule would at once.
+const AMBIGUOUS_HOLD: usize = 50;
 
 /// What the process must do.
 #[derive(Debug, Clone, PartialEq)]
@@ -94,8 +98,10 @@ pub struct LocalisationNode {
     /// The stamp of the scan the global search last ran on [ns].
     searched_at: Option<u64>,
     /// The last search found a second place fitting about as well as the best: tight updates
-    /// count towards localised only while the robot moves.
+    /// count towards localised only while the robot moves (or after [`AMBIGUOUS_HOLD`]).
     ambiguous: bool,
+    /// Tight updates of a standing robot not counted for that.
+    held: usize,
     /// The last estimate.
     pub estimate: Option<Estimate>,
 }
@@ -120,6 +126,7 @@ impl LocalisationNode {
             seed_pending: false,
             searched_at: None,
             ambiguous: false,
+            held: 0,
             estimate: None,
         }
     }
@@ -398,7 +405,8 @@ impl LocalisationNode {
         let tight = sxy < LOCALISED.0 && sth < LOCALISED.1 && est.share > 0.7 && fit > 0.7;
         // where two places fit alike, a standing robot's repeated scans only compound a small
         // edge of one of them: those updates neither count nor break the run
-        self.tight = match (tight, moved || !self.ambiguous) {
+        self.held = if tight && !moved && self.ambiguous { self.held + 1 } else { 0 };
+        self.tight = match (tight, moved || !self.ambiguous || self.held > AMBIGUOUS_HOLD) {
             (true, true) => self.tight + 1,
             (true, false) => self.tight,
             (false, _) => 0,

@@ -254,6 +254,9 @@ fn on_the_office_a_standing_robot_finds_itself_by_the_global_search_where_random
         }
         let found = found_standing(LocalisationConfig { seed, ..Default::default() }, &map, alike, 3.0);
         assert_eq!(found, None, "seed {seed}: standing where another place fits about as well");
+        // ... for 5 s: a lost robot stands, and must not stand there for good
+        let found = found_standing(LocalisationConfig { seed, ..Default::default() }, &map, alike, 10.0);
+        assert!(found.is_some_and(|t| t > 5.0), "seed {seed}: found after {found:?} s where two places fit alike");
         // the same with the particles spread at random over the free space, as AMCL does: a
         // standing robot's filter seldom holds a particle near enough to its pose
         let random = LocalisationConfig { seed, search_step: 0.0, ..Default::default() };

@@ -80,7 +80,7 @@ fn run(a: &Args) -> Result<()> {
         actions.extend(loc.on_initial_pose(p));
     }
     node.status(Level::Warn, LocalisationStatus::WaitingForMap, "waiting for the map");
-    let mut pose_stamp = Stamper::default();
+    let (mut state_stamp, mut pose_stamp) = (Stamper::default(), Stamper::default());
     let mut particles_stamp = Stamper::default();
     while node.running() {
         node.tick();
@@ -124,7 +124,11 @@ fn run(a: &Args) -> Result<()> {
         }
         for action in actions.drain(..) {
             match action {
-                Action::State(state) => node.check(state_pub.publish(&state)),
+                // numbered by this node (the odometry's numbers skip the readings of a lost filter)
+                Action::State(state) => {
+                    let header = Header { seq: state_stamp.next(Frame::Map).seq, ..state.header };
+                    node.check(state_pub.publish(&VehicleState { header, ..state }))
+                }
                 Action::Status(r) => node.say(&r),
                 Action::Particles(c) => {
                     let header = Header { seq: particles_stamp.next(Frame::Map).seq, ..c.info.header };
