@@ -153,8 +153,18 @@ fn in_worlds_that_differ_from_the_map_the_robot_reaches_the_goal_without_touchin
     let o = common::merlin(&["bench-worlds", "--count", "2", "--seed", "1", "--out", out.path().to_str().unwrap()]);
     let text = String::from_utf8_lossy(&o.stdout).to_string();
     println!("{text}");
-    assert_eq!(o.status.code(), Some(0), "{text}\n{}", String::from_utf8_lossy(&o.stderr));
     let rows: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(out.path().join("bench-worlds.json")).unwrap()).unwrap();
+    // a failed world's own logs, last: a CI log keeps the tail of a failure
+    let mut why = String::new();
+    for r in rows.iter().filter(|r| r["ok"] != true) {
+        let dir = out.path().join(format!("run-{}", r["seed"]));
+        for file in ["localisation.log", "tracking.log", "planning.log", "run.stderr"] {
+            let log = std::fs::read_to_string(dir.join(file)).unwrap_or_default();
+            let tail: Vec<&str> = log.lines().rev().filter(|l| !l.contains("mapping: map updated")).take(40).collect();
+            why += &format!("\n--- world {} {file}, last lines:\n{}", r["seed"], tail.into_iter().rev().collect::<Vec<_>>().join("\n"));
+        }
+    }
+    assert_eq!(o.status.code(), Some(0), "{text}\n{}{why}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(rows.len(), 2);
     let mut replans = 0;
     for r in &rows {

@@ -501,6 +501,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
     };
     goal_msg.validate().map_err(|e| anyhow!("--goal: {e}"))?;
     let mut alive: Vec<String> = Vec::new();
+    let mut last_said = std::collections::BTreeMap::<String, String>::new();
     let mut goal_sent = false;
     let mut out = Outcome {
         reached: false,
@@ -537,7 +538,13 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
             break "interrupted".to_string();
         }
         if Instant::now() > deadline {
-            break format!("time limit of {} s passed", a.time_limit);
+            // where it stood and what each node said last: a timed-out run says why
+            let at = judge.last_truth().map_or(String::new(), |s| {
+                let d = (s.pose.x - goal_msg.pose.x).hypot(s.pose.y - goal_msg.pose.y);
+                format!(", the robot at ({:.2}, {:.2}), {d:.2} m from the goal, at {:.2} m/s", s.pose.x, s.pose.y, s.v)
+            });
+            let said: Vec<String> = last_said.iter().map(|(n, r)| format!("{n}: {r}")).collect();
+            break format!("time limit of {} s passed{at}; last said: {}", a.time_limit, said.join("; "));
         }
         watcher.tick();
         // heartbeats first: the supervisor judges silence on what it has read
@@ -611,6 +618,7 @@ pub fn run(a: &RunArgs, viz: Option<&[String]>) -> Result<ExitCode> {
                 continue;
             }
             eprintln!("[{:7.2} s] {node}: {}", t0.elapsed().as_secs_f64(), s.reason);
+            last_said.insert(node.clone(), s.reason.to_string());
             match judge.on_status(&s) {
                 Verdict::TrackerReached => reached_status = true,
                 Verdict::Failed(why) => failed = Some(why),
