@@ -160,6 +160,7 @@ status_codes! {
         EStopHeld = 7: "an e-stop holds: commands of zero until it is released",
         ScanBlocked = 8: "the range scan shows something on the path ahead, whatever the map says: stopped until the way is clear (a replan asked while it stays)",
         ScanBlind = 9: "no recent range scan: the path ahead is checked against the map alone",
+        ScanSlowed = 10: "the range scan shows something the map lacks beside the path ahead: slowed until it has gone",
         TrajectoryRejected = 20: "a trajectory was refused: holding",
         MapRejected = 21: "a map was refused: manoeuvres are checked against the previous one",
     }

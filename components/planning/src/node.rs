@@ -174,6 +174,9 @@ pub struct PlanningNode {
     sequence_at: Option<(f64, f64)>,
     /// Recoveries this goal has used.
     used: usize,
+    /// Where the tracker last asked for a replan because the scan blocked the way (x, y), and
+    /// how many such asks came from there in a row.
+    blocked_asks: Option<((f64, f64), u32)>,
     recovering: Option<Recovering>,
     /// The last search's failure, for the reason a goal is given up.
     failure: String,
@@ -215,6 +218,7 @@ impl PlanningNode {
             step: 0,
             sequence_at: None,
             used: 0,
+            blocked_asks: None,
             recovering: None,
             failure: String::new(),
             driven: DrivenPath::default(),
@@ -256,6 +260,7 @@ impl PlanningNode {
         if why == Why::Goal {
             self.step = 0;
             self.used = 0;
+            self.blocked_asks = None;
         }
     }
 
@@ -353,7 +358,11 @@ impl PlanningNode {
             true,
         );
         // stuck against something unseen: the same way would be planned again; back up first
-        let backed_up = if r.reason == merlin_interfaces::ReplanReason::Stuck { self.back_up_stuck() } else { None };
+        let backed_up = match r.reason {
+            merlin_interfaces::ReplanReason::Stuck => self.back_up_stuck("the tracker is stuck"),
+            merlin_interfaces::ReplanReason::Blocked => self.blocked_again(&r),
+            _ => None,
+        };
         std::iter::once(asked).chain(backed_up.into_iter().flatten()).collect()
     }
 

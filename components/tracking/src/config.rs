@@ -206,6 +206,9 @@ impl TrackerConfig {
         }
         positive(&mut e, "scan_guard.replan_after", g.replan_after);
         positive(&mut e, "scan_guard.scan_timeout", g.scan_timeout);
+        non_negative(&mut e, "scan_guard.slow_margin", g.slow_margin);
+        non_negative(&mut e, "scan_guard.slow_length", g.slow_length);
+        positive(&mut e, "scan_guard.slow_speed", g.slow_speed);
         if g.min_points == 0 {
             e.push("tracking.scan_guard.min_points: must be at least 1".to_string());
         }

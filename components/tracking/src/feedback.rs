@@ -41,14 +41,16 @@ impl Feedback {
         self.last = None;
     }
 
-    /// Speed and steering commands at the robot's place on `r` (located this cycle), and the
-    /// errors.
-    pub fn control(&mut self, cfg: &FeedbackConfig, r: &Reference, vehicle: &Vehicle, input: &Input) -> (f64, f64, Errors) {
+    /// Speed and steering commands at the robot's place on `r` (located this cycle), the speed
+    /// at most `cap` [m/s] (the profile itself is capped, so the along-track error does not
+    /// grow while it holds), and the errors.
+    pub fn control(&mut self, cfg: &FeedbackConfig, r: &Reference, vehicle: &Vehicle, input: &Input, cap: f64) -> (f64, f64, Errors) {
         let mut errors = r.errors(input.x, input.y, input.theta);
         let dir = r.direction();
         let l = vehicle.wheelbase;
         let kappa_ref = r.later(cfg.servo_lead).phi.tan() / l;
-        let v_profile = profile_speed(cfg, r, vehicle);
+        let cap = cap.max(cfg.creep_speed);
+        let v_profile = profile_speed(cfg, r, vehicle).min(cap);
         self.integral = (self.integral + errors.cross_track * v_profile * input.dt).clamp(-cfg.integral_limit, cfg.integral_limit);
         let u = -cfg.k_y * errors.cross_track - cfg.k_theta * dir * errors.heading - cfg.k_i * self.integral;
         let steer = (l * (kappa_ref + u)).atan().clamp(-vehicle.max_steer, vehicle.max_steer);
@@ -68,7 +70,7 @@ impl Feedback {
         self.last = Some((v, input.x, input.y));
         let limit = if dir > 0.0 { vehicle.v_max } else { vehicle.v_reverse };
         // (the correction is bounded by half the profile's speed: it vanishes toward a stop)
-        let speed = (v + (cfg.k_along * self.along).clamp(-0.5 * v, 0.5 * v)).clamp(0.0, limit.max(cfg.creep_speed));
+        let speed = (v + (cfg.k_along * self.along).clamp(-0.5 * v, 0.5 * v)).clamp(0.0, limit.min(cap).max(cfg.creep_speed));
         (dir * speed, steer, errors)
     }
 }

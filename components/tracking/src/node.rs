@@ -18,7 +18,7 @@ use merlin_interfaces::{
 };
 use merlin_world::CollisionChecker;
 
-use crate::scan_guard::{ScanGuard, Verdict};
+use crate::scan_guard::{EXPLAINED_WITHIN, ScanGuard, Slow, Verdict};
 use crate::{Controller, Input, Phase, Tracker};
 
 /// What the process must do.
@@ -79,6 +79,8 @@ pub struct TrackingNode {
     guard: Option<ScanGuard>,
     /// Replans the guard asked for in this stop.
     guard_asks: u32,
+    /// The guard's slow-down holds.
+    slowed: bool,
 }
 
 impl TrackingNode {
@@ -96,6 +98,7 @@ impl TrackingNode {
             runaway_for: 0.0,
             guard: None,
             guard_asks: 0,
+            slowed: false,
         }
     }
 
@@ -110,7 +113,7 @@ impl TrackingNode {
         let (Some(g), Some(s)) = (self.guard.as_mut(), self.state) else { return };
         // what the footprint can meet within the horizon, with room
         let (horizon, min_length) = g.horizon();
-        let reach = (horizon * self.max_speed).max(min_length) + 2.0;
+        let reach = (horizon * self.max_speed).max(min_length).max(g.slow_length()) + 2.0;
         g.on_scan(s.pose.x, s.pose.y, s.pose.theta, info, ranges, reach);
     }
 
@@ -219,7 +222,47 @@ impl TrackingNode {
             return false;
         }
         let (horizon, min_length) = g.horizon();
-        match g.check(now_ns, dt, self.tracker.path_ahead(horizon, min_length)) {
+        let verdict = g.check(now_ns, dt, self.tracker.path_ahead(horizon, min_length));
+        if !matches!(verdict, Verdict::Stop { .. }) {
+            // near the way, what the map does not explain: slow, so what steps onto it meets a
+            // robot that can stop
+            let map = self.tracker.map().map(|c| c.world().clone());
+            let explained = |x: f64, y: f64| {
+                map.as_ref().is_some_and(|w| {
+                    // an obstacle of the map near, or the map's edge (a wall on the boundary)
+                    let b = &w.bounds;
+                    let edge = x - b.xmin <= EXPLAINED_WITHIN
+                        || b.xmax - x <= EXPLAINED_WITHIN
+                        || y - b.ymin <= EXPLAINED_WITHIN
+                        || b.ymax - y <= EXPLAINED_WITHIN;
+                    edge || w.point_blocked(x, y) || w.field.at(x, y).is_some_and(|d| d <= EXPLAINED_WITHIN + w.field.slack())
+                })
+            };
+            let limit = match g.slowing(now_ns, dt, self.tracker.path_ahead(0.0, g.slow_length()), explained) {
+                Slow::No => f64::INFINITY,
+                Slow::Cap { speed, obstacle: o, first } => {
+                    if first {
+                        let why = format!(
+                            "range scan: something the map lacks at ({:.2}, {:.2}) beside the way {:.2} m ahead: slowed to {speed:.2} m/s",
+                            o.x, o.y, o.ahead
+                        );
+                        actions.push(status(Level::Warn, TrackingStatus::ScanSlowed, why, true));
+                    }
+                    speed
+                }
+            };
+            if limit.is_infinite() && self.slowed {
+                actions.push(status(
+                    Level::Ok,
+                    TrackingStatus::Following,
+                    "nothing the map lacks near the way any more: following at the plan's speed",
+                    true,
+                ));
+            }
+            self.slowed = limit.is_finite();
+            self.tracker.set_speed_limit(limit);
+        }
+        match verdict {
             Verdict::Clear => false,
             Verdict::Blind => {
                 actions.push(status(
@@ -423,6 +466,59 @@ mod tests {
         n.on_scan(&scan(t), &[1.2; 3]);
         let (cmd, a) = n.on_cycle(t, 0.02);
         assert_eq!((cmd.speed, codes(&a)), (0.0, vec![TrackingStatus::ScanBlocked]), "{a:?}");
+    }
+
+    #[test]
+    fn what_the_map_lacks_beside_the_way_slows_the_robot_and_a_wall_the_map_has_does_not() {
+        use merlin_world::{Cell, CollisionChecker, OccupancyGrid, World};
+        let robot = merlin_presets::robot(None).unwrap();
+        let cfg: TrackerConfig = merlin_presets::node_table(None, "tracking", merlin_presets::TRACKING).unwrap();
+        // 0.8 m/s along x
+        let fast = || {
+            let points = (0..60).map(|i| TrajectoryPoint { t: i as f64 * 0.1, x: i as f64 * 0.08, v: 0.8, ..Default::default() }).collect();
+            Trajectory { info: TrajectoryHeader { plan_id: 1, ..Default::default() }, points }
+        };
+        // two beams end 1.2 m ahead, 0.4 m to the left: beside the body, in the slow corridor
+        let scan = |stamp_ns: u64| {
+            let header = Header { stamp_ns, seq: 0, frame: Frame::BaseLink };
+            let a = (0.4f32).atan2(1.2);
+            merlin_interfaces::ScanHeader { header, angle_min: a, angle_increment: 0.001, range_min: 0.05, range_max: 8.0 }
+        };
+        let r = 1.2f32.hypot(0.4);
+        // a wall along y = 0.45 from x = 0.5 to 2 on a 4 x 2 m map at 5 cm
+        let (w, h) = (80, 40);
+        let cells = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f64 * 0.05 - 1.0, (i / w) as f64 * 0.05 - 1.0);
+                if (0.4..0.5).contains(&y) && (0.5..2.0).contains(&x) { Cell::Occupied } else { Cell::Free }
+            })
+            .collect();
+        let grid = OccupancyGrid::new(w, h, 0.05, [-1.0, -1.0], cells).unwrap();
+        let walled = Arc::new(CollisionChecker::new(Arc::new(World::from_grid(grid, false).unwrap()), robot.footprint));
+        for (map, slowed) in [(None, true), (Some(walled), false)] {
+            let mut n = node().guarded(ScanGuard::new(cfg.scan_guard, robot.footprint));
+            if let Some(m) = map {
+                n.on_map(Ok(m));
+            }
+            n.on_trajectory(fast());
+            let mut t = S;
+            let (mut top, mut said) = (0.0f64, Vec::new());
+            for _ in 0..50 {
+                n.on_state(VehicleState { v: top, ..at(t, 0.0, 0.0) });
+                n.on_scan(&scan(t), &[r, r]);
+                let (cmd, a) = n.on_cycle(t, 0.02);
+                top = top.max(cmd.speed);
+                said.extend(codes(&a));
+                t += 20_000_000;
+            }
+            assert!(!said.contains(&TrackingStatus::ScanBlocked), "not on the way: {said:?}");
+            assert_eq!(said.contains(&TrackingStatus::ScanSlowed), slowed, "{said:?}");
+            if slowed {
+                assert!(top <= cfg.scan_guard.slow_speed + 1e-9, "capped: {top}");
+            } else {
+                assert!(top > 0.5, "the wall the map has: the plan's speed ({top})");
+            }
+        }
     }
 
     fn estop(engaged: bool, reason: &str) -> EStop {

@@ -36,6 +36,8 @@ pub struct Tracker {
     /// Where the robot last made progress while told to drive, and the driving time since [s].
     progress_at: Option<(f64, f64)>,
     stalled: f64,
+    /// The speed cap [m/s] (infinite: none).
+    speed_limit: f64,
 }
 
 impl Tracker {
@@ -57,7 +59,19 @@ impl Tracker {
             asks: 0,
             progress_at: None,
             stalled: 0.0,
+            speed_limit: f64::INFINITY,
         }
+    }
+
+    /// Caps the speed [m/s] until told otherwise (`f64::INFINITY`: the plan's own): the scan
+    /// guard's slow-down.
+    pub fn set_speed_limit(&mut self, limit: f64) {
+        self.speed_limit = limit;
+    }
+
+    /// The map manoeuvres are checked against, if one came.
+    pub fn map(&self) -> Option<&Arc<CollisionChecker>> {
+        self.checker.as_ref()
     }
 
     /// The map manoeuvres are checked against (the planner's footprint, safety margin included).
@@ -251,7 +265,7 @@ impl Controller for Tracker {
             Some((_, r)) => r,
             None => &self.main,
         };
-        let (speed, steer, errors) = self.feedback.control(&self.cfg.feedback, r, &self.vehicle, input);
+        let (speed, steer, errors) = self.feedback.control(&self.cfg.feedback, r, &self.vehicle, input, self.speed_limit);
         if let Some(why) = self.stuck(x, y, speed, input.dt) {
             return self.replan(phi, errors, ReplanReason::Stuck, why);
         }

@@ -9,6 +9,13 @@ use merlin_planner::{Goal as PlanGoal, Sample};
 use super::*;
 use crate::recovery::Step;
 
+/// Replan requests because the scan blocked the way, in a row from within
+/// [`BLOCKED_SAME_PLACE`] [m] of each other, before the robot backs up.
+const BLOCKED_ASKS: u32 = 2;
+const BLOCKED_SAME_PLACE: f64 = 0.1;
+/// ... and before the goal is given up where it cannot back up (30 s at a request every 3 s).
+const BLOCKED_GIVE_UP: u32 = 10;
+
 /// Within this of a manoeuvre's end [m] and of its heading [rad], standing, the robot is there.
 const AT_END: f64 = 0.15;
 const AT_END_HEADING: f64 = 0.3;
@@ -96,13 +103,40 @@ impl PlanningNode {
     /// The robot is stuck (the tracker says so): a back-up along the path driven, counted as a
     /// recovery of the goal, then the replan from its end; `None` when it cannot back up (the
     /// replan goes ahead from where it stands).
-    pub(super) fn back_up_stuck(&mut self) -> Option<Vec<Action>> {
+    pub(super) fn back_up_stuck(&mut self, head: &str) -> Option<Vec<Action>> {
         if self.used >= self.s.recovery.max_per_goal {
             return None;
         }
-        let out = self.back_up("the tracker is stuck").ok()?;
+        let out = self.back_up(head).ok()?;
         self.used += 1;
         Some(out)
+    }
+
+    /// The scan blocks the way of trajectory after trajectory from the same place (`r`): each
+    /// replan found a way the tracker stops on at once (something the map lacks, or touching
+    /// the robot), and no search failed, so no recovery would ever run. From the second such ask
+    /// the robot backs up (a recovery of the goal); with the goal's recoveries spent, or where it
+    /// cannot back up after [`BLOCKED_GIVE_UP`] asks, the goal is given up with the reason, so
+    /// the robot is not left standing for good.
+    pub(super) fn blocked_again(&mut self, r: &merlin_interfaces::ReplanRequest) -> Option<Vec<Action>> {
+        let here = (r.pose.x, r.pose.y);
+        let again = self.blocked_asks.is_some_and(|(at, _)| (at.0 - here.0).hypot(at.1 - here.1) <= BLOCKED_SAME_PLACE);
+        let count = if again { self.blocked_asks.map_or(1, |(_, n)| n + 1) } else { 1 };
+        self.blocked_asks = Some((here, count));
+        if count < BLOCKED_ASKS {
+            return None;
+        }
+        let head =
+            format!("the way is blocked by what the range scan shows, {count} trajectories in a row from ({:.2}, {:.2})", here.0, here.1);
+        if let Some(out) = self.back_up_stuck(&head) {
+            self.blocked_asks = None;
+            return Some(out);
+        }
+        if self.used >= self.s.recovery.max_per_goal {
+            return Some(self.give_up(format!("{head}, after {} recoveries for this goal", self.used)));
+        }
+        // it cannot back up (nothing driven behind it that it fits): replans go on, for a while
+        (count >= BLOCKED_GIVE_UP).then(|| self.give_up(format!("{head}, and it cannot back up")))
     }
 
     /// The back-up step: a reverse along the path driven, published as a manoeuvre, or why not.

@@ -334,8 +334,9 @@ fn a_door_as_narrow_as_the_robot_with_its_margins_is_squeezed_through_slowly() {
     assert!(published(&n.on_map(&map(400))).is_none(), "no hold for the margin it gave up");
 }
 
-#[test]
-fn a_stuck_robot_backs_up_along_the_path_driven_before_the_replan() {
+/// A ready node that has driven half a metre east along y = 3 (something to back up along),
+/// then was sent to (8, 3) and follows the way published from (1, 3).
+fn following_after_half_a_metre() -> PlanningNode {
     let mut n = ready();
     for i in 0..=50 {
         n.on_state(state(210 + i, 0.5 + i as f64 * 0.01, 3.0, 0.5));
@@ -344,6 +345,12 @@ fn a_stuck_robot_backs_up_along_the_path_driven_before_the_replan() {
     n.on_state(state(310, 1.0, 3.0, 0.0));
     let s = search(n.on_tick()).expect("the search");
     assert!(published(&n.on_search_done(run(&s), 0.1)).is_some(), "a way to the goal");
+    n
+}
+
+#[test]
+fn a_stuck_robot_backs_up_along_the_path_driven_before_the_replan() {
+    let mut n = following_after_half_a_metre();
     let r = ReplanRequest { header: header(400), plan_id: 1, reason: ReplanReason::Stuck, attempt: 1, ..Default::default() };
     let out = n.on_replan(r);
     assert_eq!(codes(&out), [PlanningStatus::ReplanAsked, PlanningStatus::RecoverBackUp]);
@@ -358,6 +365,48 @@ fn a_stuck_robot_backs_up_along_the_path_driven_before_the_replan() {
     n.on_search_done(run(&s), 0.1);
     let r = ReplanRequest { reason: ReplanReason::NoManoeuvre, ..r };
     assert_eq!(codes(&n.on_replan(r)), [PlanningStatus::ReplanAsked]);
+}
+
+#[test]
+fn a_way_the_scan_blocks_trajectory_after_trajectory_is_backed_away_from_then_given_up() {
+    let mut n = following_after_half_a_metre();
+    let blocked = |stamp: u64, x: f64| ReplanRequest {
+        header: header(stamp),
+        pose: Pose2 { x, y: 3.0, theta: 0.0 },
+        plan_id: 1,
+        reason: ReplanReason::Blocked,
+        attempt: 1,
+        ..Default::default()
+    };
+    // the first ask replans as any other; the next from the same place backs up
+    assert_eq!(codes(&n.on_replan(blocked(400, 1.0))), [PlanningStatus::ReplanAsked]);
+    n.on_state(state(410, 1.0, 3.0, 0.0));
+    let s = search(n.on_tick()).expect("the replan");
+    assert!(published(&n.on_search_done(run(&s), 0.1)).is_some());
+    let out = n.on_replan(blocked(500, 1.05));
+    assert_eq!(codes(&out), [PlanningStatus::ReplanAsked, PlanningStatus::RecoverBackUp], "{out:?}");
+    let said = out.iter().find_map(|a| match a {
+        Action::Status(r) if r.code == PlanningStatus::RecoverBackUp => Some(r.reason.to_string()),
+        _ => None,
+    });
+    assert!(said.as_ref().is_some_and(|r| r.contains("2 trajectories in a row")), "{said:?}");
+    // asks from places apart do not add up
+    let mut n2 = ready();
+    n2.on_goal(goal(300, 8.0, 3.0));
+    n2.on_state(state(310, 1.0, 3.0, 0.0));
+    for (k, x) in [1.0, 1.5, 2.0, 2.5].into_iter().enumerate() {
+        assert_eq!(codes(&n2.on_replan(blocked(400 + k as u64, x))), [PlanningStatus::ReplanAsked]);
+    }
+    // with the goal's recoveries spent, the goal is given up with the reason
+    let mut st = settings();
+    st.recovery.max_per_goal = 0;
+    let mut n3 = PlanningNode::new(st);
+    n3.on_map(&map(100, 0.0));
+    n3.on_state(state(200, 1.0, 3.0, 0.0));
+    n3.on_goal(goal(300, 8.0, 3.0));
+    n3.on_replan(blocked(400, 1.0));
+    let out = n3.on_replan(blocked(500, 1.0));
+    assert!(codes(&out).contains(&PlanningStatus::NoSolution), "{out:?}");
 }
 
 #[test]
