@@ -92,11 +92,11 @@ fn robot() -> Robot {
 
 /// A plan in `world` with MERLIN: the way, or why there is none.
 fn plan(world: World, e: &Endpoints, seed: u64) -> Result<Vec<(f64, f64)>> {
-    plan_timed(world, e, seed).map(|(way, _)| way)
+    plan_timed(world, e, seed).map(|(way, ..)| way)
 }
 
-/// A way's points and the time of each on the plan's timeline [s].
-type TimedWay = (Vec<(f64, f64)>, Vec<f64>);
+/// A way's points, the time of each on the plan's timeline [s] and the heading there [rad].
+type TimedWay = (Vec<(f64, f64)>, Vec<f64>, Vec<f64>);
 
 /// [`plan`] with the time of each of its points on the plan's timeline.
 fn plan_timed(world: World, e: &Endpoints, seed: u64) -> Result<TimedWay> {
@@ -112,7 +112,7 @@ fn plan_timed(world: World, e: &Endpoints, seed: u64) -> Result<TimedWay> {
     };
     let traj = planner.plan(&problem, seed).result.map_err(|f| anyhow!("{f}"))?;
     let samples = traj.samples(planner.robot(), planner.config().dt);
-    Ok((samples.iter().map(|p| (p.x, p.y)).collect(), samples.iter().map(|p| p.t).collect()))
+    Ok((samples.iter().map(|p| (p.x, p.y)).collect(), samples.iter().map(|p| p.t).collect(), samples.iter().map(|p| p.theta).collect()))
 }
 
 fn world_of(path: &Path, w: &VariantWorld) -> Result<World> {
@@ -350,6 +350,8 @@ struct Place {
 const PERSON_RADIUS: f64 = 0.25;
 /// How far either side of the way a crossing starts and ends [m].
 const CROSSING_HALF: f64 = 1.2;
+/// A person starts walking within this of the robot's heading (the sensor sees ±90°) [rad].
+const VIEW_HALF: f64 = 80.0 * PI / 180.0;
 
 /// Crossing variant `seed` of the scene at `path`: the scene itself with a person (a disc of
 /// 0.25 m) walking at 0.3-0.7 m/s across the way planned on it, square to it, from up to 1.2 m on
@@ -363,7 +365,8 @@ pub fn crossing(path: &Path, e: &Endpoints, seed: u64) -> Result<Variant> {
         return Err(anyhow!("{}: crossings are written into scenes (.json) only", path.display()));
     };
     let world = world_of(path, &VariantWorld::Scene(base.clone()))?;
-    let (way, times) = plan_timed(world.clone(), e, seed).with_context(|| format!("{}: no plan on the map itself", path.display()))?;
+    let (way, times, headings) =
+        plan_timed(world.clone(), e, seed).with_context(|| format!("{}: no plan on the map itself", path.display()))?;
     let along: Vec<f64> = std::iter::once(0.0)
         .chain(way.windows(2).scan(0.0, |s, w| {
             *s += (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1);
@@ -400,7 +403,14 @@ pub fn crossing(path: &Path, e: &Endpoints, seed: u64) -> Result<Variant> {
         return Err(anyhow!("{}: no place along the way has room for a crossing", path.display()));
     }
     // a place the person can reach in time: it starts walking at or after the robot's first
-    // motion (a crossing the robot would meet sooner is drawn again)
+    // motion (a crossing the robot would meet sooner is drawn again), where the robot's range
+    // sensor sees it then by the plan's timeline (one stepping out behind the robot's shoulder
+    // and walking into its side is not a crossing of its way: nothing on the robot sees it)
+    let seen = |at: f64, p: (f64, f64)| {
+        let i = times.partition_point(|&t| t < at).min(way.len() - 1);
+        let bearing = (p.1 - way[i].1).atan2(p.0 - way[i].0);
+        merlin_planner::state::wrap_angle(bearing - headings[i]).abs() <= VIEW_HALF
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let drawn = (0..200).find_map(|_| {
         let pl = places[rng.random_range(0..places.len())];
@@ -410,11 +420,10 @@ pub fn crossing(path: &Path, e: &Endpoints, seed: u64) -> Result<Variant> {
         // whole 1.2 m by then, it starts nearer (at least 0.5 m off the way) at the first motion
         let reach = times[pl.index] - ahead;
         let approach = (reach * speed).min(CROSSING_HALF);
-        (approach >= 0.5).then(|| {
-            let f = approach / CROSSING_HALF;
-            let from = (pl.at.0 + f * (pl.from.0 - pl.at.0), pl.at.1 + f * (pl.from.1 - pl.at.1));
-            (pl, from, speed, ahead, reach - approach / speed)
-        })
+        let f = approach / CROSSING_HALF;
+        let from = (pl.at.0 + f * (pl.from.0 - pl.at.0), pl.at.1 + f * (pl.from.1 - pl.at.1));
+        let start = reach - approach / speed;
+        (approach >= 0.5 && seen(start, from)).then_some((pl, from, speed, ahead, start))
     });
     let Some((Place { along: s, at: q, to, .. }, from, speed, ahead, start)) = drawn else {
         return Err(anyhow!("{}: seed {seed}: no place along the way the person reaches ahead of the robot", path.display()));
