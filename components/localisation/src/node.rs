@@ -245,7 +245,7 @@ impl LocalisationNode {
     /// does not pull the filter into a look-alike room.
     fn refresh(&mut self, stamp: u64, beams: &[Beam], hypotheses: Vec<search::Hypothesis>) {
         let Some([_, wide]) = &self.fields else { return };
-        let at = self.estimate.zip(self.updated_at).zip(self.odom_at(stamp)).map(|((e, then), now)| e.pose.compose(&then.between(&now)));
+        let at = self.odom_at(stamp).and_then(|now| self.carried(now));
         let bar =
             at.and_then(|p| search::score_near(wide, beams, self.filter.config(), &p)).map_or(f64::NEG_INFINITY, |s| s + SEARCH_MARGIN);
         let better: Vec<_> = hypotheses.into_iter().filter(|h| h.score > bar).collect();
@@ -334,6 +334,11 @@ impl LocalisationNode {
         ))
     }
 
+    /// The last estimate carried by the odometry from its update to the reading `now`.
+    fn carried(&self, now: Se2) -> Option<Se2> {
+        self.estimate.zip(self.updated_at).map(|(e, then)| e.pose.compose(&then.between(&now)))
+    }
+
     fn odom_at(&self, stamp: u64) -> Option<Se2> {
         self.odom.iter().min_by_key(|(t, _)| t.abs_diff(stamp)).filter(|(t, _)| t.abs_diff(stamp) <= MAX_SKEW_NS).map(|&(_, p)| p)
     }
@@ -393,7 +398,7 @@ impl LocalisationNode {
         // where the last estimate would be now by the odometry: a localised filter whose best
         // cluster lands far from it has switched to another hypothesis, which is a lost robot's
         // estimate, not a state to drive on
-        let expected = self.estimate.zip(self.updated_at).map(|(e, at)| e.pose.compose(&at.between(&odom)));
+        let expected = self.carried(odom);
         self.updated_at = Some(odom);
         let Some(est) = estimate else { return out };
         self.estimate = Some(est);

@@ -121,6 +121,8 @@ struct InLoop {
     state: Option<VehicleState>,
     /// The filter has been localised at some time (a later `None` is a lost robot's).
     was_localised: bool,
+    /// The last pose the node published.
+    published: Option<Pose2>,
     /// Started without an initial pose.
     global: bool,
     odom_start: Se2,
@@ -144,6 +146,7 @@ impl InLoop {
             node,
             state: None,
             was_localised: false,
+            published: None,
             global: l.global,
             odom_start: s,
             start: s,
@@ -160,6 +163,16 @@ impl InLoop {
             self.stats.recovered_after.push(None);
         }
         self.kidnapped_at = Some(t);
+    }
+
+    /// The readings after simulator step `step` (of `sim.dt()` each): odometry, and a scan every
+    /// `scan_steps` steps.
+    fn sense(&mut self, step: usize, scan_steps: usize, sim: &mut SimVehicle, ep: &Episode) {
+        let t = step as f64 * sim.dt();
+        self.odom(t, sim);
+        if step.is_multiple_of(scan_steps) {
+            self.scan(t, sim, &ep.sim, ep.truth.world());
+        }
     }
 
     /// One odometry reading at `t`.
@@ -188,11 +201,17 @@ impl InLoop {
             range_max: cfg.range_max as f32,
         };
         let t0 = std::time::Instant::now();
-        self.node.on_scan(&info, &ranges);
+        let actions = self.node.on_scan(&info, &ranges);
         self.stats.update_seconds.push(t0.elapsed().as_secs_f64());
+        // what the node publishes is judged (a standing robot's last pose stands)
+        for a in actions {
+            if let merlin_localisation::Action::Pose(p) = a {
+                self.published = Some(p.pose);
+            }
+        }
         let truth = sim.truth();
-        let Some(e) = self.node.estimate else { return };
-        let (pe, he) = ((e.pose.x - truth.x).hypot(e.pose.y - truth.y), merlin_tracking::path::wrap(e.pose.theta - truth.theta).abs());
+        let Some(e) = self.published else { return };
+        let (pe, he) = ((e.x - truth.x).hypot(e.y - truth.y), merlin_tracking::path::wrap(e.theta - truth.theta).abs());
         let good = pe < 0.2 && he < 0.2 && self.node.is_localised();
         if self.stats.converged_after.is_none() {
             if good {
@@ -302,11 +321,7 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
                     for _ in 0..steps {
                         sim.step(Actuation { speed: 0.0, steer: 0.0 });
                         step_count += 1;
-                        let f = filter.as_mut().expect("in the loop");
-                        f.odom(step_count as f64 * sim.dt(), &sim);
-                        if step_count.is_multiple_of(scan_steps) {
-                            f.scan(step_count as f64 * sim.dt(), &mut sim, &ep.sim, ep.truth.world());
-                        }
+                        filter.as_mut().expect("in the loop").sense(step_count, scan_steps, &mut sim, ep);
                     }
                     t += period;
                     continue;
@@ -349,10 +364,7 @@ pub fn run(ctrl: &mut dyn Controller, ep: &Episode, replanner: &mut dyn FnMut(St
             sim.step(cmd);
             step_count += 1;
             if let Some(f) = &mut filter {
-                f.odom(step_count as f64 * sim.dt(), &sim);
-                if step_count.is_multiple_of(scan_steps) {
-                    f.scan(step_count as f64 * sim.dt(), &mut sim, &ep.sim, ep.truth.world());
-                }
+                f.sense(step_count, scan_steps, &mut sim, ep);
             }
             let truth = sim.truth();
             if cmd.speed < 0.0 {
