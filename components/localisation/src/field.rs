@@ -69,6 +69,8 @@ pub struct LikelihoodField {
     log_p: Vec<f32>,
     /// ln p of a beam end off the map (the uniform part alone).
     log_off: f32,
+    /// The largest ln p of any cell.
+    log_best: f32,
     /// Cells whose centre has `free_clearance` of room, for random particles.
     free: Vec<u32>,
 }
@@ -84,9 +86,12 @@ impl LikelihoodField {
     pub fn of(surfaces: &Surfaces, cfg: &LocalisationConfig, sigma_hit: f64, range_max: f64) -> Self {
         let uniform = cfg.z_rand / range_max.max(1e-3);
         let denom = 2.0 * sigma_hit * sigma_hit;
-        let log_p = surfaces.dist.iter().map(|&d| ((cfg.z_hit * (-(d as f64).powi(2) / denom).exp()) + uniform).ln() as f32).collect();
+        let log_p: Vec<f32> =
+            surfaces.dist.iter().map(|&d| ((cfg.z_hit * (-(d as f64).powi(2) / denom).exp()) + uniform).ln() as f32).collect();
         let Surfaces { width, height, resolution, origin, .. } = *surfaces;
-        Self { width, height, resolution, origin, log_p, log_off: uniform.ln() as f32, free: surfaces.free.clone() }
+        let log_off = uniform.ln() as f32;
+        let log_best = log_p.iter().copied().fold(log_off, f32::max);
+        Self { width, height, resolution, origin, log_p, log_off, log_best, free: surfaces.free.clone() }
     }
 
     /// ln p of a beam ending at (x, y), bilinear between the four nearest cell centres.
@@ -172,7 +177,7 @@ impl LikelihoodField {
 
     /// The largest ln p of any beam end (one on an obstacle's surface).
     pub fn best_log_likelihood(&self) -> f32 {
-        self.log_p.iter().copied().fold(self.log_off, f32::max)
+        self.log_best
     }
 
     /// Cells with room for the robot.

@@ -58,6 +58,15 @@ const AMBIGUOUS_WITHIN: f64 = 0.01;
 /// robot stands, and one that never took the best fit would stand for good where two places look
 /// alike; after them it takes the best, as a filter without the rule would at once.
 const AMBIGUOUS_HOLD: usize = 50;
+/// A standing, localised robot's filter is not updated, so a robot carried off while it stands
+/// would go unnoticed: its scans are judged at the estimate instead. A beam fits when its end
+/// lies within about two `sigma_hit` of an obstacle the map has (ln p within this of the best);
+/// the robot was moved when fewer than [`STANDING_SHARE`] of the share that fitted as it stopped
+/// fit for [`STANDING_MISFITS`] scans in a row (a person passing in front hides a few beams, a
+/// carried robot's scan fits almost nowhere).
+const FITS_WITHIN: f32 = 2.0;
+const STANDING_SHARE: f64 = 0.5;
+const STANDING_MISFITS: usize = 5;
 
 /// What the process must do.
 #[derive(Debug, Clone, PartialEq)]
@@ -102,6 +111,9 @@ pub struct LocalisationNode {
     ambiguous: bool,
     /// Tight updates of a standing robot not counted for that.
     held: usize,
+    /// While a localised robot stands: the share of its scan's beams that fitted as it stopped,
+    /// and the scans in a row since that fitted far worse (see [`STANDING_SHARE`]).
+    standing: Option<(f64, usize)>,
     /// The last estimate.
     pub estimate: Option<Estimate>,
 }
@@ -127,6 +139,7 @@ impl LocalisationNode {
             searched_at: None,
             ambiguous: false,
             held: 0,
+            standing: None,
             estimate: None,
         }
     }
@@ -339,6 +352,42 @@ impl LocalisationNode {
         self.estimate.zip(self.updated_at).map(|(e, then)| e.pose.compose(&then.between(&now)))
     }
 
+    /// A standing, localised robot's scan judged at the estimate: the Lost status when it was
+    /// carried off (see [`STANDING_SHARE`]), the filter then no longer localised.
+    fn carried_off(&mut self, odom: Se2, info: &ScanHeader, ranges: &[f32]) -> Option<Action> {
+        let (Some(at), Some([fine, _])) = (self.carried(odom), &self.fields) else { return None };
+        let beams = beams_of(info, ranges, self.filter.config().beams);
+        if beams.is_empty() {
+            return None;
+        }
+        let bar = fine.best_log_likelihood() - FITS_WITHIN;
+        let (s, c) = at.theta.sin_cos();
+        let fitting = beams
+            .iter()
+            .filter(|b| {
+                let (ex, ey) = (b.range * b.angle.cos(), b.range * b.angle.sin());
+                fine.log_likelihood(at.x + c * ex - s * ey, at.y + s * ex + c * ey) >= bar
+            })
+            .count();
+        let share = fitting as f64 / beams.len() as f64;
+        let (stopped, misfits) = self.standing.unwrap_or((share, 0));
+        let misfits = if share < STANDING_SHARE * stopped { misfits + 1 } else { 0 };
+        self.standing = Some((stopped, misfits));
+        if misfits < STANDING_MISFITS {
+            return None;
+        }
+        (self.localised, self.tight, self.standing) = (false, 0, None);
+        Some(Self::status(
+            Level::Error,
+            LocalisationStatus::Lost,
+            format!(
+                "lost: standing, but {:.0} % of the scan's beams fit the map at the estimate, {:.0} % as it stopped, {misfits} scans in a row: moved by something other than its wheels",
+                share * 100.0,
+                stopped * 100.0
+            ),
+        ))
+    }
+
     fn odom_at(&self, stamp: u64) -> Option<Se2> {
         self.odom.iter().min_by_key(|(t, _)| t.abs_diff(stamp)).filter(|(t, _)| t.abs_diff(stamp) <= MAX_SKEW_NS).map(|&(_, p)| p)
     }
@@ -378,9 +427,17 @@ impl LocalisationNode {
             // while localised, a standing robot's repeated scans would only collapse the
             // particles; while not, every scan helps find the robot
             if self.localised && d < cfg.update_min_d && a < cfg.update_min_a {
-                // the same particles again now and then, for a viewer that joined since
-                out.extend(particles_due(&mut self.particles_at, &self.filter, info, PARTICLES_IDLE_NS));
-                return out;
+                match self.carried_off(odom, info, ranges) {
+                    None => {
+                        // the same particles again now and then, for a viewer that joined since
+                        out.extend(particles_due(&mut self.particles_at, &self.filter, info, PARTICLES_IDLE_NS));
+                        return out;
+                    }
+                    // lost: this scan updates the filter as a lost one's, and the search runs
+                    Some(lost) => out.push(lost),
+                }
+            } else {
+                self.standing = None;
             }
             self.filter.predict(&delta);
         }

@@ -315,3 +315,72 @@ fn kidnapped_to_another_room_the_state_goes_silent_until_found_there_and_never_l
     }
     assert!(states.last().is_some_and(|&(k, s)| near(&s, &truths[k as usize])), "driving on the true place at the end");
 }
+
+/// A robot standing localised at `from` on the office whose true pose is `truth(k)` at scan `k`
+/// (10 Hz, the odometry still), its scans cast on `world(k)`: the scan at which it was found
+/// lost and the first after that at which it was localised within 0.2 m of the truth.
+fn standing(
+    from: Se2,
+    scans: u64,
+    truth: impl Fn(u64) -> Se2,
+    world: impl Fn(u64) -> OccupancyGrid,
+) -> (Option<u64>, Option<u64>, Vec<String>) {
+    let mut node = LocalisationNode::new(LocalisationConfig::default(), false);
+    node.on_map(office());
+    node.on_initial_pose(&merlin_interfaces::PoseEstimate { pose: Pose2::from(from), ..Default::default() });
+    let (mut lost_at, mut found_at, mut said) = (None, None, Vec::new());
+    for k in 0..scans {
+        let header = Header { stamp_ns: k * 100_000_000, seq: k, frame: Frame::Odom };
+        node.on_odom(&VehicleState { header, pose: Pose2::default(), v: 0.0, phi: 0.0 });
+        let (mut info, ranges) = scan(&world(k), truth(k));
+        info.header.stamp_ns = header.stamp_ns;
+        let lost = node.on_scan(&info, &ranges).into_iter().find_map(|a| match a {
+            Action::Status(r) if r.code == merlin_interfaces::LocalisationStatus::Lost => Some(r.reason.to_string()),
+            _ => None,
+        });
+        if let Some(reason) = lost.filter(|_| lost_at.is_none()) {
+            lost_at = Some(k);
+            said.push(reason);
+        } else if lost_at.is_some() && found_at.is_none() && node.is_localised() && error(&node, truth(k)).0 < 0.2 {
+            found_at = Some(k);
+        }
+    }
+    (lost_at, found_at, said)
+}
+
+#[test]
+fn carried_off_while_it_stands_the_robot_finds_itself_lost_and_then_where_it_is() {
+    let (from, to) = (Se2::new(1.5, 2.2, 0.0), Se2::new(11.2, 15.2, std::f64::consts::PI));
+    // standing at the start for 3 s (localised there), carried to the goal's room, still standing
+    let (lost, found, said) = standing(from, 120, |k| if k < 30 { from } else { to }, |_| office());
+    let lost = lost.expect("the carrying was noticed");
+    assert!((30..=40).contains(&lost), "found lost {:.1} s after being carried off", (lost as f64 - 30.0) / 10.0);
+    assert!(said[0].contains("moved by something other than its wheels"), "{said:?}");
+    let found = found.expect("found again in the goal's room");
+    println!(
+        "carried off while standing: found lost after {:.1} s, found again after {:.1} s",
+        (lost as f64 - 30.0) / 10.0,
+        (found as f64 - 30.0) / 10.0
+    );
+    assert!(found <= 100, "found again {:.1} s after being carried off", (found as f64 - 30.0) / 10.0);
+}
+
+#[test]
+fn a_person_passing_in_front_of_a_standing_robot_does_not_lose_it() {
+    let from = Se2::new(1.5, 2.2, 0.0);
+    // a 0.5 m wide person crossing 0.8 m ahead from right to left at 1 m/s
+    let with_person = |k: u64| {
+        let map = office();
+        let (px, py) = (from.x + 0.8, from.y - 2.0 + 0.1 * k as f64);
+        let cells = (0..map.height)
+            .flat_map(|r| (0..map.width).map(move |c| (c, r)))
+            .map(|(c, r)| {
+                let [x, y] = map.cell_center(c, r);
+                if (x - px).hypot(y - py) <= 0.25 { Cell::Occupied } else { map.get(c, r) }
+            })
+            .collect();
+        OccupancyGrid::new(map.width, map.height, map.resolution, map.origin, cells).unwrap()
+    };
+    let (lost, _, said) = standing(from, 60, |_| from, with_person);
+    assert!(lost.is_none(), "lost at scan {lost:?}: {said:?}");
+}
