@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::OnceLock;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use merlin_interfaces::{BusStatus, Frame, Header, Heartbeat, Level, Report, Status, StatusCode, text, topics};
@@ -103,6 +103,16 @@ impl Stamper {
     }
 }
 
+/// How long a node of the graph may take to stop after SIGINT/SIGTERM before it exits at once
+/// ([`Node::stop_deadline`]): longer than the supervisor's `stop_timeout` (2 s), whose SIGKILL
+/// comes first when the supervisor lives.
+pub const STOP_DEADLINE: Duration = Duration::from_secs(3);
+/// The exit code of a process that did not stop within its deadline.
+pub const STOP_DEADLINE_EXIT: i32 = 70;
+
+/// The stop deadline in ns (0: none), read by the signal handler.
+static DEADLINE_NS: AtomicU64 = AtomicU64::new(0);
+
 /// The process's stop flag, set by SIGINT/SIGTERM; the handler is installed on the first call.
 /// Every node of the process, and a supervising command, share it.
 pub fn stop_flag() -> Arc<AtomicBool> {
@@ -111,10 +121,39 @@ pub fn stop_flag() -> Arc<AtomicBool> {
         let flag = Arc::new(AtomicBool::new(false));
         let f = flag.clone();
         // a second handler in one process is refused: then the first one's flag stays in charge
-        let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
+        let _ = ctrlc::set_handler(move || {
+            if !f.swap(true, Ordering::SeqCst) {
+                exit_after_deadline();
+            }
+        });
         flag
     })
     .clone()
+}
+
+/// The process exits at once when it has not stopped within `deadline` of the first stop signal
+/// (see [`Node::stop_deadline`]).
+pub fn set_stop_deadline(deadline: Duration) {
+    DEADLINE_NS.store(deadline.as_nanos().clamp(1, u64::MAX as u128) as u64, Ordering::SeqCst);
+}
+
+/// On the first stop signal, with a deadline set: a thread that ends the process once it has
+/// passed. A node hung in its loop (a blocking call, a deadlock) never reads its stop flag, and
+/// the parent-death signal its supervisor leaves it is SIGTERM (so that a healthy node stops as on
+/// Ctrl-C, the bridge with its final stop): without this, such a node would outlive a supervisor
+/// killed outright.
+fn exit_after_deadline() {
+    let ns = DEADLINE_NS.load(Ordering::SeqCst);
+    if ns == 0 {
+        return;
+    }
+    std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_nanos(ns));
+        eprintln!("still running {:.1} s after the stop signal (hung?): exiting at once", ns as f64 * 1e-9);
+        // SAFETY: _exit(2) ends the process without running anything of it (a hung thread may
+        // hold a lock that exit's handlers would wait for).
+        unsafe { libc::_exit(STOP_DEADLINE_EXIT) }
+    });
 }
 
 /// How often a node says it lives.
@@ -153,6 +192,13 @@ impl Node {
             stop,
             last_status: None,
         })
+    }
+
+    /// Exits the process at once ([`STOP_DEADLINE_EXIT`]) when it has not stopped within
+    /// `deadline` of the first SIGINT/SIGTERM: for the graph's nodes, not for a supervisor or a
+    /// recorder, whose orderly stop may take longer.
+    pub fn stop_deadline(&self, deadline: Duration) {
+        set_stop_deadline(deadline);
     }
 
     /// The stop flag (set by SIGINT/SIGTERM), for loops that run outside the node.
@@ -238,5 +284,58 @@ impl Node {
             }
             std::thread::sleep((deadline - now).min(Duration::from_millis(20)));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+
+    const HUNG_CHILD: &str = "node::tests::hung_child_ignoring_its_stop_flag";
+
+    /// Not a test of its own: the process the test below starts (this test binary again), hung
+    /// in a loop that never reads its stop flag.
+    #[test]
+    #[ignore = "started by a_process_hung_in_its_loop_exits_by_itself_after_the_stop_deadline"]
+    fn hung_child_ignoring_its_stop_flag() {
+        set_stop_deadline(Duration::from_millis(500));
+        let _flag = stop_flag();
+        println!("ready");
+        loop {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    #[test]
+    fn a_process_hung_in_its_loop_exits_by_itself_after_the_stop_deadline() {
+        let mut child = Command::new(std::env::current_exe().unwrap())
+            .args([HUNG_CHILD, "--exact", "--ignored", "--nocapture", "--test-threads", "1"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+        assert!(lines.by_ref().map_while(Result::ok).any(|l| l.contains("ready")), "the child started");
+        // SAFETY: kill(2) on our own child's pid
+        assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+        let sent = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if sent.elapsed() > Duration::from_secs(5) {
+                let _ = child.kill();
+                panic!("still running 5 s after SIGTERM with a 0.5 s deadline");
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        let took = sent.elapsed();
+        let mut said = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut said).unwrap();
+        assert_eq!(status.code(), Some(STOP_DEADLINE_EXIT), "{said}");
+        assert!(took >= Duration::from_millis(450), "not before the deadline: {took:?}");
+        assert!(said.contains("after the stop signal (hung?)"), "{said}");
     }
 }

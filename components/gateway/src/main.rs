@@ -180,6 +180,7 @@ fn run(a: &Args) -> Result<()> {
     let zenoh = ZenohBus::open(&a.node.robot_id, &options)?.remote_only();
     let local_args = NodeArgs { transport: "local".into(), ..a.node.clone() };
     let mut node = Node::start("gateway", &local_args)?;
+    node.stop_deadline(merlin_bus::node::STOP_DEADLINE);
     let mut movers: Vec<Box<dyn Forward>> = Vec::new();
     for (names, import) in [(&a.forward, false), (&a.import, true)] {
         for name in names {

@@ -218,6 +218,7 @@ fn run_rover(a: &Args, mut pty: File) -> Result<()> {
     let mut rover = EmulatedRover { controller, vehicle };
     let mut pushes = simulated::Pushes::parse(&a.sim.push)?;
     let mut node = Node::start("rover", &a.node)?;
+    node.stop_deadline(merlin_bus::node::STOP_DEADLINE);
     // the wheel odometry goes to the bridge over the serial line, not onto the bus from here
     let mut sensors = simulated::Sensors::new(&node, &rover.vehicle, a.pose, false)?;
     let dt = rover.vehicle.dt();

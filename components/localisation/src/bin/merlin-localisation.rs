@@ -67,6 +67,7 @@ fn run(a: &Args) -> Result<()> {
         (None, None) => None,
     };
     let mut node = Node::start("localisation", &a.node)?;
+    node.stop_deadline(merlin_bus::node::STOP_DEADLINE);
     let state_pub = node.bus.publisher::<VehicleState>(&topics::STATE)?;
     let pose_pub = node.bus.publisher::<PoseEstimate>(&topics::POSE)?;
     let particles_pub = node.bus.publisher::<ParticleCloud>(&topics::PARTICLES)?;

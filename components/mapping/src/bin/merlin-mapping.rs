@@ -90,6 +90,7 @@ fn run(a: &Args) -> Result<()> {
         }
     }
     let mut node = Node::start("mapping", &a.node)?;
+    node.stop_deadline(merlin_bus::node::STOP_DEADLINE);
     let map_pub = node.bus.publisher::<Grid>(&topics::MAP)?;
     let update_pub = node.bus.publisher::<Grid>(&topics::MAP_UPDATE)?;
     let mut states = node.bus.subscriber::<VehicleState>(&topics::STATE)?;

@@ -155,6 +155,7 @@ fn spawn(s: Search, keep_tree: bool) -> Running {
 fn run(a: &Args) -> Result<()> {
     let mut planning = PlanningNode::new(settings(a)?);
     let mut node = Node::start("planning", &a.node)?;
+    node.stop_deadline(merlin_bus::node::STOP_DEADLINE);
     let mut maps = node.bus.subscriber::<Grid>(&topics::MAP)?;
     let mut updates = node.bus.subscriber::<Grid>(&topics::MAP_UPDATE)?;
     let mut states = node.bus.subscriber::<VehicleState>(&topics::STATE)?;

@@ -205,6 +205,7 @@ fn run(a: &Args) -> Result<()> {
         .validate()
         .map_err(|e| anyhow::anyhow!("--goal-*-tol: {e}"))?;
     let mut node = Node::start("ros2", &a.node)?;
+    node.stop_deadline(merlin_bus::node::STOP_DEADLINE);
     let context = discovery.context()?;
     let mut ros = dds::node(&context, &format!("merlin_{}", a.node.robot_id.replace('-', "_")))?;
     let out = Out::new(&mut ros)?;

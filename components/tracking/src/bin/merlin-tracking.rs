@@ -79,6 +79,7 @@ fn run(a: &Args) -> Result<()> {
     let name = a.config.as_ref().map_or("config/nodes/tracking.toml".to_string(), |p| p.display().to_string());
     cfg.validate().map_err(|e| anyhow!("{name}: {e}"))?;
     let mut node = Node::start("tracking", &a.node)?;
+    node.stop_deadline(merlin_bus::node::STOP_DEADLINE);
     let mut states = node.bus.subscriber::<VehicleState>(&topics::STATE)?;
     let mut trajectories = node.bus.subscriber::<Trajectory>(&topics::TRAJECTORY)?;
     let mut maps = node.bus.subscriber::<Grid>(&topics::MAP)?;

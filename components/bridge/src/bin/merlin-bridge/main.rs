@@ -155,6 +155,7 @@ fn run_sim(a: &Args) -> Result<()> {
         None => SimVehicle::new(robot.clone(), cfg, State::new(start.0, start.1, start.2, 0.0)),
     };
     let mut node = Node::start("bridge", &a.node)?;
+    node.stop_deadline(merlin_bus::node::STOP_DEADLINE);
     let mut commands = Commands::new(&node, Limits::of(&robot), a.cmd_timeout)?;
     let mut sensors = simulated::Sensors::new(&node, &sim, a.pose, true)?;
     let period = Duration::from_secs_f64(sim.dt());
@@ -208,6 +209,7 @@ fn run_serial(a: &Args) -> Result<()> {
     };
     let mut odom = DeadReckoning::new(State::new(start.0, start.1, start.2, 0.0), robot.wheelbase, robot.max_steer);
     let mut node = Node::start("bridge", &a.node)?;
+    node.stop_deadline(merlin_bus::node::STOP_DEADLINE);
     let mut commands = Commands::new(&node, Limits::of(&robot), a.cmd_timeout)?;
     let state_pub: Pub<VehicleState> = node.bus.publisher(&odometry_topic)?;
     let mut stamp = Stamper::default();
