@@ -153,7 +153,9 @@ fn in_worlds_that_differ_from_the_map_the_robot_reaches_the_goal_without_touchin
     let o = common::merlin(&["bench-worlds", "--count", "2", "--seed", "1", "--out", out.path().to_str().unwrap()]);
     let text = String::from_utf8_lossy(&o.stdout).to_string();
     println!("{text}");
-    let rows: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(out.path().join("bench-worlds.json")).unwrap()).unwrap();
+    // (a run that wrote no table fails on its exit status below, with its stderr)
+    let table = std::fs::read_to_string(out.path().join("bench-worlds.json")).unwrap_or_default();
+    let rows: Vec<Value> = serde_json::from_str(&table).unwrap_or_default();
     // a failed world's own logs, last: a CI log keeps the tail of a failure
     let mut why = String::new();
     for r in rows.iter().filter(|r| r["ok"] != true) {

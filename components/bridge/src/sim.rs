@@ -327,8 +327,7 @@ pub fn cast(world: &World, x: f64, y: f64, a: f64, max: f64) -> Option<f64> {
             return Some(r);
         }
         // the field knows the obstacles, not the map's edge: bound the step by both
-        let b = &world.bounds;
-        let edge = (px - b.xmin).min(b.xmax - px).min(py - b.ymin).min(b.ymax - py);
+        let edge = world.bounds.edge_distance(px, py);
         let free = world.field.at(px, py).map_or(0.0, |d| d - world.field.slack()).min(edge);
         r += free.max(step);
     }

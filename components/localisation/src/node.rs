@@ -361,12 +361,11 @@ impl LocalisationNode {
             return None;
         }
         let bar = fine.best_log_likelihood() - FITS_WITHIN;
-        let (s, c) = at.theta.sin_cos();
         let fitting = beams
             .iter()
             .filter(|b| {
-                let (ex, ey) = (b.range * b.angle.cos(), b.range * b.angle.sin());
-                fine.log_likelihood(at.x + c * ex - s * ey, at.y + s * ex + c * ey) >= bar
+                let (x, y) = at.apply(b.range * b.angle.cos(), b.range * b.angle.sin());
+                fine.log_likelihood(x, y) >= bar
             })
             .count();
         let share = fitting as f64 / beams.len() as f64;

@@ -115,6 +115,15 @@ impl TrackingNode {
         let (horizon, min_length) = g.horizon();
         let reach = (horizon * self.max_speed).max(min_length).max(g.slow_length()) + 2.0;
         g.on_scan(s.pose.x, s.pose.y, s.pose.theta, info, ranges, reach);
+        // which points the map explains: an obstacle of the map near, or the map's edge (a wall
+        // on the boundary); judged once per scan, the slow-down reads it every cycle
+        if let Some(w) = self.tracker.map().map(|c| c.world()) {
+            g.explain(|x, y| {
+                w.bounds.edge_distance(x, y) <= EXPLAINED_WITHIN
+                    || w.point_blocked(x, y)
+                    || w.field.at(x, y).is_some_and(|d| d <= EXPLAINED_WITHIN + w.field.slack())
+            });
+        }
     }
 
     /// The status to start with.
@@ -226,19 +235,7 @@ impl TrackingNode {
         if !matches!(verdict, Verdict::Stop { .. }) {
             // near the way, what the map does not explain: slow, so what steps onto it meets a
             // robot that can stop
-            let map = self.tracker.map().map(|c| c.world().clone());
-            let explained = |x: f64, y: f64| {
-                map.as_ref().is_some_and(|w| {
-                    // an obstacle of the map near, or the map's edge (a wall on the boundary)
-                    let b = &w.bounds;
-                    let edge = x - b.xmin <= EXPLAINED_WITHIN
-                        || b.xmax - x <= EXPLAINED_WITHIN
-                        || y - b.ymin <= EXPLAINED_WITHIN
-                        || b.ymax - y <= EXPLAINED_WITHIN;
-                    edge || w.point_blocked(x, y) || w.field.at(x, y).is_some_and(|d| d <= EXPLAINED_WITHIN + w.field.slack())
-                })
-            };
-            let limit = match g.slowing(now_ns, dt, self.tracker.path_ahead(0.0, g.slow_length()), explained) {
+            let limit = match g.slowing(now_ns, dt, self.tracker.path_ahead(0.0, g.slow_length())) {
                 Slow::No => f64::INFINITY,
                 Slow::Cap { speed, obstacle: o, first } => {
                     if first {

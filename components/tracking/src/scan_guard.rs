@@ -175,6 +175,8 @@ pub struct ScanGuard {
     slowed: Option<(Obstacle, f64)>,
     slow_clear: f64,
     points: Vec<[f64; 2]>,
+    /// Those of `points` the map does not explain (all of them until [`Self::explain`]).
+    unexplained: Vec<[f64; 2]>,
     scan_ns: Option<u64>,
     blocked: Option<Obstacle>,
     blocked_for: f64,
@@ -195,6 +197,7 @@ impl ScanGuard {
             slow_clear: 0.0,
             cfg,
             points: Vec::new(),
+            unexplained: Vec::new(),
             scan_ns: None,
             blocked: None,
             blocked_for: 0.0,
@@ -219,16 +222,22 @@ impl ScanGuard {
         self.cfg.slow_length
     }
 
+    /// Keeps of the newest scan's points, for the slow-down, only those the map does not
+    /// explain (`explained`: the map's obstacle or edge is there).
+    pub fn explain(&mut self, explained: impl Fn(f64, f64) -> bool) {
+        self.unexplained.retain(|p| !explained(p[0], p[1]));
+    }
+
     /// Whether the speed is capped this cycle (`dt` seconds after the last, at `now_ns`), with
-    /// `path` the path ahead within [`Self::slow_length`] and `explained` whether the map
-    /// explains a scan point. Only a fresh scan slows (a blind guard is said by [`Self::check`]).
-    pub fn slowing(&mut self, now_ns: u64, dt: f64, path: &[TrajectoryPoint], explained: impl Fn(f64, f64) -> bool) -> Slow {
+    /// `path` the path ahead within [`Self::slow_length`], by what the newest scan shows that
+    /// the map does not explain ([`Self::explain`]). Only a fresh scan slows (a blind guard is
+    /// said by [`Self::check`]).
+    pub fn slowing(&mut self, now_ns: u64, dt: f64, path: &[TrajectoryPoint]) -> Slow {
         let fresh = self.scan_ns.is_some_and(|t| now_ns.saturating_sub(t) as f64 * 1e-9 <= self.cfg.scan_timeout);
         if self.cfg.slow_length <= 0.0 || !fresh {
             (self.slowed, self.slow_clear) = (None, 0.0);
             return Slow::No;
         }
-        let unexplained: Vec<[f64; 2]> = self.points.iter().copied().filter(|p| !explained(p[0], p[1])).collect();
         let first = self.slowed.is_none();
         // the innermost corridor that holds it: the nearer the way, the slower
         let min_points = self.cfg.min_points.max(1) as usize;
@@ -236,7 +245,7 @@ impl ScanGuard {
             .slow_footprints
             .iter()
             .enumerate()
-            .find_map(|(i, f)| first_blocked(path, f, &unexplained, min_points, 0.05).map(|o| (o, i)));
+            .find_map(|(i, f)| first_blocked(path, f, &self.unexplained, min_points, 0.05).map(|o| (o, i)));
         match near {
             Some((obstacle, i)) => {
                 let cap = self.cfg.slow_speed * (i + 1) as f64 / SLOW_LEVELS as f64;
@@ -260,6 +269,7 @@ impl ScanGuard {
     /// only points within `reach` metres matter.
     pub fn on_scan(&mut self, x: f64, y: f64, theta: f64, info: &ScanHeader, ranges: &[f32], reach: f64) {
         self.points = scan_points(x, y, theta, info, ranges, reach);
+        self.unexplained.clone_from(&self.points);
         self.scan_ns = Some(info.header.stamp_ns);
     }
 
@@ -418,7 +428,6 @@ mod tests {
         let path: Vec<TrajectoryPoint> =
             (0..=40).map(|i| TrajectoryPoint { t: i as f64 * 0.1, x: i as f64 * 0.05, v: 0.5, ..Default::default() }).collect();
         const MS: u64 = 1_000_000;
-        let nothing = |_: f64, _: f64| false;
         // two beams end 1.0 m ahead and 0.4 m to the left: beside the body (0.15 m), inside the
         // slow corridor (0.15 + 0.02 + 0.3 m)
         let beside = [(0.4f32).atan2(1.0), 0.4f32.atan2(1.0) + 0.001];
@@ -428,39 +437,40 @@ mod tests {
         let r = 1.0f32.hypot(0.4);
         g.on_scan(0.0, 0.0, 0.0, &info, &[r, r], 3.0);
         assert_eq!(g.check(100 * MS, 0.02, &path[..20]), Verdict::Clear, "not on the way: no stop");
-        let Slow::Cap { speed, obstacle, first: true } = g.slowing(100 * MS, 0.02, &path, nothing) else { panic!("slowed") };
+        let Slow::Cap { speed, obstacle, first: true } = g.slowing(100 * MS, 0.02, &path) else { panic!("slowed") };
         assert_eq!(speed, 0.3);
         assert!((obstacle.x - 1.0).abs() < 1e-3 && (obstacle.y - 0.4).abs() < 1e-3, "{obstacle:?}");
-        assert!(matches!(g.slowing(120 * MS, 0.02, &path, nothing), Slow::Cap { first: false, .. }));
+        assert!(matches!(g.slowing(120 * MS, 0.02, &path), Slow::Cap { first: false, .. }));
         // nearer the way, slower: 0.25 m to the left lies in the second of four steps
         let mut nearer = ScanGuard::new(cfg, ROBOT);
         let mut close = info;
         close.angle_min = 0.25f32.atan2(1.0);
         nearer.on_scan(0.0, 0.0, 0.0, &close, &[1.0f32.hypot(0.25), 1.0f32.hypot(0.25)], 3.0);
-        let Slow::Cap { speed, .. } = nearer.slowing(100 * MS, 0.02, &path, nothing) else { panic!("slowed") };
+        let Slow::Cap { speed, .. } = nearer.slowing(100 * MS, 0.02, &path) else { panic!("slowed") };
         assert!((speed - 0.15).abs() < 1e-9, "{speed}");
         // the wall the plan passed is the map's: no slow-down for it
         let mut walled = ScanGuard::new(cfg, ROBOT);
         walled.on_scan(0.0, 0.0, 0.0, &info, &[r, r], 3.0);
-        assert_eq!(walled.slowing(100 * MS, 0.02, &path, |_, y| y > 0.3), Slow::No);
+        walled.explain(|_, y| y > 0.3);
+        assert_eq!(walled.slowing(100 * MS, 0.02, &path), Slow::No);
         // beyond the corridor: 0.7 m to the left
         let mut far = ScanGuard::new(cfg, ROBOT);
         let mut wide = info;
         wide.angle_min = 0.7f32.atan2(1.0);
         far.on_scan(0.0, 0.0, 0.0, &wide, &[1.0f32.hypot(0.7), 1.0f32.hypot(0.7)], 3.0);
-        assert_eq!(far.slowing(100 * MS, 0.02, &path, nothing), Slow::No);
+        assert_eq!(far.slowing(100 * MS, 0.02, &path), Slow::No);
         // gone: still slow for 0.5 s, then the plan's speed
         let mut caps = 0;
         for i in 1..=40u64 {
             let now = (120 + 20 * i) * MS;
             g.on_scan(0.0, 0.0, 0.0, &header(now), &[f32::INFINITY, f32::INFINITY], 3.0);
-            if matches!(g.slowing(now, 0.02, &path, nothing), Slow::Cap { .. }) {
+            if matches!(g.slowing(now, 0.02, &path), Slow::Cap { .. }) {
                 caps += 1;
             }
         }
         assert_eq!(caps, 24, "held for 24 clear cycles of 20 ms, freed on the 25th (0.5 s)");
         // a stale scan does not slow (the blind guard is said by `check`)
         g.on_scan(0.0, 0.0, 0.0, &info, &[r, r], 3.0);
-        assert_eq!(g.slowing(2000 * MS, 0.02, &path, nothing), Slow::No);
+        assert_eq!(g.slowing(2000 * MS, 0.02, &path), Slow::No);
     }
 }

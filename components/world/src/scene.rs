@@ -41,6 +41,12 @@ impl Bounds {
         x >= self.xmin && x <= self.xmax && y >= self.ymin && y <= self.ymax
     }
 
+    /// How far (x, y) lies inside the bounds: the distance to the nearest edge [m] (negative
+    /// outside).
+    pub fn edge_distance(&self, x: f64, y: f64) -> f64 {
+        (x - self.xmin).min(self.xmax - x).min(y - self.ymin).min(self.ymax - y)
+    }
+
     /// Width along x [m].
     pub fn width(&self) -> f64 {
         self.xmax - self.xmin
