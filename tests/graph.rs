@@ -1005,7 +1005,13 @@ fn the_local_bus_is_private_to_the_user_that_runs_the_graph_and_only_the_judge_r
     assert_eq!(readers("truth"), ["run"], "only the judge reads the truth");
     let state = readers("state");
     assert!(["planning", "tracking"].iter().all(|n| state.iter().any(|r| r == n)), "the readers are seen: {state:?}");
-    // the supervisor killed outright (no stop of its own): its nodes follow it (parent-death signal)
+    // the supervisor killed outright (no stop of its own): its nodes follow it (parent-death
+    // signal), a frozen one too: tracking SIGSTOPped first runs no thread until its process group,
+    // orphaned by the supervisor's death, gets the kernel's SIGHUP and SIGCONT
+    let frozen = pids["tracking"];
+    // SAFETY: kill(2) of a child of our child, alive (its heartbeat was just read).
+    assert_eq!(unsafe { libc::kill(frozen as libc::pid_t, libc::SIGSTOP) }, 0);
+    std::thread::sleep(Duration::from_millis(200));
     let mut robot = _robot;
     let mut run = robot.take();
     run.kill().unwrap();

@@ -173,6 +173,7 @@ status_codes! {
         GoalAccepted = 10: "a remote goal was accepted and passed on",
         EStopPassedOn = 11: "a remote e-stop (or its release) was passed on to the bridge",
         Rejected = 20: "a remote goal or teleop command was refused",
+        TeleopClockStepped = 21: "the teleop sender's clock went back: its offset learnt again from a steady stream",
     }
 }
 

@@ -6,7 +6,9 @@
 //! now, and the change between driving and stopped (no fresh command within `cmd_timeout`,
 //! latched) is reported. Freshness by arrival alone would take a queued burst for fresh commands.
 //! Stamps from another machine's clock are mapped onto this one's before they reach the bridge
-//! (the gateway's teleop: `merlin_bus::RemoteClock`).
+//! (the gateway's teleop: `merlin_bus::RemoteClock`). On one host the stamps and the judge read
+//! the same wall clock, so a step of it (NTP on a rover without a real-time clock) costs only the
+//! command in flight across it; the watchdog's timing runs on the monotonic clock.
 
 use merlin_interfaces::{BridgeStatus, DriveCommand, Level, Report};
 
@@ -152,6 +154,25 @@ mod tests {
         // a command 0.1 s old is fresh
         g.on_command(50 * MS, WALL, &stamped(WALL - 100 * MS, 0.5, 0.0));
         assert_eq!(g.output(60 * MS).0.speed, 0.5);
+    }
+
+    #[test]
+    fn a_step_of_the_shared_wall_clock_costs_the_command_in_flight_and_no_stop() {
+        // the tracker stamps and the bridge judges by the same host clock, which NTP steps an hour
+        // forward, then back, while commands go every 20 ms; the watchdog runs on the monotonic clock
+        let mut g = gate();
+        let mut wall = WALL;
+        for i in 0..30u64 {
+            let stamp = wall;
+            wall = match i {
+                10 => wall + 3_600_000 * MS,
+                20 => wall - 3_600_000 * MS,
+                _ => wall + 20 * MS,
+            };
+            g.on_command(i * 20 * MS, wall, &stamped(stamp, 0.5, 0.0));
+            assert_eq!(g.output(i * 20 * MS + MS).0.speed, 0.5, "driving on at command {i}");
+        }
+        assert_eq!(g.stale_dropped(), 2, "only the two in flight across a step");
     }
 
     #[test]

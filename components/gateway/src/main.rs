@@ -258,6 +258,14 @@ fn run(a: &Args) -> Result<()> {
                         Ok(()) => {
                             // the laptop's stamp on the robot's clock: the bridge drops what is stale
                             c.header.stamp_ns = teleop_clock.map(c.header.stamp_ns, merlin_bus::node::now_ns());
+                            if let Some(step) = teleop_clock.take_relearnt() {
+                                let reason = format!(
+                                    "teleop stamps {:.3} s later than before for over {:.1} s at a steady rate: the sender's clock went back (or its link delays every command by as much); offset learnt again",
+                                    step as f64 * 1e-9,
+                                    merlin_bus::RemoteClock::RELEARN_AFTER as f64 * 1e-9
+                                );
+                                node.status_always(Level::Warn, GatewayStatus::TeleopClockStepped, &reason);
+                            }
                             node.check(publ.publish(&c))
                         }
                         Err(e) => node.status_always(Level::Warn, GatewayStatus::Rejected, &format!("teleop command rejected: {e}")),
