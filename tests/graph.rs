@@ -71,11 +71,19 @@ fn assert_reached(test: &str, code: i32, v: &Value, stderr: &str) {
     assert!(v["a_s"].as_f64().unwrap() <= 0.5, "A_S within the office goal's 0.5 m tolerance");
 }
 
+/// The robot stands on the goal pose (true pose): within 5 cm and 3 degrees, where the plan ends
+/// on it (the planning node's approach; the goal's tolerance is 0.5 m and 45 degrees).
+fn assert_on_the_goal_pose(test: &str, v: &Value) {
+    let (a_s, heading) = (v["a_s"].as_f64().unwrap(), v["heading_error"].as_f64().unwrap());
+    assert!(a_s <= 0.05 && heading <= 3f64.to_radians(), "{test}: stands {a_s:.3} m and {:.1} degrees off the goal", heading.to_degrees());
+}
+
 #[test]
 fn the_robot_reaches_the_goal_on_the_office_scene() {
     let (code, v, stderr) = run("office", &[]);
     assert_reached("office", code, &v, &stderr);
     assert!(stderr.contains("trajectory 1 published"), "{stderr}");
+    assert_on_the_goal_pose("office", &v);
 }
 
 #[test]
@@ -83,6 +91,7 @@ fn the_robot_reaches_the_goal_on_a_real_map() {
     let (code, v, stderr) =
         run("smoothers", &["--map", "config/maps/nav2/smoothers_world.yaml", "--start", "13.58,1.43,1.57", "--goal", "3.58,13.43,3.14"]);
     assert_reached("smoothers_world", code, &v, &stderr);
+    assert_on_the_goal_pose("smoothers_world", &v);
 }
 
 #[test]

@@ -80,6 +80,26 @@ fn default_cusp_penalty() -> f64 {
     2.0
 }
 
+fn default_final_straight() -> f64 {
+    1.2
+}
+
+/// The approach ([`crate::finish`]): the found trajectory made to end on the goal pose itself,
+/// by a Reeds-Shepp/Dubins curve from one of its last states, where one is free.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Finish {
+    /// How far back from the end, in metres of driving, the curve may start.
+    pub back: f64,
+    /// The curve ends with a straight this long into the pose where one is free [m]: the
+    /// tracker settles its heading on it (0: any curve).
+    #[serde(default = "default_final_straight")]
+    pub straight: f64,
+    /// Cost of one cusp, in seconds of driving, in choosing among the curves.
+    #[serde(default = "default_cusp_penalty")]
+    pub cusp_penalty: f64,
+}
+
 /// Geodesic guidance (merlin's extension, [`crate::guide`]): with probability `probability` the
 /// sample is drawn about the guide path, `lookahead` metres ahead of the tree's best progress,
 /// with spread `sigma` [m] (heading: the path direction with spread `sigma_heading`).
@@ -199,6 +219,10 @@ pub struct PlannerConfig {
     /// Hybrid-A* instead of RRT, if set.
     #[serde(default)]
     pub hybrid: Option<Hybrid>,
+    /// End on the goal pose itself where a curve from near the end reaches it (none: anywhere
+    /// in the goal region, as the paper).
+    #[serde(default)]
+    pub finish: Option<Finish>,
 }
 
 impl PlannerConfig {
@@ -282,6 +306,20 @@ impl PlannerConfig {
                         "is an option of the RRT; RRT* (planner.star) does not use it: remove one of them",
                     ));
                 }
+            }
+        }
+        if let Some(f) = self.finish {
+            let b = finite("planner.finish.back", f.back)?;
+            if b < 0.0 {
+                return Err(ConfigError::new("planner.finish.back", format!("must be >= 0 [m], got {b}")));
+            }
+            let l = finite("planner.finish.straight", f.straight)?;
+            if l < 0.0 {
+                return Err(ConfigError::new("planner.finish.straight", format!("must be >= 0 [m], got {l}")));
+            }
+            let c = finite("planner.finish.cusp_penalty", f.cusp_penalty)?;
+            if c < 0.0 {
+                return Err(ConfigError::new("planner.finish.cusp_penalty", format!("must be >= 0 [s], got {c}")));
             }
         }
         if let Some(h) = self.hybrid {

@@ -24,6 +24,7 @@
 
 pub mod config;
 pub mod control;
+pub mod finish;
 pub mod guide;
 pub mod hybrid;
 pub mod metric;

@@ -110,6 +110,12 @@ pub struct PlanStats {
     pub search_seconds: f64,
     /// Stage time: wall-clock seconds spent shortcutting the first solution.
     pub shortcut_seconds: f64,
+    /// Stage time: wall-clock seconds spent making the trajectory end on the goal pose
+    /// ([`crate::finish`]).
+    pub finish_seconds: f64,
+    /// Whether the trajectory ends on the goal pose with the approach asked for (made to, or
+    /// found so).
+    pub finished: bool,
     /// Wall-clock seconds to the first solution.
     pub wall_first: Option<f64>,
     /// Wall-clock seconds of the whole call.
@@ -256,7 +262,12 @@ impl Planner {
             stats.wall_total = t0.elapsed().as_secs_f64();
             stats.clock_total = clock() - c0;
             return match result {
-                Ok((first, best)) => PlanOutcome { result: Ok(best), first: Some(first), stats },
+                Ok((first, best)) => {
+                    let best = self.finish(problem, best, &mut stats);
+                    stats.wall_total = t0.elapsed().as_secs_f64();
+                    stats.clock_total = clock() - c0;
+                    PlanOutcome { result: Ok(best), first: Some(first), stats }
+                }
                 Err(f) => PlanOutcome { result: Err(f), first: None, stats },
             };
         }
@@ -276,6 +287,7 @@ impl Planner {
                     None => traj.clone(),
                 };
                 stats.shortcut_seconds = tc.elapsed().as_secs_f64();
+                let best = self.finish(problem, best, &mut stats);
                 stats.wall_total = t0.elapsed().as_secs_f64();
                 stats.clock_total = clock() - c0;
                 return PlanOutcome { result: Ok(best), first: Some(traj), stats };
@@ -285,6 +297,15 @@ impl Planner {
         stats.wall_total = t0.elapsed().as_secs_f64();
         stats.clock_total = clock() - c0;
         PlanOutcome { result, first: None, stats }
+    }
+
+    /// `traj` made to end on the goal pose when the settings ask for it, timed.
+    fn finish(&self, problem: &Problem, traj: Trajectory, stats: &mut PlanStats) -> Trajectory {
+        let Some(cfg) = self.config.finish else { return traj };
+        let t = Instant::now();
+        let out = crate::finish::run(self, &problem.goal, traj, cfg, stats);
+        stats.finish_seconds = t.elapsed().as_secs_f64();
+        out
     }
 
     fn search(

@@ -102,7 +102,7 @@ pub fn run(
 
 /// Splits `traj` at time `t`: the edges before, the state there, and the edges after. The cut
 /// of an R_CR edge is moved past its servo stage, so that both halves replay exactly.
-fn split(traj: &Trajectory, t: f64, planner: &Planner) -> (Vec<Edge>, State, Vec<Edge>) {
+pub(crate) fn split(traj: &Trajectory, t: f64, planner: &Planner) -> (Vec<Edge>, State, Vec<Edge>) {
     let robot = planner.robot();
     let dt = planner.config().dt;
     let mut s = traj.start;

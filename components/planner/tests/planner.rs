@@ -557,3 +557,52 @@ fn a_goal_within_the_margin_is_planned_to_with_the_real_footprint_near_it() {
     let walled = Problem { goal: Goal { x: 5.1, y: 1.0, ..problem.goal }, ..problem };
     assert!(matches!(planner.relieved(&walled, 1.0), Err(merlin_planner::Failure::GoalInCollision(..))));
 }
+
+#[test]
+fn with_the_approach_a_plan_ends_on_the_goal_pose_itself() {
+    // the office's goal region is 0.5 m and 45 degrees wide: found plans end anywhere in it;
+    // with the approach, on the pose, every state free and the model obeyed, forward and reverse
+    let (mut off_without, mut straight) = (0, 0);
+    for (preset_name, reverse, seeds) in
+        [("default", false, 1..6), ("default", true, 1..4), ("hybrid-astar", true, 1..2), ("paper", false, 1..3)]
+    {
+        for seed in seeds {
+            let mut cfg = preset(preset_name);
+            cfg.time_limit = 600.0;
+            cfg.max_iterations = 150_000;
+            let (planner, problem) = scene_planner("office", cfg.clone());
+            let mut robot = planner.robot().clone();
+            robot.reverse = reverse;
+            let plain = Planner::new(robot.clone(), cfg.clone(), planner.checker().clone()).unwrap();
+            cfg.finish = Some(merlin_planner::config::Finish { back: 5.0, straight: 1.2, cusp_penalty: 2.0 });
+            let planner = Planner::new(robot, cfg, planner.checker().clone()).unwrap();
+            let what = format!("{preset_name} reverse={reverse} seed {seed}");
+            let (dt, g) = (planner.config().dt, problem.goal);
+            let before = plain.plan(&problem, seed).result.unwrap_or_else(|e| panic!("{what}: {e}")).end_state(plain.robot(), dt);
+            let off =
+                (before.x - g.x).hypot(before.y - g.y) > 0.01 || merlin_planner::state::wrap_angle(before.theta - g.theta).abs() > 0.01;
+            off_without += usize::from(off);
+            let out = planner.plan(&problem, seed);
+            let traj = out.result.unwrap_or_else(|e| panic!("{what}: {e}"));
+            let end = traj.end_state(planner.robot(), dt);
+            let turned = merlin_planner::state::wrap_angle(end.theta - g.theta);
+            assert!(out.stats.finished, "{what}: not made to end on the pose");
+            assert!((end.x - g.x).hypot(end.y - g.y) < 1e-3 && turned.abs() < 1e-3, "{what}: ends at {end:?}, {turned} rad off");
+            assert_obeys_the_model(&planner, &problem, &traj, &what);
+            let samples = traj.samples(planner.robot(), dt);
+            for s in &samples {
+                assert!(planner.checker().is_valid(s.x, s.y, s.theta), "{what}: state {s:?} collides");
+            }
+            // straight into the pose: 1.2 m where there is room, at least 0.4 m
+            let into = |l: f64| {
+                let last = samples.iter().rev().take_while(|s| (s.x - g.x).hypot(s.y - g.y) < l - 1e-6).collect::<Vec<_>>();
+                last.len() > 3 && last.iter().all(|s| s.phi.abs() < 1e-9 && s.theta.abs() < 1e-9)
+            };
+            assert!(into(0.4), "{what}: not straight into the pose");
+            straight += usize::from(into(0.8));
+        }
+    }
+    println!("of 11 plans, {straight} end with 0.8 m or more straight into the pose, {off_without} end off the pose without the approach");
+    assert!(straight >= 9, "{straight} of 11 plans end with 0.8 m straight into the pose");
+    assert!(off_without >= 8, "without the approach the plans end off the pose ({off_without} of 11)");
+}

@@ -12,8 +12,11 @@ pub struct TrackerConfig {
     pub rate_hz: f64,
     /// Odometry older than this stops the robot [s].
     pub state_timeout: f64,
-    /// A cusp or the goal counts as reached within this distance [m].
+    /// A cusp counts as reached within this distance [m].
     pub segment_tol: f64,
+    /// The trajectory's end (the goal) counts as reached within this distance, or once passed
+    /// [m]: the robot is to stand on it.
+    pub goal_tol: f64,
     /// Stage 1: feedback around the planned controls.
     pub feedback: FeedbackConfig,
     /// Stage 2: the correction manoeuvre.
@@ -148,6 +151,7 @@ impl TrackerConfig {
         positive(&mut e, "rate_hz", self.rate_hz);
         positive(&mut e, "state_timeout", self.state_timeout);
         positive(&mut e, "segment_tol", self.segment_tol);
+        positive(&mut e, "goal_tol", self.goal_tol);
         let f = &self.feedback;
         for (n, v) in [
             ("k_y", f.k_y),

@@ -247,6 +247,8 @@ impl Controller for Tracker {
                     }
                 }
             } else {
+                // the goal is a pose to stand on; a cusp only a place to turn back at
+                let tol = if self.main.on_last_segment() { self.cfg.goal_tol } else { tol };
                 match self.main.waypoint(x, y, phi, tol) {
                     Waypoint::Drive => {}
                     Waypoint::SteerInPlace(s) => return self.stop(s, errors, false),

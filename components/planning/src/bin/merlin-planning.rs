@@ -68,6 +68,15 @@ struct Args {
     /// tracker's error, so the robot itself ends inside the goal region.
     #[arg(long, default_value_t = 0.5)]
     goal_margin: f64,
+    /// Plans end on the goal pose itself where a curve from a state this many metres of
+    /// driving before the end reaches it, free (0: anywhere in the goal region); a preset's own
+    /// [planner.finish] stays.
+    #[arg(long, default_value_t = 5.0)]
+    approach_back: f64,
+    /// ... preferably with a straight this long into the pose [m], on which the tracker
+    /// settles (0: any curve).
+    #[arg(long, default_value_t = 1.2)]
+    approach_straight: f64,
     /// A start or goal within the safety margin (its real footprint free) is planned out of or
     /// into with the margin growing back over this many metres about it.
     #[arg(long, default_value_t = 1.0)]
@@ -110,6 +119,15 @@ fn settings(a: &Args) -> Result<Settings> {
     let mut planner: PlannerConfig = merlin_presets::planner(&a.preset, a.config.as_deref())?;
     if let Some(t) = a.time_limit {
         planner.time_limit = t;
+    }
+    if !(a.approach_back.is_finite() && a.approach_back >= 0.0) {
+        return Err(anyhow!("--approach-back: must be >= 0 [m], got {}", a.approach_back));
+    }
+    if !(a.approach_straight.is_finite() && a.approach_straight >= 0.0) {
+        return Err(anyhow!("--approach-straight: must be >= 0 [m], got {}", a.approach_straight));
+    }
+    if planner.finish.is_none() && a.approach_back > 0.0 {
+        planner.finish = Some(merlin_planner::config::Finish { back: a.approach_back, straight: a.approach_straight, cusp_penalty: 2.0 });
     }
     planner.validate().map_err(|e| anyhow!("--time-limit: {e}"))?;
     let recovery: RecoveryConfig = merlin_presets::node_table(a.recovery.as_deref(), "recovery", merlin_presets::RECOVERY)?;
