@@ -120,17 +120,34 @@ fn a_person_crossing_the_way_is_seen_passed_without_a_touch_and_leaves_nothing_o
     assert_eq!(v["ghost_cells"], 0, "nothing left on the map where it walked: {v}");
 }
 
+/// `merlin run --empty-map ARGS`: the goal reached on a map found on the way, which holds no
+/// phantom obstacles.
+fn assert_maps_its_way(test: &str, args: &[&str]) {
+    let mut all = vec!["--empty-map"];
+    all.extend_from_slice(args);
+    let (code, v, stderr) = run(test, &all);
+    println!("{test}: {} replans, {} plans, map {}", v["replans"], v["plans"], v["map"]);
+    assert_reached(test, code, &v, &stderr);
+    assert!(v["replans"].as_u64().unwrap() >= 1, "walls the first plan drove through were found: {v}");
+    let m = &v["map"];
+    assert!(m["known"].as_f64().unwrap() > 0.2, "a fifth of the world seen at least: {m}");
+    assert!(m["occupied_true"].as_f64().unwrap() > 0.9, "the obstacles mapped are real: {m}");
+    assert!(m["iou"].as_f64().unwrap() > 0.1, "{m}");
+}
+
 #[test]
 fn in_an_unknown_world_the_robot_maps_its_way_to_the_goal() {
     // the office's bounds only: every wall is found by the range sensor on the way
-    let (code, v, stderr) = run("empty-map", &["--empty-map"]);
-    println!("empty map: {} replans, map {}", v["replans"], v["map"]);
-    assert_reached("empty-map", code, &v, &stderr);
-    assert!(v["replans"].as_u64().unwrap() >= 1, "walls the first plan drove through were found: {v}");
-    let m = &v["map"];
-    assert!(m["known"].as_f64().unwrap() > 0.2, "a fifth of the office seen at least: {m}");
-    assert!(m["occupied_true"].as_f64().unwrap() > 0.9, "the obstacles mapped are real: {m}");
-    assert!(m["iou"].as_f64().unwrap() > 0.1, "{m}");
+    assert_maps_its_way("empty-map", &[]);
+}
+
+#[test]
+fn in_an_unknown_real_map_the_robot_maps_its_way_to_the_goal() {
+    // Nav2's smoothers_world with its bounds only: 24 m of rooms and corridors found on the way
+    assert_maps_its_way(
+        "empty-real",
+        &["--map", "config/maps/nav2/smoothers_world.yaml", "--start", "13.58,1.43,1.57", "--goal", "3.58,13.43,3.14"],
+    );
 }
 
 #[test]
