@@ -5,9 +5,9 @@
 //! one that waited in a queue maps to as long ago as it waited: a burst released after a stall
 //! stays stale on the robot. A remote clock stepped forwards lowers the offset at once. One
 //! stepped backwards makes every stamp look old, and the robot stops; the offset is learnt again
-//! only from a stream that shows the step for what it is: for [`RemoteClock::RELEARN_AFTER`], every
-//! message late by the same amount (within [`RemoteClock::SPREAD`]) while its stamps advance as
-//! fast as its arrivals. A burst that waited through a stall arrives faster than it was stamped,
+//! only from a stream that shows the step for what it is: for [`RemoteClock::RELEARN_AFTER`], a
+//! steady stream (no silence over [`RemoteClock::STEADY_GAP`]) of messages late by the same amount
+//! (within [`RemoteClock::SPREAD`]), so that its stamps advance as fast as its arrivals. A burst that waited through a stall arrives faster than it was stamped,
 //! so it never passes for one. (A link that delays every message by the same amount for that long
 //! cannot be told from a step without a round trip; its delay is then taken for the offset.)
 
@@ -23,17 +23,27 @@ pub struct RemoteClock {
 #[derive(Debug, Clone)]
 struct LateRun {
     first_arrival_ns: u64,
+    last_arrival_ns: u64,
+    count: u32,
     lowest_ns: i128,
     highest_ns: i128,
 }
 
 impl RemoteClock {
-    /// How late (beyond the offset) a message must be to count towards a clock step [ns].
-    pub const LATE: i128 = 100_000_000;
-    /// How much the lateness of the messages of one step may differ [ns].
-    pub const SPREAD: i128 = 20_000_000;
+    /// How late (beyond the offset) a message must be to count towards a clock step [ns]: more
+    /// than the bridge's `cmd_timeout` (0.2 s), so that a latency it still takes for fresh moves
+    /// nothing.
+    pub const LATE: i128 = 250_000_000;
+    /// How much the lateness of the messages of one step may differ [ns] (a wireless link's
+    /// jitter).
+    pub const SPREAD: i128 = 50_000_000;
     /// How long a stream must show a step before the offset is learnt again [ns].
     pub const RELEARN_AFTER: u64 = 1_000_000_000;
+    /// The longest silence within such a stream [ns], and the fewest messages in it: a steady
+    /// stream, not a few stragglers.
+    pub const STEADY_GAP: u64 = 100_000_000;
+    /// See [`RemoteClock::STEADY_GAP`].
+    pub const STEADY_COUNT: u32 = 10;
 
     /// The remote stamp `stamp_ns` of a message that arrived at `arrival_ns` (this clock), on
     /// this clock.
@@ -61,13 +71,24 @@ impl RemoteClock {
     /// a clock step.
     fn late(&mut self, o: i128, d: i128, arrival_ns: u64) -> i128 {
         let run = match self.late.take() {
-            Some(r) if d.max(r.highest_ns) - d.min(r.lowest_ns) <= Self::SPREAD => r,
-            _ => LateRun { first_arrival_ns: arrival_ns, lowest_ns: d, highest_ns: d },
+            Some(r)
+                if d.max(r.highest_ns) - d.min(r.lowest_ns) <= Self::SPREAD
+                    && arrival_ns.saturating_sub(r.last_arrival_ns) <= Self::STEADY_GAP =>
+            {
+                r
+            }
+            _ => LateRun { first_arrival_ns: arrival_ns, last_arrival_ns: arrival_ns, count: 0, lowest_ns: d, highest_ns: d },
         };
-        let run = LateRun { lowest_ns: run.lowest_ns.min(d), highest_ns: run.highest_ns.max(d), ..run };
+        let run = LateRun {
+            last_arrival_ns: arrival_ns,
+            count: run.count + 1,
+            lowest_ns: run.lowest_ns.min(d),
+            highest_ns: run.highest_ns.max(d),
+            ..run
+        };
         // lateness within the spread all along: the stamps advanced with the arrivals, a
         // stream and not a burst
-        if arrival_ns.saturating_sub(run.first_arrival_ns) >= Self::RELEARN_AFTER {
+        if arrival_ns.saturating_sub(run.first_arrival_ns) >= Self::RELEARN_AFTER && run.count >= Self::STEADY_COUNT {
             self.relearnt_ns = Some(run.lowest_ns - o);
             return run.lowest_ns;
         }
@@ -124,23 +145,21 @@ mod tests {
         assert_eq!(c.take_relearnt().map(|s| s / MS as i128), Some(3_000), "the step, once");
         assert_eq!(c.take_relearnt(), None);
 
+        // after a steady stream, commands (stamp, arrival) that must all stay at least 0.99 s old,
+        // the offset never learnt again
+        let stays_old = |what: &str, commands: &mut dyn Iterator<Item = (u64, u64)>| {
+            let mut c = RemoteClock::default();
+            stream(&mut c, remote, here, 50, 0);
+            for (i, (stamp, at)) in commands.enumerate() {
+                assert!(at - c.map(stamp, at) >= 990 * MS, "command {i} of {what} stays old");
+            }
+            assert_eq!(c.take_relearnt(), None, "{what}");
+        };
         // a burst of 10,000 commands stamped over the second of a stall, delivered in 10 ms
-        let mut c = RemoteClock::default();
-        stream(&mut c, remote, here, 50, 0);
-        let arrival = here + 3_000 * MS;
-        for i in 0..10_000u64 {
-            let stamp = remote + 1_000 * MS + i * MS / 10;
-            let at = arrival + i * MS / 1_000;
-            assert!(at - c.map(stamp, at) >= 990 * MS, "command {i} of the burst stays old");
-        }
-        assert_eq!(c.take_relearnt(), None);
-        // nor a stall's burst that drains slowly, faster than stamped: 3 s of stamps over 1.5 s
-        let mut c = RemoteClock::default();
-        stream(&mut c, remote, here, 50, 0);
-        for i in 0..150u64 {
-            let (stamp, at) = (remote + 1_000 * MS + i * 20 * MS, here + 4_000 * MS + i * 10 * MS);
-            assert!(at - c.map(stamp, at) >= 990 * MS, "command {i} of the slow burst stays old");
-        }
-        assert_eq!(c.take_relearnt(), None);
+        stays_old("the burst", &mut (0..10_000u64).map(|i| (remote + 1_000 * MS + i * MS / 10, here + 3_000 * MS + i * MS / 1_000)));
+        // a stall's burst that drains slowly, faster than stamped: 3 s of stamps over 1.5 s
+        stays_old("the slow burst", &mut (0..150u64).map(|i| (remote + 1_000 * MS + i * 20 * MS, here + 4_000 * MS + i * 10 * MS)));
+        // a few stragglers late by the same amount, a second apart
+        stays_old("the stragglers", &mut (0..5u64).map(|i| (remote + 2_000 * MS + i * 1_000 * MS, here + 3_000 * MS + i * 1_000 * MS)));
     }
 }

@@ -80,6 +80,14 @@ fn default_cusp_penalty() -> f64 {
     2.0
 }
 
+impl Finish {
+    /// The approach over the last `back` metres with a final `straight` [m], cusps at their
+    /// default cost.
+    pub fn new(back: f64, straight: f64) -> Self {
+        Self { back, straight, cusp_penalty: default_cusp_penalty() }
+    }
+}
+
 fn default_final_straight() -> f64 {
     1.2
 }

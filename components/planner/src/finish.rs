@@ -10,6 +10,8 @@
 //! its share for a shorter one) is kept.
 //! Where none is, the trajectory is kept as it came, still ending in the goal region.
 
+use std::time::{Duration, Instant};
+
 use crate::config::Finish;
 use crate::rrt::{PlanStats, Planner};
 use crate::shortcut::{cost, split};
@@ -28,6 +30,10 @@ pub const NO_STRAIGHT_COST: f64 = 10.0;
 /// The final straights tried, as shares of `straight`: the whole where there is room, shorter
 /// where there is not.
 const STRAIGHTS: [f64; 3] = [1.0, 2.0 / 3.0, 1.0 / 3.0];
+
+/// The most wall-clock time the approach takes after the search [s]: the cuts nearest the end
+/// come first, and those not reached by then are not tried.
+pub const BUDGET: f64 = 0.2;
 
 /// How near the end must come to the pose to count as on it: position [m], heading [rad]. The
 /// curves are driven analytically, so this only absorbs rounding.
@@ -50,9 +56,12 @@ pub fn run(planner: &Planner, goal: &Goal, traj: Trajectory, cfg: Finish, stats:
     let (robot, dt) = (planner.robot(), planner.config().dt);
     let end = traj.end_state(robot, dt);
     let pose = target(goal, &end);
-    if traj.edges.is_empty() {
+    // an exact pose the footprint does not fit (a heading-free goal at the end's heading) is
+    // never reached: nothing to try
+    if traj.edges.is_empty() || !planner.checker().is_valid(pose.0, pose.1, pose.2) {
         return traj;
     }
+    let deadline = Instant::now() + Duration::from_secs_f64(BUDGET);
     // a trajectory already on the pose is kept when it ends with the whole straight, and is the
     // one to beat otherwise
     let mut best: Option<(f64, Trajectory)> = None;
@@ -65,7 +74,6 @@ pub fn run(planner: &Planner, goal: &Goal, traj: Trajectory, cfg: Finish, stats:
         }
         best = Some((cost(&traj, cfg.cusp_penalty) + lacking(straight), traj.clone()));
     }
-    let rho = robot.min_turning_radius();
     // with the final straight, the curves go to a pose that far before the goal's (behind it
     // driving forward, ahead of it reversing)
     let dirs: &[f64] = if cfg.straight <= 0.0 {
@@ -76,6 +84,9 @@ pub fn run(planner: &Planner, goal: &Goal, traj: Trajectory, cfg: Finish, stats:
         &[1.0]
     };
     for t in cut_times(&traj, planner, cfg.back) {
+        if Instant::now() >= deadline {
+            break;
+        }
         let (prefix, from, _) = split(&traj, t, planner);
         // the cut lies between two checked states: check it too
         stats.collision_checks += 1;
@@ -89,13 +100,14 @@ pub fn run(planner: &Planner, goal: &Goal, traj: Trajectory, cfg: Finish, stats:
                 let (s, c) = pose.2.sin_cos();
                 let before = (pose.0 - dir * length * c, pose.1 - dir * length * s, pose.2);
                 for mut curve in steer::curves(robot, steer::pose(&from), before).into_iter().take(2) {
-                    curve.segments.push((steer::Turn::Straight, dir * length / rho));
+                    curve.segments.push((steer::Turn::Straight, dir * length / curve.rho));
                     curves.push((length, curve));
                 }
             }
         }
         for curve in steer::curves(robot, steer::pose(&from), pose).into_iter().take(2) {
-            let last = curve.segments.last().map_or(0.0, |&(turn, l)| if turn == steer::Turn::Straight { l.abs() * rho } else { 0.0 });
+            let last =
+                curve.segments.last().map_or(0.0, |&(turn, l)| if turn == steer::Turn::Straight { l.abs() * curve.rho } else { 0.0 });
             curves.push((last, curve));
         }
         for (straight, curve) in curves {

@@ -574,7 +574,7 @@ fn with_the_approach_a_plan_ends_on_the_goal_pose_itself() {
             let mut robot = planner.robot().clone();
             robot.reverse = reverse;
             let plain = Planner::new(robot.clone(), cfg.clone(), planner.checker().clone()).unwrap();
-            cfg.finish = Some(merlin_planner::config::Finish { back: 5.0, straight: 1.2, cusp_penalty: 2.0 });
+            cfg.finish = Some(merlin_planner::config::Finish::new(5.0, 1.2));
             let planner = Planner::new(robot, cfg, planner.checker().clone()).unwrap();
             let what = format!("{preset_name} reverse={reverse} seed {seed}");
             let (dt, g) = (planner.config().dt, problem.goal);
@@ -596,7 +596,8 @@ fn with_the_approach_a_plan_ends_on_the_goal_pose_itself() {
             // straight into the pose: 1.2 m where there is room, at least 0.4 m
             let into = |l: f64| {
                 let last = samples.iter().rev().take_while(|s| (s.x - g.x).hypot(s.y - g.y) < l - 1e-6).collect::<Vec<_>>();
-                last.len() > 3 && last.iter().all(|s| s.phi.abs() < 1e-9 && s.theta.abs() < 1e-9)
+                last.len() > 3
+                    && last.iter().all(|s| s.phi.abs() < 1e-9 && merlin_planner::state::wrap_angle(s.theta - g.theta).abs() < 1e-9)
             };
             assert!(into(0.4), "{what}: not straight into the pose");
             straight += usize::from(into(0.8));

@@ -127,9 +127,9 @@ fn settings(a: &Args) -> Result<Settings> {
         return Err(anyhow!("--approach-straight: must be >= 0 [m], got {}", a.approach_straight));
     }
     if planner.finish.is_none() && a.approach_back > 0.0 {
-        planner.finish = Some(merlin_planner::config::Finish { back: a.approach_back, straight: a.approach_straight, cusp_penalty: 2.0 });
+        planner.finish = Some(merlin_planner::config::Finish::new(a.approach_back, a.approach_straight));
     }
-    planner.validate().map_err(|e| anyhow!("--time-limit: {e}"))?;
+    planner.validate().map_err(|e| anyhow!("planner settings (--preset or --config, --time-limit): {e}"))?;
     let recovery: RecoveryConfig = merlin_presets::node_table(a.recovery.as_deref(), "recovery", merlin_presets::RECOVERY)?;
     let file = a.recovery.as_ref().map_or(merlin_presets::RECOVERY.0.to_string(), |p| p.display().to_string());
     recovery.validate().map_err(|e| anyhow!("{file}: {e}"))?;

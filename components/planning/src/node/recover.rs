@@ -209,6 +209,8 @@ impl PlanningNode {
                 let target = goal.theta;
                 let mut c = planner.config().clone();
                 c.time_limit = cfg.turn_time_limit;
+                // a turn on the spot ends anywhere in its loose region: no approach to an exact pose
+                c.finish = None;
                 let planner = Planner::new(planner.robot().clone(), c, planner.checker().clone()).map_err(|e| e.to_string())?;
                 let phi = here.phi.clamp(-self.s.robot.max_steer, self.s.robot.max_steer);
                 let problem = Problem { start: State::new(x, y, theta, phi), goal };
