@@ -7,8 +7,8 @@
 //! stepped backwards makes every stamp look old, and the robot stops; the offset is learnt again
 //! only from a stream that shows the step for what it is: for [`RemoteClock::RELEARN_AFTER`], a
 //! steady stream (no silence over [`RemoteClock::STEADY_GAP`]) of messages late by the same amount
-//! (within [`RemoteClock::SPREAD`]), so that its stamps advance as fast as its arrivals. A burst that waited through a stall arrives faster than it was stamped,
-//! so it never passes for one. (A link that delays every message by the same amount for that long
+//! (within [`RemoteClock::SPREAD`]), so that its stamps advance as fast as its arrivals. A burst
+//! that waited through a stall arrives faster than it was stamped, so it never passes for one. (A link that delays every message by the same amount for that long
 //! cannot be told from a step without a round trip; its delay is then taken for the offset.)
 
 /// The offset between a remote publisher's clock and this one [ns].
@@ -118,22 +118,17 @@ mod tests {
         assert!((arrival - oldest) as f64 >= 0.99e9, "the first of the burst waited a second: {} ms", (arrival - oldest) / MS);
     }
 
-    /// Commands every 20 ms from `remote`, arriving 2 ms after they were sent at `here`; the
-    /// largest age on this clock of those after the first `settle`.
-    fn stream(c: &mut RemoteClock, remote: u64, here: u64, n: u64, settle: u64) -> u64 {
-        (0..n)
-            .map(|i| (i, here + i * 20 * MS + 2 * MS - c.map(remote + i * 20 * MS, here + i * 20 * MS + 2 * MS)))
-            .filter(|&(i, _)| i >= settle)
-            .map(|(_, a)| a)
-            .max()
-            .unwrap()
+    /// `n` commands every 20 ms from `remote`, arriving 2 ms after they were sent at `here`; the
+    /// largest age on this clock of them.
+    fn stream(c: &mut RemoteClock, remote: u64, here: u64, n: u64) -> u64 {
+        (0..n).map(|i| here + i * 20 * MS + 2 * MS - c.map(remote + i * 20 * MS, here + i * 20 * MS + 2 * MS)).max().unwrap()
     }
 
     #[test]
     fn a_remote_clock_stepped_back_is_learnt_again_from_a_steady_stream_and_a_burst_never_is() {
         let mut c = RemoteClock::default();
         let (remote, here) = (1_000_000 * MS, 1_005_000 * MS);
-        assert!(stream(&mut c, remote, here, 50, 0) <= MS);
+        assert!(stream(&mut c, remote, here, 50) <= MS);
         // the laptop's clock steps back 3 s (NTP): its commands look 3 s old, and the bridge drops
         // them, until a second of them shows a steady stream late by the same amount
         let after = here + 1_100 * MS;
@@ -149,7 +144,7 @@ mod tests {
         // the offset never learnt again
         let stays_old = |what: &str, commands: &mut dyn Iterator<Item = (u64, u64)>| {
             let mut c = RemoteClock::default();
-            stream(&mut c, remote, here, 50, 0);
+            stream(&mut c, remote, here, 50);
             for (i, (stamp, at)) in commands.enumerate() {
                 assert!(at - c.map(stamp, at) >= 990 * MS, "command {i} of {what} stays old");
             }

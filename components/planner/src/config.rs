@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::metric::Metric;
-use crate::{ConfigError, finite, positive};
+use crate::{ConfigError, finite, non_negative, positive};
 
 /// Which control space the tree expands in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -317,18 +317,9 @@ impl PlannerConfig {
             }
         }
         if let Some(f) = self.finish {
-            let b = finite("planner.finish.back", f.back)?;
-            if b < 0.0 {
-                return Err(ConfigError::new("planner.finish.back", format!("must be >= 0 [m], got {b}")));
-            }
-            let l = finite("planner.finish.straight", f.straight)?;
-            if l < 0.0 {
-                return Err(ConfigError::new("planner.finish.straight", format!("must be >= 0 [m], got {l}")));
-            }
-            let c = finite("planner.finish.cusp_penalty", f.cusp_penalty)?;
-            if c < 0.0 {
-                return Err(ConfigError::new("planner.finish.cusp_penalty", format!("must be >= 0 [s], got {c}")));
-            }
+            non_negative("planner.finish.back", f.back)?;
+            non_negative("planner.finish.straight", f.straight)?;
+            non_negative("planner.finish.cusp_penalty", f.cusp_penalty)?;
         }
         if let Some(h) = self.hybrid {
             if self.star.is_some() {
@@ -359,9 +350,7 @@ impl PlannerConfig {
                 ("planner.hybrid.gear_change_penalty", h.gear_change_penalty),
                 ("planner.hybrid.steering_change_penalty", h.steering_change_penalty),
             ] {
-                if finite(field, v)? < 0.0 {
-                    return Err(ConfigError::new(field, format!("must be >= 0, got {v}")));
-                }
+                non_negative(field, v)?;
             }
             if let Some(m) = h.max_reverse_length {
                 positive("planner.hybrid.max_reverse_length", m)?;
@@ -377,10 +366,7 @@ impl PlannerConfig {
             positive("planner.star.rewire_factor", st.rewire_factor)?;
         }
         if let Some(s) = self.shortcut {
-            let p = finite("planner.shortcut.cusp_penalty", s.cusp_penalty)?;
-            if p < 0.0 {
-                return Err(ConfigError::new("planner.shortcut.cusp_penalty", format!("must be >= 0, got {p}")));
-            }
+            non_negative("planner.shortcut.cusp_penalty", s.cusp_penalty)?;
         }
         Ok(())
     }

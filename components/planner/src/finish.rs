@@ -17,7 +17,7 @@ use crate::rrt::{PlanStats, Planner};
 use crate::shortcut::{cost, split};
 use crate::state::{Goal, State, wrap_angle};
 use crate::steer;
-use crate::trajectory::{EdgeOrigin, Trajectory};
+use crate::trajectory::{EdgeOrigin, Sample, Trajectory};
 
 /// Driving between two cuts tried [m].
 pub const CUT_SPACING: f64 = 0.1;
@@ -53,8 +53,9 @@ pub fn on_pose(s: &State, pose: (f64, f64, f64)) -> bool {
 /// `traj` ending on the goal pose where a cut within `cfg.back` metres of its end reaches it;
 /// `traj` unchanged otherwise (and when it is empty: the robot already stands in the region).
 pub fn run(planner: &Planner, goal: &Goal, traj: Trajectory, cfg: Finish, stats: &mut PlanStats) -> Trajectory {
-    let (robot, dt) = (planner.robot(), planner.config().dt);
-    let end = traj.end_state(robot, dt);
+    let robot = planner.robot();
+    let samples = traj.samples(robot, planner.config().dt);
+    let end = samples.last().map_or(traj.start, |s| State::new(s.x, s.y, s.theta, s.phi));
     let pose = target(goal, &end);
     // an exact pose the footprint does not fit (a heading-free goal at the end's heading) is
     // never reached: nothing to try
@@ -68,7 +69,7 @@ pub fn run(planner: &Planner, goal: &Goal, traj: Trajectory, cfg: Finish, stats:
     let lacking = |straight: f64| if cfg.straight > 0.0 { NO_STRAIGHT_COST * (1.0 - (straight / cfg.straight).min(1.0)) } else { 0.0 };
     if on_pose(&end, pose) {
         stats.finished = true;
-        let straight = final_straight(&traj, planner, cfg.straight);
+        let straight = final_straight(&samples, cfg.straight);
         if straight >= cfg.straight - 1e-6 {
             return traj;
         }
@@ -83,7 +84,8 @@ pub fn run(planner: &Planner, goal: &Goal, traj: Trajectory, cfg: Finish, stats:
     } else {
         &[1.0]
     };
-    for t in cut_times(&traj, planner, cfg.back) {
+    let (sin, cos) = pose.2.sin_cos();
+    for t in cut_times(&traj, &samples, cfg.back) {
         if Instant::now() >= deadline {
             break;
         }
@@ -97,8 +99,7 @@ pub fn run(planner: &Planner, goal: &Goal, traj: Trajectory, cfg: Finish, stats:
         let mut curves: Vec<(f64, steer::Curve)> = Vec::new();
         for &dir in dirs {
             for length in STRAIGHTS.map(|f| f * cfg.straight) {
-                let (s, c) = pose.2.sin_cos();
-                let before = (pose.0 - dir * length * c, pose.1 - dir * length * s, pose.2);
+                let before = (pose.0 - dir * length * cos, pose.1 - dir * length * sin, pose.2);
                 for mut curve in steer::curves(robot, steer::pose(&from), before).into_iter().take(2) {
                     curve.segments.push((steer::Turn::Straight, dir * length / curve.rho));
                     curves.push((length, curve));
@@ -135,9 +136,9 @@ pub fn run(planner: &Planner, goal: &Goal, traj: Trajectory, cfg: Finish, stats:
     }
 }
 
-/// How many metres (up to `most`) at the end of `traj` are driven straight (φ = 0).
-fn final_straight(traj: &Trajectory, planner: &Planner, most: f64) -> f64 {
-    let samples = traj.samples(planner.robot(), planner.config().dt);
+/// How many metres (up to `most`) at the end of the trajectory of `samples` are driven straight
+/// (φ = 0).
+fn final_straight(samples: &[Sample], most: f64) -> f64 {
     let mut driven = 0.0;
     for w in samples.windows(2).rev() {
         if w[0].phi.abs() > 1e-9 || w[1].phi.abs() > 1e-9 || driven >= most {
@@ -148,10 +149,9 @@ fn final_straight(traj: &Trajectory, planner: &Planner, most: f64) -> f64 {
     driven.min(most)
 }
 
-/// The times of the cuts: the end, then every [`CUT_SPACING`] of driving back from it, as far as
-/// `back` metres.
-fn cut_times(traj: &Trajectory, planner: &Planner, back: f64) -> Vec<f64> {
-    let samples = traj.samples(planner.robot(), planner.config().dt);
+/// The times of the cuts of `traj` (its `samples`): the end, then every [`CUT_SPACING`] of
+/// driving back from it, as far as `back` metres.
+fn cut_times(traj: &Trajectory, samples: &[Sample], back: f64) -> Vec<f64> {
     let mut out = vec![traj.duration()];
     let (mut driven, mut next) = (0.0, CUT_SPACING);
     for w in samples.windows(2).rev() {

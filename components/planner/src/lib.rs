@@ -71,6 +71,10 @@ pub(crate) fn finite(field: &str, v: f64) -> Result<f64, ConfigError> {
     if v.is_finite() { Ok(v) } else { Err(ConfigError::new(field, format!("must be a finite number, got {v}"))) }
 }
 
+pub(crate) fn non_negative(field: &str, v: f64) -> Result<f64, ConfigError> {
+    if finite(field, v)? < 0.0 { Err(ConfigError::new(field, format!("must be >= 0, got {v}"))) } else { Ok(v) }
+}
+
 pub(crate) fn positive(field: &str, v: f64) -> Result<f64, ConfigError> {
     if v.is_finite() && v > 0.0 { Ok(v) } else { Err(ConfigError::new(field, format!("must be a finite number > 0, got {v}"))) }
 }

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::state::{State, wrap_angle};
-use crate::{ConfigError, finite};
+use crate::{ConfigError, non_negative};
 
 /// η(a, b) = w_pos·d + w_heading·r + w_steer·p, where d is the Euclidean distance of (x, y), r the
 /// cyclic heading distance in [0, π], and p = |φ_a − φ_b|.
@@ -39,9 +39,7 @@ impl Metric {
     pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         crate::positive(&format!("{prefix}.w_pos"), self.w_pos)?;
         for (n, v) in [("w_heading", self.w_heading), ("w_steer", self.w_steer)] {
-            if finite(&format!("{prefix}.{n}"), v)? < 0.0 {
-                return Err(ConfigError::new(format!("{prefix}.{n}"), format!("must be >= 0, got {v}")));
-            }
+            non_negative(&format!("{prefix}.{n}"), v)?;
         }
         Ok(())
     }
